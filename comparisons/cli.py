@@ -1,0 +1,165 @@
+"""The `crossrender` command line.
+
+Commands: `render` (one scene through the renderer, images on disk, a one-screen
+summary) and `scenes` (the bundled library). Exit codes, shared by every command
+(DESIGN.md): 0 pass, 1 an accuracy check failed, 2 bad input, 3 a renderer or
+reference crashed. Bad input prints exactly one line, the SceneError, and writes
+nothing.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+EXIT_OK, EXIT_ACCURACY, EXIT_BAD_INPUT, EXIT_CRASH = 0, 1, 2, 3
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="crossrender: a classic renderer cross-validated against Embree and Mitsuba 3.",
+)
+console = Console(highlight=False)
+error_console = Console(stderr=True, highlight=False)
+
+
+def _bad_input(message: str) -> None:
+    error_console.print(message, markup=False, soft_wrap=True)
+    raise typer.Exit(EXIT_BAD_INPUT)
+
+
+def resolve_scene_path(scene: str) -> Path:
+    """A path, or the name of a bundled scene (its file stem)."""
+    import scenes
+
+    path = Path(scene)
+    if path.exists() or path.suffix == ".toml":
+        return path
+    for bundled in scenes.bundled_scenes():
+        if Path(bundled).stem == scene:
+            return Path(bundled)
+    return path
+
+
+def _load(scene: str):
+    import scenes
+
+    try:
+        return scenes.load(resolve_scene_path(scene))
+    except scenes.SceneError as err:
+        _bad_input(str(err))
+
+
+@app.command()
+def render(
+    scene: str = typer.Argument(..., help="A scene file (.toml), or the name of a bundled scene."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (default: out/<scene name>)."),
+    method: Optional[str] = typer.Option(None, "--method", help="zbuffer (default: the scene's [render].method)."),
+    shading: Optional[str] = typer.Option(None, "--shading", help="flat | faceted | gouraud | phong."),
+    specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
+    depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
+) -> None:
+    """Render one scene with the from-scratch renderer and write its images."""
+    import renderer
+    from reports.images import slug, write_frame_images
+
+    loaded = _load(scene)
+    overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
+    try:
+        frame = renderer.render(loaded, method, **overrides)
+    except (ValueError, TypeError) as err:
+        _bad_input(f"{loaded.path}: render: {err}")
+    except NotImplementedError as err:
+        _bad_input(f"{loaded.path}: render.method: {err}")
+    out_dir = out if out is not None else Path("out") / slug(loaded.name)
+    written = write_frame_images(frame, out_dir, slug(loaded.name))
+    _print_summary(loaded, frame, written)
+
+
+def _print_summary(scene, frame, written) -> None:
+    cam = scene.camera
+    c, t = frame.counters, frame.timings
+    console.print(f"[bold]{scene.name}[/bold]: {scene.description}")
+    console.print(
+        f"{cam.width} x {cam.height} {cam.projection}, method {frame.source['method']}, "
+        f"shading {frame.source['settings']['shading']}, specular {frame.source['settings']['specular']}, "
+        f"depth {frame.source['settings']['depth']}"
+    )
+    counts = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    for name in ("triangles", "culled", "clipped", "clipped_away", "degenerate", "raster_triangles",
+                 "fragments", "depth_writes", "pixels_covered"):
+        counts.add_column(name.replace("_", " "), justify="right")
+    counts.add_row(*(f"{c.get(name, 0):,}" for name in (
+        "triangles", "culled", "clipped", "clipped_away", "degenerate", "raster_triangles",
+        "fragments", "depth_writes", "pixels_covered")))
+    console.print(counts)
+    times = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    stages = [k for k in t if k not in ("total", "warmup")]
+    for name in stages + ["total"]:
+        times.add_column(f"{name} ms", justify="right")
+    times.add_row(*(f"{t[name] * 1e3:.2f}" for name in stages + ["total"]))
+    console.print(times)
+    if "warmup" in t:
+        console.print(f"warm-up (kernel compilation or cache load, not in total): {t['warmup'] * 1e3:.0f} ms")
+    visibility = t.get("visibility", 0.0)
+    if visibility > 0:
+        console.print(
+            f"visibility: {c['triangles'] / visibility:,.0f} triangles/s, {c['fragments'] / visibility:,.0f} fragments/s"
+        )
+    console.print(f"simulated: {', '.join(frame.effects['simulated']) or 'nothing'}")
+    for effect, reason in frame.effects["skipped"].items():
+        console.print(f"skipped {effect}: {reason}")
+    for kind, path in written.items():
+        console.print(f"wrote {path}")
+
+
+@app.command("scenes")
+def list_scenes() -> None:
+    """List the bundled scenes with what each one exercises."""
+    import scenes
+
+    table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    table.add_column("name")
+    table.add_column("file")
+    table.add_column("exercises")
+    for path in scenes.bundled_scenes():
+        try:
+            scene = scenes.load(path)
+        except scenes.SceneError as err:
+            table.add_row(Path(path).stem, str(path), f"[red]invalid: {err}[/red]")
+            continue
+        table.add_row(scene.name, str(Path(path).relative_to(Path(scenes.library_dir()).parent.parent)), scene.description)
+    console.print(table)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console-script entry point; returns the process exit code."""
+    try:
+        # without standalone mode, click returns an Exit's code instead of raising it
+        result = app(args=argv, standalone_mode=False)
+        if isinstance(result, int):
+            return result
+    except typer.Exit as stop:
+        return stop.exit_code
+    except SystemExit as stop:  # click's own usage errors
+        return int(stop.code or 0)
+    except Exception as err:  # noqa: BLE001 - the crash exit code is the contract
+        import click
+
+        if isinstance(err, click.exceptions.UsageError):
+            err.show()
+            return EXIT_BAD_INPUT
+        if isinstance(err, click.exceptions.Abort):
+            return EXIT_CRASH
+        error_console.print(f"crossrender crashed: {type(err).__name__}: {err}", markup=False)
+        return EXIT_CRASH
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

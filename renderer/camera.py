@@ -1,0 +1,101 @@
+"""Viewing and projection, in float64, camera-relative.
+
+Source: the seed's viewing pipeline (projection coordinates with the view direction
+along -z_v, a right-handed viewing system) and the OpenGL conventions DESIGN.md pins:
+look-at basis, vertical field of view, pixel (i, j) centred at (i + 0.5, j + 0.5) with
+row 0 at the top, eye depth = -z_view.
+
+Everything is made camera-relative first (the eye subtracted in float64), so a scene
+translated 1e6 from the origin loses no precision before projection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class View:
+    """The camera reduced to the numbers the kernels need."""
+
+    eye: np.ndarray  # world position; every array below is relative to it
+    rotation: np.ndarray  # (3, 3) rows u, v, w: view = rotation @ (world - eye)
+    perspective: bool
+    # clip-space scale: x_ndc = sx * x_view / w, y_ndc = sy * y_view / w, with
+    # w = -z_view (perspective) or 1 (orthographic)
+    sx: float
+    sy: float
+    near: float
+    far: float
+    width: int
+    height: int
+
+    @property
+    def forward(self) -> np.ndarray:
+        """World direction the camera looks along (-w)."""
+        return -self.rotation[2]
+
+
+def view_of(camera) -> View:
+    u, v, w = camera.basis()
+    rotation = np.stack([u, v, w]).astype(np.float64)
+    if camera.projection == "perspective":
+        f = 1.0 / np.tan(np.radians(camera.fov_y) / 2.0)
+        sx, sy = f / camera.aspect, f
+    else:
+        half_h = camera.ortho_height / 2.0
+        sx, sy = 1.0 / (half_h * camera.aspect), 1.0 / half_h
+    return View(
+        eye=np.asarray(camera.eye, dtype=np.float64),
+        rotation=rotation,
+        perspective=camera.projection == "perspective",
+        sx=float(sx),
+        sy=float(sy),
+        near=float(camera.near),
+        far=float(camera.far),
+        width=int(camera.width),
+        height=int(camera.height),
+    )
+
+
+def to_view(view: View, world: np.ndarray) -> np.ndarray:
+    """World points (..., 3) to view space, camera-relative in float64."""
+    rel = np.asarray(world, dtype=np.float64) - view.eye
+    return rel @ view.rotation.T
+
+
+def to_screen(view: View, view_points: np.ndarray) -> np.ndarray:
+    """View-space points (..., 3) in front of the eye to screen (x, y, eye depth).
+
+    Screen x runs right, y down, in pixels; the pixel (i, j) has its centre at
+    (i + 0.5, j + 0.5).
+    """
+    depth = -view_points[..., 2]
+    wclip = depth if view.perspective else np.ones_like(depth)
+    x_ndc = view.sx * view_points[..., 0] / wclip
+    y_ndc = view.sy * view_points[..., 1] / wclip
+    sx = (x_ndc + 1.0) * 0.5 * view.width
+    sy = (1.0 - y_ndc) * 0.5 * view.height
+    return np.stack([sx, sy, depth], axis=-1)
+
+
+def pixel_rays(view: View) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-relative ray origins and directions through every pixel centre, (H, W, 3).
+
+    Directions are scaled so that the ray parameter t is eye depth; used by tests
+    and by anything that needs the exact inverse of `to_screen`.
+    """
+    jj, ii = np.mgrid[0 : view.height, 0 : view.width].astype(np.float64)
+    x_ndc = (ii + 0.5) / view.width * 2.0 - 1.0
+    y_ndc = 1.0 - (jj + 0.5) / view.height * 2.0
+    if view.perspective:
+        d_view = np.stack([x_ndc / view.sx, y_ndc / view.sy, -np.ones_like(x_ndc)], axis=-1)
+        o_view = np.zeros_like(d_view)
+    else:
+        o_view = np.stack([x_ndc / view.sx, y_ndc / view.sy, np.zeros_like(x_ndc)], axis=-1)
+        d_view = np.zeros_like(o_view)
+        d_view[..., 2] = -1.0
+    # rotation is orthonormal: world = rotation.T @ view
+    return o_view @ view.rotation, d_view @ view.rotation

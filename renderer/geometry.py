@@ -1,0 +1,173 @@
+"""The geometry stage: per triangle, back-face detection, clipping and projection.
+
+One pass over the scene's triangles (camera-relative, float64) applies, in the order
+of the classic pipeline: back-face detection (backface.py, the seed's V.N test),
+near/far clipping (clipping.py, Sutherland-Hodgman) and projection to the screen
+(camera.py's conventions: pixel centres at (i + 0.5, j + 0.5), row 0 at the top). Fusing
+them keeps a 100k-triangle mesh from being copied stage by stage.
+
+Output is a list of *raster triangles*: screen positions, the affine depth q of each
+vertex (1/z_eye under perspective, z_eye under orthographic projection) and the source
+triangle; clipped ones also carry barycentric weights with respect to their source.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .backface import v_dot_n
+from .clipping import clip_triangle
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _project(x, y, z, perspective, sx, sy, width, height, out, r, k, q):
+    depth = -z
+    w = depth if perspective else 1.0
+    out[r, k, 0] = (sx * x / w + 1.0) * 0.5 * width
+    out[r, k, 1] = (1.0 - sy * y / w) * 0.5 * height
+    q[r, k] = 1.0 / depth if perspective else depth
+
+
+@njit(cache=True, error_model="numpy")
+def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far):
+    """Back faces, clipping and projection of every triangle.
+
+    view_vertices (V, 3): view space (eye at the origin, looking down -z).
+    Returns (screen (R, 3, 2), q (R, 3), source (R,), clip_slot (R,) index into
+    clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), v_dot_n (T,),
+    culled, clipped, clipped_away).
+    """
+    t_count = triangles.shape[0]
+    facing = np.empty(t_count)
+    # capacity: 1 raster triangle per triangle, 3 for one that crosses near or far
+    capacity = 0
+    crossing = 0
+    for t in range(t_count):
+        inside = 0
+        for k in range(3):
+            depth = -view_vertices[triangles[t, k], 2]
+            if depth >= near and depth <= far:
+                inside += 1
+        capacity += 1 if inside == 3 else 3
+        if inside != 3:
+            crossing += 1
+    screen = np.empty((capacity, 3, 2))
+    q = np.empty((capacity, 3))
+    source = np.empty(capacity, dtype=np.int64)
+    clip_slot = np.empty(capacity, dtype=np.int64)
+    clip_weights = np.empty((3 * crossing, 3, 3))
+    polygon = np.empty((5, 3))
+    weights = np.empty((5, 3))
+    scratch = np.empty((5, 3))
+    scratch_weights = np.empty((5, 3))
+    r = 0
+    c = 0
+    culled = 0
+    clipped = 0
+    clipped_away = 0
+    for t in range(t_count):
+        i0, i1, i2 = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        facing[t] = v_dot_n(view_vertices, i0, i1, i2, perspective)
+        if cullable[t] and facing[t] >= 0.0:
+            culled += 1
+            continue
+        d0, d1, d2 = -view_vertices[i0, 2], -view_vertices[i1, 2], -view_vertices[i2, 2]
+        if d0 >= near and d0 <= far and d1 >= near and d1 <= far and d2 >= near and d2 <= far:
+            for k in range(3):
+                v = triangles[t, k]
+                _project(view_vertices[v, 0], view_vertices[v, 1], view_vertices[v, 2],
+                         perspective, sx, sy, width, height, screen, r, k, q)
+            source[r] = t
+            clip_slot[r] = -1
+            r += 1
+            continue
+        n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
+                          polygon, weights, scratch, scratch_weights)
+        if n == 0:
+            clipped_away += 1
+            continue
+        clipped += 1
+        for k in range(1, n - 1):
+            for slot, vertex in ((0, 0), (1, k), (2, k + 1)):
+                _project(polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2],
+                         perspective, sx, sy, width, height, screen, r, slot, q)
+                clip_weights[c, slot, :] = weights[vertex, :]
+            source[r] = t
+            clip_slot[r] = c
+            r += 1
+            c += 1
+    return screen[:r], q[:r], source[:r], clip_slot[:r], clip_weights[:c], facing, culled, clipped, clipped_away
+
+
+@njit(cache=True, error_model="numpy")
+def face_normals(vertices, triangles):
+    """Unit geometric normal Ng = (v1 - v0) x (v2 - v0) per triangle; zero where degenerate."""
+    out = np.zeros((triangles.shape[0], 3))
+    for t in range(triangles.shape[0]):
+        a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        ux, uy, uz = vertices[b, 0] - vertices[a, 0], vertices[b, 1] - vertices[a, 1], vertices[b, 2] - vertices[a, 2]
+        wx, wy, wz = vertices[c, 0] - vertices[a, 0], vertices[c, 1] - vertices[a, 1], vertices[c, 2] - vertices[a, 2]
+        nx = uy * wz - uz * wy
+        ny = uz * wx - ux * wz
+        nz = ux * wy - uy * wx
+        length = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if length > 0.0:
+            out[t, 0] = nx / length
+            out[t, 1] = ny / length
+            out[t, 2] = nz / length
+    return out
+
+
+@njit(cache=True)
+def visible_sources(winner, source, triangle_count):
+    """Which source triangles won at least one pixel."""
+    visible = np.zeros(triangle_count, dtype=np.bool_)
+    height, width = winner.shape
+    for j in range(height):
+        for i in range(width):
+            if winner[j, i] >= 0:
+                visible[source[winner[j, i]]] = True
+    return visible
+
+
+@njit(cache=True, error_model="numpy")
+def polygons(vertices, triangles, material, polygon, polygon_count, visible_triangle):
+    """Per polygon: area centroid, unit normal, material, and whether any of it is visible.
+
+    A zero-area polygon has no area centroid; it gets the mean of its triangles' centres.
+    """
+    area_sum = np.zeros(polygon_count)
+    weighted = np.zeros((polygon_count, 3))
+    plain = np.zeros((polygon_count, 3))
+    count = np.zeros(polygon_count)
+    summed = np.zeros((polygon_count, 3))
+    poly_material = np.zeros(polygon_count, dtype=np.int64)
+    visible = np.zeros(polygon_count, dtype=np.bool_)
+    for t in range(triangles.shape[0]):
+        p = polygon[t]
+        a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        u = vertices[b] - vertices[a]
+        w = vertices[c] - vertices[a]
+        n = np.cross(u, w)
+        area = 0.5 * np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        centre = (vertices[a] + vertices[b] + vertices[c]) / 3.0
+        area_sum[p] += area
+        weighted[p] += area * centre
+        plain[p] += centre
+        count[p] += 1.0
+        summed[p] += n
+        poly_material[p] = material[t]
+        if visible_triangle[t]:
+            visible[p] = True
+    centroid = np.zeros((polygon_count, 3))
+    normal = np.zeros((polygon_count, 3))
+    for p in range(polygon_count):
+        if area_sum[p] > 0.0:
+            centroid[p] = weighted[p] / area_sum[p]
+        elif count[p] > 0.0:
+            centroid[p] = plain[p] / count[p]
+        length = np.sqrt(summed[p, 0] ** 2 + summed[p, 1] ** 2 + summed[p, 2] ** 2)
+        if length > 0.0:
+            normal[p] = summed[p] / length
+    return centroid, normal, poly_material, visible

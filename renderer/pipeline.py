@@ -1,0 +1,270 @@
+"""The renderer's pipeline: geometry set-up, back faces, clipping, visibility, shading.
+
+Every visible-surface method shares the stages around it: the scene flattened to one
+camera-relative triangle list (float64), back-face detection, near/far clipping,
+projection to the screen, and the deferred shading of each visible pixel. Only the
+visibility stage differs (zbuffer.py here; scanline and A-buffer later). Each stage
+runs only if the scene calls for its effect, and is timed on its own.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from dataclasses import dataclass, replace
+
+import numba
+import numpy as np
+
+from scenes.frame import Frame
+
+from . import geometry, zbuffer
+from .camera import View, view_of
+from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
+from .lights import pack_lights
+from .shading import FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, vertex_channels
+
+METHODS = ("zbuffer",)
+_NOT_SIMULATED = {
+    "zbuffer": {
+        "transparency": "the depth buffer treats every surface as opaque",
+        "antialiasing": "the depth buffer takes one sample per pixel centre",
+        "shadows": "this renderer has no shadow pass yet",
+    }
+}
+
+
+@dataclass
+class TriangleSoup:
+    """Every mesh of the scene in one indexed list, camera-relative, in scene order."""
+
+    vertices: np.ndarray  # (V, 3) world space minus the eye, float64
+    view_vertices: np.ndarray  # (V, 3) view space
+    normals: np.ndarray  # (V, 3) unit vertex normals, world axes (zeros where a mesh has none)
+    triangles: np.ndarray  # (T, 3) int64 into vertices
+    face_normal: np.ndarray  # (T, 3) unit Ng, world axes (zero where degenerate)
+    has_vertex_normals: np.ndarray  # (T,) bool
+    material: np.ndarray  # (T,) int64
+    polygon: np.ndarray  # (T,) int64 global polygon index
+    ids: np.ndarray  # (T,) int64 surface id (mesh << 32 | triangle)
+    cullable: np.ndarray  # (T,) bool: closed mesh with an opaque material
+    polygon_count: int
+
+
+def triangle_soup(scene, view: View) -> TriangleSoup:
+    verts, normals, tris, has_n, mats, polys, ids, cull = [], [], [], [], [], [], [], []
+    vertex_offset = 0
+    polygon_offset = 0
+    for mesh_index, mesh in enumerate(scene.meshes):
+        n = len(mesh.triangles)
+        verts.append(mesh.vertices)
+        normals.append(mesh.normals if mesh.normals is not None else np.zeros_like(mesh.vertices))
+        tris.append(mesh.triangles.astype(np.int64) + vertex_offset)
+        vertex_offset += len(mesh.vertices)
+        has_n.append(np.full(n, mesh.normals is not None))
+        mats.append(np.full(n, mesh.material_index, dtype=np.int64))
+        polys.append(mesh.triangle_polygon.astype(np.int64) + polygon_offset)
+        polygon_offset += int(mesh.triangle_polygon.max()) + 1 if n else 0
+        ids.append((np.int64(mesh_index) << np.int64(32)) | np.arange(n, dtype=np.int64))
+        material = scene.materials[mesh.material]
+        cull.append(np.full(n, bool(mesh.closed and material.opaque)))
+
+    def cat(parts, shape, dtype):
+        return np.ascontiguousarray(np.concatenate(parts), dtype=dtype) if parts else np.zeros(shape, dtype)
+
+    vertices = cat(verts, (0, 3), np.float64) - view.eye
+    triangles = cat(tris, (0, 3), np.int64)
+    return TriangleSoup(
+        vertices=vertices,
+        view_vertices=np.ascontiguousarray(vertices @ view.rotation.T),
+        normals=cat(normals, (0, 3), np.float64),
+        triangles=triangles,
+        face_normal=geometry.face_normals(vertices, triangles),
+        has_vertex_normals=cat(has_n, (0,), bool),
+        material=cat(mats, (0,), np.int64),
+        polygon=cat(polys, (0,), np.int64),
+        ids=cat(ids, (0,), np.int64),
+        cullable=cat(cull, (0,), bool),
+        polygon_count=polygon_offset,
+    )
+
+
+def frame_effects(scene, method: str) -> dict:
+    """What this method simulates of what the scene calls for, and why the rest is skipped."""
+    effects = scene.effects()
+    skipped = {e: r for e, r in effects.absent.items() if r == "switched off in [effects]"}
+    not_called_for = {e: r for e, r in effects.absent.items() if e not in skipped}
+    simulated = set(effects.enabled)
+    for effect, reason in _NOT_SIMULATED[method].items():
+        if effect in simulated:
+            simulated.discard(effect)
+            skipped[effect] = reason
+    order = ("ambient", "diffuse", "specular", "attenuation", "spotlights", "shadows", "transparency", "antialiasing")
+    return {
+        "simulated": [e for e in order if e in simulated],
+        "skipped": skipped,
+        "not_called_for": not_called_for,
+    }
+
+
+class _Clock:
+    def __init__(self):
+        self.timings: dict[str, float] = {}
+        self._last = time.perf_counter_ns()
+
+    def lap(self, stage: str) -> None:
+        now = time.perf_counter_ns()
+        self.timings[stage] = self.timings.get(stage, 0.0) + (now - self._last) * 1e-9
+        self._last = now
+
+
+def render_zbuffer(scene, settings, with_terms: bool = False) -> Frame:
+    clock = _Clock()
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    materials = pack_materials(scene.material_list)
+    lights = pack_lights(scene.lights, view.eye)
+    effects = frame_effects(scene, "zbuffer")
+    simulated = set(effects["simulated"])
+    clock.lap("setup")
+
+    raster = geometry.geometry_stage(
+        soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
+        view.width, view.height, view.near, view.far,
+    )
+    screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
+    clock.lap("geometry")
+
+    _, winner, fragments, writes, degenerate = zbuffer.depth_buffer(
+        screen, q, view.width, view.height, view.perspective, view.near, view.far,
+        zbuffer.DEPTH_MODES[settings.depth],
+    )
+    clock.lap("visibility")
+
+    frame = shade(
+        scene, settings, view, soup, materials, lights, simulated, v_dot_n > 0.0,
+        winner, screen, q, source, clip_slot, clip_weights, with_terms, clock,
+    )
+    frame.counters.update(
+        triangles=int(len(soup.triangles)),
+        culled=int(culled),
+        clipped=int(clipped),
+        clipped_away=int(clipped_away),
+        raster_triangles=int(len(source)),
+        degenerate=int(degenerate),
+        fragments=int(fragments),
+        depth_writes=int(writes),
+    )
+    frame.effects = effects
+    return frame
+
+
+def shade(scene, settings, view, soup, materials, lights, simulated, back,
+          winner, screen, q, source, clip_slot, clip_weights, with_terms, clock) -> Frame:
+    """Deferred shading of the visible surfaces and assembly of the Frame."""
+    height, width = winner.shape
+    mode = SHADING_MODES[settings.shading]
+    ambient = np.asarray(scene.ambient, dtype=np.float64) if "ambient" in simulated else np.zeros(3)
+    flags = (
+        "diffuse" in simulated,
+        "specular" in simulated,
+        "attenuation" in simulated,
+        "spotlights" in simulated,
+        SPECULAR_PHONG if settings.specular == "phong" else SPECULAR_BLINN,
+    )
+    n_channels = 1 + (1 + 2 * len(scene.lights) if with_terms else 0)
+    ortho_v = np.ascontiguousarray(view.rotation[2])  # toward the viewer
+    triangle_count = len(soup.triangles)
+
+    vertex_ch = np.zeros((1, 3, n_channels, 3))
+    polygon_ch = np.zeros((1, n_channels, 3))
+    if mode in (GOURAUD, FLAT):
+        visible_triangle = geometry.visible_sources(winner, source, triangle_count)
+    if mode == GOURAUD:
+        vertex_ch = np.zeros((triangle_count, 3, n_channels, 3))
+        vertex_channels(
+            visible_triangle, soup.vertices, soup.triangles, soup.face_normal, soup.normals,
+            soup.has_vertex_normals, soup.material, back, view.perspective, ortho_v,
+            materials, ambient, lights, *flags, vertex_ch,
+        )
+    elif mode == FLAT:
+        centroid, normal, material, visible_polygon = geometry.polygons(
+            soup.vertices, soup.triangles, soup.material, soup.polygon, soup.polygon_count, visible_triangle
+        )
+        if view.perspective:
+            poly_back = np.einsum("ij,ij->i", centroid, normal) > 0.0
+        else:
+            poly_back = normal @ view.forward > 0.0
+        polygon_ch = np.zeros((soup.polygon_count, n_channels, 3))
+        polygon_channels(
+            visible_polygon, centroid, normal, material, poly_back, view.perspective,
+            ortho_v, materials, ambient, lights, *flags, polygon_ch,
+        )
+    if mode in (GOURAUD, FLAT):
+        clock.lap("lighting")
+
+    radiance = np.empty((height, width, 3), dtype=np.float32)
+    depth = np.empty((height, width))
+    normal_image = np.zeros((height, width, 3), dtype=np.float32)
+    ids = np.empty((height, width), dtype=np.int64)
+    alpha = np.empty((height, width), dtype=np.float32)
+    terms_image = np.zeros((n_channels - 1, height, width, 3), dtype=np.float32)
+    vertex_depth = np.ascontiguousarray(-soup.view_vertices[:, 2])
+    background = np.asarray(settings.background, dtype=np.float64)
+    planes = interpolation_planes(screen, q, view.perspective)
+    shaded = shade_pixels(
+        winner, planes, source, clip_slot, clip_weights, view.perspective, ortho_v, mode,
+        soup.vertices, soup.triangles, vertex_depth, soup.face_normal, soup.normals, soup.has_vertex_normals,
+        soup.material, back, soup.polygon, soup.ids, vertex_ch, polygon_ch, materials, ambient, lights, *flags,
+        background, radiance, depth, normal_image, ids, alpha, terms_image,
+    )
+    clock.lap("shading")
+
+    terms = None
+    if with_terms:
+        names = ["ambient"]
+        for k in range(len(scene.lights)):
+            names += [f"light{k}.diffuse", f"light{k}.specular"]
+        terms = {name: terms_image[k] for k, name in enumerate(names)}
+    timings = dict(clock.timings)
+    timings["total"] = sum(timings.values())
+    return Frame(
+        ids=ids,
+        depth=depth,
+        radiance=radiance,
+        normal=normal_image,
+        alpha=alpha,
+        terms=terms,
+        timings=timings,
+        counters={"pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded)},
+        source=_source(settings),
+    )
+
+
+def _source(settings) -> dict:
+    return {
+        "renderer": "crossrender",
+        "method": settings.method,
+        "settings": {
+            "shading": settings.shading,
+            "specular": settings.specular,
+            "depth": settings.depth,
+            "samples": settings.resolved_samples,
+        },
+        "versions": {"numpy": np.__version__, "numba": numba.__version__},
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+
+
+def resolve_settings(scene, method=None, **overrides):
+    """The scene's [render] table with a method and any `[render]` keys overridden."""
+    settings = scene.render
+    if method is not None:
+        overrides["method"] = method
+    unknown = set(overrides) - set(settings.__dataclass_fields__)
+    if unknown:
+        raise TypeError(f"unknown render settings: {', '.join(sorted(unknown))}")
+    if overrides:
+        settings = replace(settings, **overrides)
+    return settings

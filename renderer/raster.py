@@ -1,0 +1,133 @@
+"""Edge functions and the top-left fill rule: the one coverage predicate.
+
+Source: J. Pineda, "A Parallel Algorithm for Polygon Rasterization", SIGGRAPH 1988
+(edge functions), and the top-left rule of Direct3D / OpenGL rasterisation.
+Conventions (DESIGN.md): screen x right, y down, in pixels; samples at pixel centres
+(i + 0.5, j + 0.5) or at the A-buffer's subsample positions; every renderer that asks
+"does this sample belong to this triangle" goes through `setup_edge` / `edge_value` /
+`covers` here.
+
+Watertightness: a sample on an edge shared by two triangles must belong to exactly
+one of them. The top-left rule decides which; for it to work in floating point, the
+two triangles must see *exactly* opposite edge-function values. An edge is therefore
+always evaluated from its lexicographically smaller end point, and negated for the
+other direction, so E_ab(p) == -E_ba(p) bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def setup_edge(ax, ay, bx, by):
+    """The edge a -> b in canonical form (ox, oy, dx, dy, sign), see `edge_value`."""
+    if ax < bx or (ax == bx and ay < by):
+        return ax, ay, bx - ax, by - ay, 1.0
+    return bx, by, ax - bx, ay - by, -1.0
+
+
+@njit(cache=True, inline="always")
+def edge_value(ox, oy, dx, dy, sign, px, py):
+    """(b - a) x (p - a), evaluated from the canonical end point o.
+
+    Positive where p lies on the interior side of a -> b; with y down, a triangle
+    whose three values are positive inside is clockwise on screen.
+    """
+    return sign * (dx * (py - oy) - dy * (px - ox))
+
+
+@njit(cache=True, inline="always")
+def edge_function(ax, ay, bx, by, px, py):
+    ox, oy, dx, dy, sign = setup_edge(ax, ay, bx, by)
+    return edge_value(ox, oy, dx, dy, sign, px, py)
+
+
+@njit(cache=True, inline="always")
+def is_top_left(ax, ay, bx, by):
+    """Whether samples exactly on edge a -> b (interior on the positive side) are inside.
+
+    Top edge: horizontal with the interior below it (dy == 0, dx > 0); left edge: the
+    interior to its right (dy < 0), with y pointing down.
+    """
+    dx = bx - ax
+    dy = by - ay
+    return (dy == 0.0 and dx > 0.0) or dy < 0.0
+
+
+@njit(cache=True, inline="always")
+def covers(e, top_left):
+    return e > 0.0 or (e == 0.0 and top_left)
+
+
+@njit(cache=True, inline="always")
+def oriented(x0, y0, x1, y1, x2, y2):
+    """Twice the signed area with the vertex order made positive, and whether b and c swap.
+
+    Returns (area2, swapped). area2 == 0 (or NaN): degenerate on screen, covers nothing.
+    """
+    area2 = edge_function(x0, y0, x1, y1, x2, y2)
+    if area2 < 0.0:
+        return -area2, True
+    return area2, False
+
+
+@njit(cache=True, inline="always")
+def _clamp(x):
+    # far off-screen vertices (an unbounded guard band) must not overflow int()
+    return min(max(x, -1e9), 1e9)
+
+
+@njit(cache=True, inline="always")
+def pixel_bounds(x0, y0, x1, y1, x2, y2, width, height):
+    """Pixel index range whose centres can lie in the triangle's bounding box, clamped."""
+    x_min = min(x0, min(x1, x2))
+    x_max = max(x0, max(x1, x2))
+    y_min = min(y0, min(y1, y2))
+    y_max = max(y0, max(y1, y2))
+    # centre i + 0.5 >= x_min  <=>  i >= x_min - 0.5
+    i_lo = max(0, int(math.ceil(_clamp(x_min - 0.5))))
+    i_hi = min(width - 1, int(math.floor(_clamp(x_max - 0.5))))
+    j_lo = max(0, int(math.ceil(_clamp(y_min - 0.5))))
+    j_hi = min(height - 1, int(math.floor(_clamp(y_max - 0.5))))
+    return i_lo, i_hi, j_lo, j_hi
+
+
+@njit(cache=True)
+def coverage_count(screen, width, height):
+    """How many triangles cover each pixel centre: (H, W) int64.
+
+    The same predicate, evaluated the same way, as the depth buffer; tests use this to
+    prove that a mesh tiling the screen covers every pixel centre exactly once.
+    """
+    count = np.zeros((height, width), dtype=np.int64)
+    for r in range(screen.shape[0]):
+        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
+        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
+        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
+        area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+        if not area2 > 0.0:
+            continue
+        if swapped:
+            xb, yb, xc, yc = xc, yc, xb, yb
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
+        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
+        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+        tl_a = is_top_left(xb, yb, xc, yc)
+        tl_b = is_top_left(xc, yc, xa, ya)
+        tl_c = is_top_left(xa, ya, xb, yb)
+        for j in range(j_lo, j_hi + 1):
+            py = j + 0.5
+            for i in range(i_lo, i_hi + 1):
+                px = i + 0.5
+                if (
+                    covers(edge_value(oxa, oya, dxa, dya, sa, px, py), tl_a)
+                    and covers(edge_value(oxb, oyb, dxb, dyb, sb, px, py), tl_b)
+                    and covers(edge_value(oxc, oyc, dxc, dyc, sc, px, py), tl_c)
+                ):
+                    count[j, i] += 1
+    return count

@@ -1,0 +1,94 @@
+"""The command line: render writes images and a summary; bad input is one line and exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import scenes
+from comparisons.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from reports.images import read_exr
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
+    path = scenes.bundled_scenes()[0]
+    code = main(["render", str(path), "-o", str(tmp_path / "out")])
+    assert code == EXIT_OK
+    printed = capsys.readouterr().out
+    scene = scenes.load(path)
+    for expected in (scene.name, f"{scene.camera.width} x {scene.camera.height}", "triangles", "culled",
+                     "fragments", "visibility ms", "total ms", "triangles/s"):
+        assert expected in printed, expected
+    written = sorted(p.name for p in (tmp_path / "out").iterdir())
+    stem = written[0].split(".")[0]
+    assert written == sorted([f"{stem}.exr", f"{stem}.png", f"{stem}.ids.png", f"{stem}.depth.png"])
+    radiance = read_exr(tmp_path / "out" / f"{stem}.exr")
+    assert radiance.shape == (scene.camera.height, scene.camera.width, 3)
+    assert np.isfinite(radiance).all() and radiance.max() > 0
+
+
+def test_render_by_bundled_name_with_method_and_shading(tmp_path, capsys):
+    name = scenes.bundled_scenes()[0].stem
+    code = main(["render", name, "-o", str(tmp_path), "--method", "zbuffer", "--shading", "gouraud"])
+    assert code == EXIT_OK
+    assert "shading gouraud" in capsys.readouterr().out
+
+
+BAD = [
+    ('name = "x"\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nfov = 45\n', "camera.fov"),
+    ('name = "x"\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nnear = 0\n', "camera.near"),
+    ('name = "x"\n[camera]\neye = [0, nan, 5]\ntarget = [0, 0, 0]\n', "camera.eye"),
+]
+
+
+@pytest.mark.parametrize("text, field", BAD)
+def test_bad_input_is_one_line_naming_file_and_field_and_exit_2(tmp_path, capsys, text, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out_dir = tmp_path / "out"
+    code = main(["render", str(path), "-o", str(out_dir)])
+    assert code == EXIT_BAD_INPUT
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1, captured.err
+    assert str(path) in lines[0] and field in lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    assert not out_dir.exists(), "nothing is written for bad input"
+
+
+def test_missing_scene_file_is_bad_input(tmp_path, capsys):
+    code = main(["render", str(tmp_path / "nowhere.toml")])
+    assert code == EXIT_BAD_INPUT
+    assert "nowhere.toml" in capsys.readouterr().err
+
+
+def test_unknown_option_value_is_bad_input(tmp_path, capsys):
+    code = main(["render", str(scenes.bundled_scenes()[0]), "-o", str(tmp_path / "o"), "--shading", "glossy"])
+    assert code == EXIT_BAD_INPUT
+    assert "shading" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_scenes_lists_every_bundled_scene(capsys):
+    assert main(["scenes"]) == EXIT_OK
+    printed = capsys.readouterr().out
+    for path in scenes.bundled_scenes():
+        assert scenes.load(path).name in printed
+
+
+def test_console_script_exit_code_reaches_the_shell(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nunknown_key = 1\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\n')
+    result = subprocess.run(
+        [sys.executable, "-m", "comparisons.cli", "render", str(bad)],
+        capture_output=True, text=True, cwd=tmp_path, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+    )
+    assert result.returncode == EXIT_BAD_INPUT, result.stderr
+    assert "unknown_key" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -1,0 +1,51 @@
+"""Small scene builders shared by the renderer tests (TOML text, so the loader is exercised too)."""
+
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+
+import scenes
+
+
+def ortho_camera(width=8, height=8, ortho_height=8.0, eye=(0.0, 0.0, 5.0), near=0.1, far=100.0) -> str:
+    """Orthographic camera looking down -z with one scene unit per pixel by default.
+
+    Screen x = world x + width/2, screen y = height/2 - world y (for ortho_height == height).
+    """
+    return textwrap.dedent(
+        f"""
+        [camera]
+        eye = [{eye[0]}, {eye[1]}, {eye[2]}]
+        target = [{eye[0]}, {eye[1]}, {eye[2] - 1.0}]
+        projection = "orthographic"
+        ortho_height = {ortho_height}
+        width = {width}
+        height = {height}
+        near = {near}
+        far = {far}
+        """
+    )
+
+
+def scene_text(*parts: str, name: str = "test") -> str:
+    return f'name = "{name}"\n' + "\n".join(textwrap.dedent(p) for p in parts)
+
+
+@pytest.fixture
+def make_scene():
+    def make(*parts: str, name: str = "test") -> scenes.Scene:
+        return scenes.loads(scene_text(*parts, name=name))
+
+    return make
+
+
+def toml_array(values) -> str:
+    """A nested list of numbers as TOML (numpy scalars repr as np.float64(...) otherwise)."""
+    import numpy as np
+
+    array = np.asarray(values)
+    if array.ndim == 0:
+        return repr(array.item())
+    return "[" + ", ".join(toml_array(v) for v in array) + "]"

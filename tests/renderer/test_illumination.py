@@ -1,0 +1,216 @@
+"""Each illumination term against its closed form at a pixel, the attenuation guards, colour."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import renderer
+from renderer.camera import pixel_rays, view_of
+
+from .conftest import ortho_camera, toml_array
+
+PLANE = """
+[[meshes]]
+name = "plane"
+material = "m"
+vertices = [[-20.0, -20.0, 0.0], [20.0, -20.0, 0.0], [20.0, 20.0, 0.0], [-20.0, 20.0, 0.0]]
+faces = [[0, 1, 2, 3]]
+"""
+
+
+def material(ka=0.0, kd=0.0, ks=0.0, shininess=32.0, extra=""):
+    return f"""
+    [[materials]]
+    name = "m"
+    ka = {ka}
+    kd = {kd}
+    ks = {ks}
+    shininess = {shininess}
+    {extra}
+    """
+
+
+def point_light(position, intensity=1.0, attenuation=None):
+    att = f"attenuation = {toml_array(attenuation)}" if attenuation is not None else ""
+    return f"""
+    [[lights]]
+    type = "point"
+    position = {toml_array(position)}
+    intensity = {toml_array(intensity)}
+    {att}
+    casts_shadows = false
+    """
+
+
+def surface_points(scene):
+    """World position of each pixel centre's hit on the plane z = 0 (orthographic camera down -z)."""
+    view = view_of(scene.camera)
+    origins, directions = pixel_rays(view)
+    t = -(origins[..., 2] + view.eye[2]) / directions[..., 2]
+    return origins + view.eye + t[..., None] * directions
+
+
+CAMERA = ortho_camera(width=16, height=16, ortho_height=8.0, eye=(0.0, 0.0, 5.0))
+
+
+def test_ambient_term_is_ka_ia(make_scene):
+    scene = make_scene(CAMERA, material(ka=[0.5, 0.25, 1.0]), "[ambient]\nintensity = [0.2, 0.4, 0.6]", PLANE)
+    frame = renderer.render(scene)
+    np.testing.assert_allclose(frame.radiance, np.broadcast_to([0.1, 0.1, 0.6], frame.radiance.shape), rtol=1e-6)
+
+
+def test_lambertian_plane_under_a_point_light(make_scene):
+    light = np.array([0.7, -0.4, 2.0])
+    scene = make_scene(CAMERA, material(kd=0.8), point_light(light, intensity=3.0), PLANE)
+    frame = renderer.render(scene)
+    p = surface_points(scene)
+    to_light = light - p
+    d = np.linalg.norm(to_light, axis=-1)
+    expected = 0.8 * 3.0 * (to_light[..., 2] / d) / d**2  # kd I_l (N.L) / d^2
+    np.testing.assert_allclose(frame.radiance[..., 0], expected, rtol=2e-6)
+    np.testing.assert_allclose(frame.normal[..., 2], 1.0)
+
+
+@pytest.mark.parametrize("form", ["phong", "blinn"])
+def test_specular_term_closed_form(make_scene, form):
+    light = np.array([1.0, 0.5, 3.0])
+    ns = 20.0
+    scene = make_scene(
+        CAMERA, f'[render]\nspecular = "{form}"', material(ks=0.6, shininess=ns),
+        point_light(light, attenuation=[1.0, 0.0, 0.0]), PLANE,
+    )
+    frame = renderer.render(scene)
+    p = surface_points(scene)
+    lvec = light - p
+    lvec /= np.linalg.norm(lvec, axis=-1, keepdims=True)
+    n = np.array([0.0, 0.0, 1.0])
+    v = np.array([0.0, 0.0, 1.0])  # orthographic: toward the viewer everywhere
+    if form == "phong":
+        r = 2.0 * lvec[..., 2:3] * n - lvec
+        cos_phi = r @ v
+    else:
+        h = lvec + v
+        h /= np.linalg.norm(h, axis=-1, keepdims=True)
+        cos_phi = h @ n
+    expected = 0.6 * np.maximum(cos_phi, 0.0) ** ns
+    np.testing.assert_allclose(frame.radiance[..., 1], expected, rtol=1e-5, atol=1e-7)
+    # the highlight peaks where the closed form says it does
+    assert np.unravel_index(np.argmax(frame.radiance[..., 1]), expected.shape) == np.unravel_index(
+        np.argmax(expected), expected.shape
+    )
+
+
+def test_phong_and_blinn_differ_away_from_the_mirror_direction(make_scene):
+    light = [3.0, 0.0, 3.0]
+    images = {}
+    for form in ("phong", "blinn"):
+        scene = make_scene(CAMERA, f'[render]\nspecular = "{form}"', material(ks=1.0, shininess=10.0),
+                           point_light(light, attenuation=[1.0, 0.0, 0.0]), PLANE)
+        images[form] = renderer.render(scene).radiance[..., 0]
+    assert np.abs(images["phong"] - images["blinn"]).max() > 0.05
+
+
+def test_fresnel_w_theta_is_schlick_times_ks(make_scene):
+    light = np.array([0.0, 0.0, 2.0])
+    extra = "fresnel = 0.04"
+    scene = make_scene(CAMERA, material(ks=1.0, shininess=1.0, extra=extra), point_light(light, attenuation=[1, 0, 0]), PLANE)
+    frame = renderer.render(scene)
+    p = surface_points(scene)
+    lvec = light - p
+    lvec /= np.linalg.norm(lvec, axis=-1, keepdims=True)
+    cos_theta = lvec[..., 2]
+    h = lvec + np.array([0.0, 0.0, 1.0])
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    w = 0.04 + 0.96 * (1.0 - cos_theta) ** 5
+    np.testing.assert_allclose(frame.radiance[..., 0], w * h[..., 2], rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "attenuation, f_of_d",
+    [
+        ([0.0, 0.0, 1.0], lambda d: np.minimum(1.0, 1.0 / d**2)),
+        ([1.0, 0.5, 0.25], lambda d: 1.0 / (1.0 + 0.5 * d + 0.25 * d**2)),
+        ([0.1, 0.0, 0.0], lambda d: np.ones_like(d)),  # min(1, 1/0.1) = 1: the clamp
+        ([0.0, 0.0, 0.0], lambda d: np.ones_like(d)),  # zero denominator: f = 1, never a raise
+        ([0.0, 2.0, 0.0], lambda d: np.minimum(1.0, 1.0 / (2.0 * d))),
+    ],
+)
+def test_attenuation_function_and_its_guards(make_scene, attenuation, f_of_d):
+    light = np.array([0.3, 0.2, 0.4])  # close to the plane, so the clamp matters
+    scene = make_scene(CAMERA, material(kd=1.0), point_light(light, intensity=1.0, attenuation=attenuation), PLANE)
+    frame = renderer.render(scene)
+    p = surface_points(scene)
+    to_light = light - p
+    d = np.linalg.norm(to_light, axis=-1)
+    np.testing.assert_allclose(frame.radiance[..., 2], f_of_d(d) * to_light[..., 2] / d, rtol=2e-6)
+
+
+def test_a_light_on_the_surface_contributes_nothing_there_and_nothing_is_nan(make_scene):
+    # the pixel centre (7.5, 7.5) samples world (-0.25, 0.25); put the light exactly there
+    light = [-0.25, 0.25, 0.0]
+    scene = make_scene(CAMERA, material(kd=1.0, ks=1.0), point_light(light, attenuation=[0, 0, 0]), PLANE)
+    frame = renderer.render(scene)
+    assert np.isfinite(frame.radiance).all()
+    np.testing.assert_array_equal(frame.radiance[7, 7], 0.0)
+
+
+def test_directional_light_is_not_attenuated(make_scene):
+    light = """
+    [[lights]]
+    type = "directional"
+    direction = [0.0, -1.0, -1.0]
+    intensity = 2.0
+    casts_shadows = false
+    """
+    frame = renderer.render(make_scene(CAMERA, material(kd=0.5), light, PLANE))
+    np.testing.assert_allclose(frame.radiance, 0.5 * 2.0 * np.cos(np.radians(45.0)), rtol=1e-6)
+    assert "attenuation" not in frame.effects["simulated"]
+
+
+def test_several_lights_add_and_terms_trace_each_light(make_scene):
+    lights = point_light([1.0, 1.0, 2.0], intensity=2.0) + point_light([-2.0, 0.0, 3.0], intensity=[0.0, 1.0, 3.0])
+    scene = make_scene(CAMERA, material(ka=1.0, kd=0.7, ks=0.3), "[ambient]\nintensity = 0.05", lights, PLANE)
+    frame = renderer.render(scene, terms=True)
+    assert set(frame.terms) == {"ambient", "light0.diffuse", "light0.specular", "light1.diffuse", "light1.specular"}
+    total = sum(frame.terms.values())
+    np.testing.assert_allclose(frame.radiance, total, rtol=1e-5)
+    assert frame.terms["light1.diffuse"][..., 0].max() == 0.0  # light 1 has no red
+    single = make_scene(CAMERA, material(ka=1.0, kd=0.7, ks=0.3), point_light([1.0, 1.0, 2.0], intensity=2.0), PLANE)
+    alone = renderer.render(single)
+    np.testing.assert_allclose(alone.radiance, frame.terms["light0.diffuse"] + frame.terms["light0.specular"], rtol=1e-5)
+
+
+def test_blue_surface_reflects_only_blue(make_scene):
+    scene = make_scene(CAMERA, material(ka=[0.0, 0.0, 0.3], kd=[0.0, 0.0, 0.8], ks=0.0), "[ambient]\nintensity = 0.5",
+                       point_light([0.0, 0.0, 2.0], intensity=4.0), PLANE)
+    frame = renderer.render(scene)
+    assert (frame.radiance[..., :2] == 0.0).all()
+    assert (frame.radiance[..., 2] > 0.15).all()
+
+
+def test_switched_off_effects_do_not_run(make_scene):
+    base = (CAMERA, material(kd=0.5, ks=0.5), point_light([0.5, 0.5, 1.5], attenuation=[0, 0, 1]), PLANE)
+    with_all = renderer.render(make_scene(*base))
+    assert {"diffuse", "specular", "attenuation"} <= set(with_all.effects["simulated"])
+    off = renderer.render(make_scene(*base, "[effects]\nspecular = false\nattenuation = false"))
+    assert "specular" not in off.effects["simulated"]
+    assert off.effects["skipped"]["specular"] == "switched off in [effects]"
+    # the same picture as a scene without specular and with f(d) = 1
+    plain = renderer.render(make_scene(CAMERA, material(kd=0.5), point_light([0.5, 0.5, 1.5], attenuation=[1, 0, 0]), PLANE))
+    np.testing.assert_array_equal(off.radiance, plain.radiance)
+    assert not np.array_equal(off.radiance, with_all.radiance)
+
+
+def test_depth_buffer_frames_say_what_they_did_not_simulate(make_scene):
+    glass = material(kd=0.5, extra="kt = 0.5")
+    light = """
+    [[lights]]
+    type = "point"
+    position = [0.0, 0.0, 3.0]
+    """
+    frame = renderer.render(make_scene(CAMERA, glass, light, PLANE, PLANE.replace('"plane"', '"second"')))
+    skipped = frame.effects["skipped"]
+    assert "transparency" in skipped and "opaque" in skipped["transparency"]
+    assert "shadows" in skipped
+    assert "transparency" not in frame.effects["simulated"]
