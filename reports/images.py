@@ -40,6 +40,10 @@ def write_exr(path, radiance: np.ndarray) -> Path:
     import OpenEXR
 
     pixels = np.ascontiguousarray(radiance, dtype=np.float32)
+    if pixels.ndim != 3 or pixels.shape[2] != 3:
+        raise ValueError(f"{path}: radiance must be (H, W, 3), got {pixels.shape}")
+    if not np.isfinite(pixels).all():
+        raise ValueError(f"{path}: radiance holds NaN or Inf; refusing to write it")
 
     def write(tmp):
         header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
