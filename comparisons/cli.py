@@ -84,38 +84,36 @@ def render(
 def _print_summary(scene, frame, written) -> None:
     cam = scene.camera
     c, t = frame.counters, frame.timings
-    console.print(f"[bold]{scene.name}[/bold]: {scene.description}")
-    console.print(
-        f"{cam.width} x {cam.height} {cam.projection}, method {frame.source['method']}, "
-        f"shading {frame.source['settings']['shading']}, specular {frame.source['settings']['specular']}, "
-        f"depth {frame.source['settings']['depth']}"
+    settings = frame.source["settings"]
+    say = lambda text: console.print(text, soft_wrap=True)  # noqa: E731 - one screen, no wrapping tables
+    say(f"[bold]{scene.name}[/bold]: {scene.description}")
+    say(
+        f"image: {cam.width} x {cam.height} {cam.projection}; method {frame.source['method']}, "
+        f"shading {settings['shading']}, specular {settings['specular']}, depth {settings['depth']}"
     )
-    counts = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
-    for name in ("triangles", "culled", "clipped", "clipped_away", "degenerate", "raster_triangles",
-                 "fragments", "depth_writes", "pixels_covered"):
-        counts.add_column(name.replace("_", " "), justify="right")
-    counts.add_row(*(f"{c.get(name, 0):,}" for name in (
-        "triangles", "culled", "clipped", "clipped_away", "degenerate", "raster_triangles",
-        "fragments", "depth_writes", "pixels_covered")))
-    console.print(counts)
-    times = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    say(
+        f"triangles: {c['triangles']:,} in, {c['culled']:,} culled (back faces), {c['clipped']:,} clipped, "
+        f"{c['clipped_away']:,} clipped away, {c['degenerate']:,} degenerate, {c['raster_triangles']:,} rasterised"
+    )
+    say(
+        f"samples: {c['fragments']:,} fragments, {c['depth_writes']:,} depth writes, "
+        f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
+    )
     stages = [k for k in t if k not in ("total", "warmup")]
-    for name in stages + ["total"]:
-        times.add_column(f"{name} ms", justify="right")
-    times.add_row(*(f"{t[name] * 1e3:.2f}" for name in stages + ["total"]))
-    console.print(times)
+    say("time: " + ", ".join(f"{name} {t[name] * 1e3:.2f} ms" for name in stages) + f"; total {t['total'] * 1e3:.2f} ms")
     if "warmup" in t:
-        console.print(f"warm-up (kernel compilation or cache load, not in total): {t['warmup'] * 1e3:.0f} ms")
+        say(f"warm-up (kernel compilation or cache load, not in the total): {t['warmup'] * 1e3:.0f} ms")
     visibility = t.get("visibility", 0.0)
     if visibility > 0:
-        console.print(
-            f"visibility: {c['triangles'] / visibility:,.0f} triangles/s, {c['fragments'] / visibility:,.0f} fragments/s"
+        say(
+            f"depth buffer: {c['triangles'] / visibility:,.0f} triangles/s, "
+            f"{c['fragments'] / visibility:,.0f} fragments/s"
         )
-    console.print(f"simulated: {', '.join(frame.effects['simulated']) or 'nothing'}")
+    say(f"simulated: {', '.join(frame.effects['simulated']) or 'nothing'}")
     for effect, reason in frame.effects["skipped"].items():
-        console.print(f"skipped {effect}: {reason}")
-    for kind, path in written.items():
-        console.print(f"wrote {path}")
+        say(f"skipped {effect}: {reason}")
+    for path in written.values():
+        say(f"wrote {path}")
 
 
 @app.command("scenes")

@@ -22,8 +22,8 @@ def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
     assert code == EXIT_OK
     printed = capsys.readouterr().out
     scene = scenes.load(path)
-    for expected in (scene.name, f"{scene.camera.width} x {scene.camera.height}", "triangles", "culled",
-                     "fragments", "visibility ms", "total ms", "triangles/s"):
+    for expected in (scene.name, f"{scene.camera.width} x {scene.camera.height}", f"{scene.triangle_count:,} in",
+                     "culled", "fragments", "visibility", "total", "triangles/s", "warm-up"):
         assert expected in printed, expected
     written = sorted(p.name for p in (tmp_path / "out").iterdir())
     stem = written[0].split(".")[0]

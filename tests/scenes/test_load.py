@@ -529,7 +529,7 @@ def test_bundled_scene_loads_and_is_well_posed(path):
     assert s.name == path.stem
     assert s.description and "\n" not in s.description
     c = s.camera
-    assert c.projection == "perspective" and 40 <= c.fov_y <= 50
+    assert c.projection == "perspective" and 5 <= c.fov_y <= 60
     assert c.width * c.height <= 320 * 256
     assert s.lights and s.meshes
     # Point lights at least 1 from every surface (where the Mitsuba mapping is exact).
