@@ -47,7 +47,9 @@ def pack_materials(materials) -> np.ndarray:
     return table
 
 
-@njit(cache=True, error_model="numpy")
+# inline: a call that passes arrays costs Numba reference counting per argument, more
+# than the whole model costs for a pixel with no light
+@njit(cache=True, error_model="numpy", inline="always")
 def illuminate(
     px, py, pz,  # the surface point
     nx, ny, nz,  # unit shading normal, after any two-sided flip

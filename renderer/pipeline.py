@@ -60,7 +60,7 @@ def triangle_soup(scene, view: View) -> TriangleSoup:
         n = len(mesh.triangles)
         verts.append(mesh.vertices)
         normals.append(mesh.normals if mesh.normals is not None else np.zeros_like(mesh.vertices))
-        tris.append(mesh.triangles.astype(np.int64) + vertex_offset)
+        tris.append(mesh.triangles + vertex_offset if vertex_offset else mesh.triangles)
         vertex_offset += len(mesh.vertices)
         has_n.append(np.full(n, mesh.normals is not None))
         mats.append(np.full(n, mesh.material_index, dtype=np.int64))
@@ -71,7 +71,11 @@ def triangle_soup(scene, view: View) -> TriangleSoup:
         cull.append(np.full(n, bool(mesh.closed and material.opaque)))
 
     def cat(parts, shape, dtype):
-        return np.ascontiguousarray(np.concatenate(parts), dtype=dtype) if parts else np.zeros(shape, dtype)
+        if not parts:
+            return np.zeros(shape, dtype)
+        # one mesh (the common case of a big model): no copy
+        joined = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        return np.ascontiguousarray(joined, dtype=dtype)
 
     vertices = cat(verts, (0, 3), np.float64) - view.eye
     triangles = cat(tris, (0, 3), np.int64)
