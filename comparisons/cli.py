@@ -59,7 +59,9 @@ def _load(scene: str):
 def render(
     scene: str = typer.Argument(..., help="A scene file (.toml), or the name of a bundled scene."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (default: out/<scene name>)."),
-    method: Optional[str] = typer.Option(None, "--method", help="zbuffer (default: the scene's [render].method)."),
+    method: Optional[str] = typer.Option(
+        None, "--method", help="zbuffer | scanline (default: the scene's [render].method)."
+    ),
     shading: Optional[str] = typer.Option(None, "--shading", help="flat | faceted | gouraud | phong."),
     specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
     depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
@@ -95,20 +97,24 @@ def _print_summary(scene, frame, written) -> None:
         f"triangles: {c['triangles']:,} in, {c['culled']:,} culled (back faces), {c['clipped']:,} clipped, "
         f"{c['clipped_away']:,} clipped away, {c['degenerate']:,} degenerate, {c['raster_triangles']:,} rasterised"
     )
-    say(
-        f"samples: {c['fragments']:,} fragments, {c['depth_writes']:,} depth writes, "
-        f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
-    )
+    covered = f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
+    if "fragments" in c:
+        say(f"depth buffer: {c['fragments']:,} fragments, {c['depth_writes']:,} depth writes, {covered}")
+    if "spans" in c:
+        say(
+            f"scan lines: {c['spans']:,} spans, {c['pixels_without_depth']:,} pixels filled without a depth "
+            f"calculation, {c['depth_calculations']:,} depth calculations, {c['span_splits']:,} span splits, {covered}"
+        )
     stages = [k for k in t if k not in ("total", "warmup")]
     say("time: " + ", ".join(f"{name} {t[name] * 1e3:.2f} ms" for name in stages) + f"; total {t['total'] * 1e3:.2f} ms")
     if "warmup" in t:
         say(f"warm-up (kernel compilation or cache load, not in the total): {t['warmup'] * 1e3:.0f} ms")
     visibility = t.get("visibility", 0.0)
     if visibility > 0:
-        say(
-            f"depth buffer: {c['triangles'] / visibility:,.0f} triangles/s, "
-            f"{c['fragments'] / visibility:,.0f} fragments/s"
-        )
+        rate = f"visibility: {c['triangles'] / visibility:,.0f} triangles/s"
+        if "fragments" in c:
+            rate += f", {c['fragments'] / visibility:,.0f} fragments/s"
+        say(rate)
     say(f"simulated: {', '.join(frame.effects['simulated']) or 'nothing'}")
     for effect, reason in frame.effects["skipped"].items():
         say(f"skipped {effect}: {reason}")

@@ -16,7 +16,7 @@ import time
 
 from scenes.frame import Frame
 
-from .pipeline import METHODS, render_zbuffer, resolve_settings
+from .pipeline import METHODS, render_frame, resolve_settings
 from .shading import SHADING_MODES
 from .zbuffer import DEPTH_MODES
 
@@ -41,7 +41,7 @@ def render(scene, method: str | None = None, *, terms: bool = False, **settings)
     if resolved.method not in METHODS:
         raise NotImplementedError(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
     warmup = warm_up()
-    frame = render_zbuffer(scene, resolved, with_terms=terms)
+    frame = render_frame(scene, resolved, with_terms=terms)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
@@ -57,7 +57,8 @@ def warm_up() -> float | None:
 
     start = time.perf_counter_ns()
     scene = tiny_scene()
-    for shading in ("flat", "faceted", "gouraud", "phong"):
-        for with_terms in (False, True):
-            render_zbuffer(scene, resolve_settings(scene, shading=shading), with_terms=with_terms)
+    for method in METHODS:
+        for shading in ("flat", "faceted", "gouraud", "phong"):
+            for with_terms in (False, True):
+                render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=with_terms)
     return (time.perf_counter_ns() - start) * 1e-9

@@ -19,19 +19,24 @@ import numpy as np
 
 from scenes.frame import Frame
 
-from . import geometry, zbuffer
+from . import geometry, scanline, zbuffer
 from .camera import View, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .shading import FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, vertex_channels
 
-METHODS = ("zbuffer",)
+METHODS = ("zbuffer", "scanline")
 _NOT_SIMULATED = {
     "zbuffer": {
         "transparency": "the depth buffer treats every surface as opaque",
         "antialiasing": "the depth buffer takes one sample per pixel centre",
         "shadows": "this renderer has no shadow pass yet",
-    }
+    },
+    "scanline": {
+        "transparency": "the scan-line method treats every surface as opaque",
+        "antialiasing": "the scan-line method takes one sample per pixel centre",
+        "shadows": "this renderer has no shadow pass yet",
+    },
 }
 
 
@@ -123,13 +128,14 @@ class _Clock:
         self._last = now
 
 
-def render_zbuffer(scene, settings, with_terms: bool = False) -> Frame:
+def render_frame(scene, settings, with_terms: bool = False) -> Frame:
+    """One frame by the visible-surface method `settings.method`."""
     clock = _Clock()
     view = view_of(scene.camera)
     soup = triangle_soup(scene, view)
     materials = pack_materials(scene.material_list)
     lights = pack_lights(scene.lights, view.eye)
-    effects = frame_effects(scene, "zbuffer")
+    effects = frame_effects(scene, settings.method)
     simulated = set(effects["simulated"])
     clock.lap("setup")
 
@@ -140,10 +146,20 @@ def render_zbuffer(scene, settings, with_terms: bool = False) -> Frame:
     screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
     clock.lap("geometry")
 
-    _, winner, fragments, writes, degenerate = zbuffer.depth_buffer(
-        screen, q, view.width, view.height, view.perspective, view.near, view.far,
-        zbuffer.DEPTH_MODES[settings.depth],
-    )
+    mode = zbuffer.DEPTH_MODES[settings.depth]
+    if settings.method == "scanline":
+        winner, spans, coherent, depth_calculations, splits, degenerate = scanline.scan_lines(
+            screen, q, view.width, view.height, view.perspective, view.near, view.far, mode,
+        )
+        visibility_counters = dict(
+            spans=int(spans), pixels_without_depth=int(coherent), depth_calculations=int(depth_calculations),
+            span_splits=int(splits),
+        )
+    else:
+        _, winner, fragments, writes, degenerate = zbuffer.depth_buffer(
+            screen, q, view.width, view.height, view.perspective, view.near, view.far, mode,
+        )
+        visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes))
     clock.lap("visibility")
 
     frame = shade(
@@ -157,8 +173,7 @@ def render_zbuffer(scene, settings, with_terms: bool = False) -> Frame:
         clipped_away=int(clipped_away),
         raster_triangles=int(len(source)),
         degenerate=int(degenerate),
-        fragments=int(fragments),
-        depth_writes=int(writes),
+        **visibility_counters,
     )
     frame.effects = effects
     return frame

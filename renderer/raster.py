@@ -131,3 +131,51 @@ def coverage_count(screen, width, height):
                 ):
                     count[j, i] += 1
     return count
+
+
+@njit(cache=True, inline="always")
+def _edge_run(xa, ya, xb, yb, py, i_lo, i_hi):
+    """Pixels [lo, hi) of the row at height py whose centres pass the edge a -> b's test.
+
+    Exactly `covers(edge_function(...))` per pixel: the edge function is monotone along
+    a row in floating point too, so the boundary is found from the analytic crossing
+    and then confirmed or moved by evaluating the predicate itself.
+    """
+    ox, oy, dx, dy, sign = setup_edge(xa, ya, xb, yb)
+    top_left = is_top_left(xa, ya, xb, yb)
+    slope = -sign * dy  # dE/dpx
+    if slope == 0.0:
+        if covers(edge_value(ox, oy, dx, dy, sign, i_lo + 0.5, py), top_left):
+            return i_lo, i_hi + 1
+        return i_lo, i_lo
+    root = ox + dx * (py - oy) / dy  # E = 0 here, up to rounding
+    guess = int(math.floor(_clamp(root - 0.5))) + 1
+    c = min(max(guess, i_lo), i_hi + 1)
+    if slope > 0.0:  # inside to the right: find the first pixel that passes
+        while c > i_lo and covers(edge_value(ox, oy, dx, dy, sign, c - 0.5, py), top_left):
+            c -= 1
+        while c <= i_hi and not covers(edge_value(ox, oy, dx, dy, sign, c + 0.5, py), top_left):
+            c += 1
+        return c, i_hi + 1
+    # inside to the left: find the first pixel that fails
+    while c > i_lo and not covers(edge_value(ox, oy, dx, dy, sign, c - 0.5, py), top_left):
+        c -= 1
+    while c <= i_hi and covers(edge_value(ox, oy, dx, dy, sign, c + 0.5, py), top_left):
+        c += 1
+    return i_lo, c
+
+
+@njit(cache=True, inline="always")
+def row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi):
+    """Pixels [lo, hi) of a row covered by an oriented triangle (area2 > 0), within [i_lo, i_hi].
+
+    The same pixels, to the bit, as the depth buffer's per-pixel test of the three edges.
+    """
+    lo_a, hi_a = _edge_run(xb, yb, xc, yc, py, i_lo, i_hi)
+    lo_b, hi_b = _edge_run(xc, yc, xa, ya, py, i_lo, i_hi)
+    lo_c, hi_c = _edge_run(xa, ya, xb, yb, py, i_lo, i_hi)
+    lo = max(lo_a, max(lo_b, lo_c))
+    hi = min(hi_a, min(hi_b, hi_c))
+    if hi < lo:
+        hi = lo
+    return lo, hi

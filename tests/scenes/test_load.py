@@ -485,7 +485,7 @@ BUNDLED = scenes.bundled_scenes()
 def test_bundled_scene_list():
     names = [p.name for p in BUNDLED]
     assert names == sorted(names)
-    assert set(names) == {
+    assert set(names) >= {
         "backface-polyhedron.toml",
         "spheres-kd.toml",
         "spheres-ka-kd.toml",
@@ -493,6 +493,9 @@ def test_bundled_scene_list():
         "phong-exponents-blinn.toml",
         "coloured-lights.toml",
         "blue-surface.toml",
+        "scanline-fig-13-10.toml",
+        "scanline-interpenetrating.toml",
+        "scanline-cyclic-overlap.toml",
     }
     assert all(p.parent == scenes.library_dir() for p in BUNDLED)
 

@@ -1,0 +1,297 @@
+"""The scan-line visible-surface method.
+
+Source: the seed, "Scan line method" (an image-space method keeping depth information
+for one scan line at a time, with an edge table, a polygon table, an active edge list
+sorted by x, and a per-surface flag turned on at a surface's left edge and off at its
+right edge; depth calculations only where several flags are on, Fig. 13-10);
+W. J. Bouknight, "A procedure for generation of three-dimensional half-toned computer
+graphics presentations", CACM 1970; Watkins' scan-line algorithm (1970).
+
+The book's data structures, by name:
+
+- the **edge table**: every non-horizontal projected edge, bucketed by its first scan
+  line, with its x at that line, its inverse slope 1/m, its last scan line and the
+  surface it bounds;
+- the **polygon table**: per surface (a raster triangle, its source triangle and
+  polygon id kept) the plane A x + B y + C z + D = 0 of z = q, the affine depth of
+  screen space (1/z_eye under perspective, z_eye under orthographic projection:
+  DESIGN.md), so that along a line z = (-A x - B y - D) / C exactly;
+- the **active edge list**: the edges crossing the current scan line, sorted by
+  increasing x, x updated incrementally (x += 1/m) from line to line;
+- the **flag** per surface: on from its left edge to its right edge on this line.
+
+Agreement with the depth buffer, pixel for pixel: the active edge list only *orders*
+the crossings. Where a surface's span starts and ends on a line is decided by the
+depth buffer's own predicate (raster.row_span: the edge functions with the top-left
+rule at pixel centres, never an accumulated 1/m), and depths use the same key
+(zbuffer.depth_key) and the same tie rule (the surface drawn first wins).
+
+Between consecutive crossings the set of surfaces whose flags are on is constant.
+One surface on: its span is filled with no depth calculation. Several: their depths are
+compared at the span's start; because z is affine along the line, the pixel where
+another surface's depth line crosses below the winner's is computed, and the span is
+split there (interpenetrating polygons come out right without pre-splitting the scene).
+With a quantised depth buffer (float32, fixed24, reversed32) keys are not affine, so
+those spans compare depths per pixel instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .raster import oriented, pixel_bounds, row_span
+from .zbuffer import DEPTH_FLOAT64, depth_key
+
+ENTER, LEAVE = 1, 0
+
+# Two surfaces whose eye depths at a pixel differ by less than this (relative) are a
+# tie: both methods resolve ties to the surface drawn first, but they compute depth by
+# different roundings (plane equation here, edge-function weights in the depth
+# buffer), so at a tie they may pick different surfaces. Comparisons count such pixels
+# as ties, not as disagreements. Only coplanar (or touching) surfaces produce them.
+TIE_TOLERANCE = 1e-9
+
+
+@njit(cache=True, error_model="numpy")
+def polygon_table(screen, q, width, height):
+    """Per raster triangle: plane (A, B, C, D) of z = q in screen space, and its pixel bounds.
+
+    Returns (plane (R, 4), bounds (R, 4) i_lo, i_hi, j_lo, j_hi; empty where i_lo > i_hi
+    or j_lo > j_hi), oriented screen vertices (R, 3, 2) with positive area (b and c
+    swapped where needed, as the depth buffer does), and the count of degenerate ones.
+    """
+    count = screen.shape[0]
+    plane = np.zeros((count, 4))
+    bounds = np.empty((count, 4), dtype=np.int64)
+    vertices = np.empty((count, 3, 2))
+    degenerate = 0
+    for r in range(count):
+        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
+        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
+        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
+        qa, qb, qc = q[r, 0], q[r, 1], q[r, 2]
+        area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+        if not area2 > 0.0:
+            degenerate += 1
+            bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = 0, -1, 0, -1
+            continue
+        if swapped:
+            xb, yb, xc, yc = xc, yc, xb, yb
+            qb, qc = qc, qb
+        vertices[r, 0, 0], vertices[r, 0, 1] = xa, ya
+        vertices[r, 1, 0], vertices[r, 1, 1] = xb, yb
+        vertices[r, 2, 0], vertices[r, 2, 1] = xc, yc
+        # (A, B, C) = (P1 - P0) x (P2 - P0) with P = (x, y, q); C = -area2 != 0
+        ux, uy, uq = xb - xa, yb - ya, qb - qa
+        vx, vy, vq = xc - xa, yc - ya, qc - qa
+        a = uy * vq - uq * vy
+        b = uq * vx - ux * vq
+        c = ux * vy - uy * vx
+        plane[r, 0], plane[r, 1], plane[r, 2] = a, b, c
+        plane[r, 3] = -(a * xa + b * ya + c * qa)
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+        bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = i_lo, i_hi, j_lo, j_hi
+    return plane, bounds, vertices, degenerate
+
+
+@njit(cache=True, error_model="numpy")
+def edge_table(vertices, bounds, height):
+    """Every non-horizontal edge that crosses a scan line, bucketed by its first scan line.
+
+    Returns (bucket_start (H + 1,), and per edge in bucket order: x at its first line,
+    inverse slope dx/dy, first line, last line, surface).
+    """
+    count = vertices.shape[0]
+    x_first = np.empty(3 * count)
+    inverse_slope = np.empty(3 * count)
+    first = np.empty(3 * count, dtype=np.int64)
+    last = np.empty(3 * count, dtype=np.int64)
+    surface = np.empty(3 * count, dtype=np.int64)
+    n = 0
+    for r in range(count):
+        j_lo, j_hi = bounds[r, 2], bounds[r, 3]
+        if bounds[r, 0] > bounds[r, 1] or j_lo > j_hi:
+            continue
+        for k in range(3):
+            xa, ya = vertices[r, k, 0], vertices[r, k, 1]
+            xb, yb = vertices[r, (k + 1) % 3, 0], vertices[r, (k + 1) % 3, 1]
+            if ya == yb:
+                continue  # horizontal: never crossed by a scan line
+            if ya > yb:
+                xa, ya, xb, yb = xb, yb, xa, ya
+            line_first = max(j_lo, int(math.ceil(min(max(ya - 0.5, -1e9), 1e9))))
+            line_last = min(j_hi, int(math.floor(min(max(yb - 0.5, -1e9), 1e9))))
+            if line_first > line_last:
+                continue
+            slope = (xb - xa) / (yb - ya)
+            x_first[n] = xa + slope * (line_first + 0.5 - ya)
+            inverse_slope[n] = slope
+            first[n] = line_first
+            last[n] = line_last
+            surface[n] = r
+            n += 1
+    # bucket by first scan line (a counting sort keeps each bucket in surface order)
+    bucket_start = np.zeros(height + 1, dtype=np.int64)
+    for e in range(n):
+        bucket_start[first[e] + 1] += 1
+    for j in range(height):
+        bucket_start[j + 1] += bucket_start[j]
+    fill = bucket_start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for e in range(n):
+        order[fill[first[e]]] = e
+        fill[first[e]] += 1
+    return bucket_start, x_first[order], inverse_slope[order], first[order], last[order], surface[order]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _depth_at(plane, s, px, py, perspective, near, far, mode):
+    """The depth-buffer key of surface s at (px, py): z = (-A x - B y - D) / C, then the key."""
+    z = (-plane[s, 0] * px - plane[s, 1] * py - plane[s, 3]) / plane[s, 2]
+    return depth_key(z, perspective, near, far, mode)
+
+
+@njit(cache=True, error_model="numpy")
+def scan_lines(screen, q, width, height, perspective, near, far, mode):
+    """The scan-line method over every raster triangle.
+
+    Returns (winner (H, W) raster index or -1, counters: spans, pixels filled without
+    a depth calculation, depth calculations, span splits, degenerate triangles).
+    """
+    plane, bounds, vertices, degenerate = polygon_table(screen, q, width, height)
+    bucket_start, et_x, et_inverse_slope, et_first, et_last, et_surface = edge_table(vertices, bounds, height)
+    winner = np.full((height, width), -1, dtype=np.int64)
+    n_surfaces = screen.shape[0]
+    flag = np.zeros(n_surfaces, dtype=np.bool_)
+    seen_on_line = np.full(n_surfaces, -1, dtype=np.int64)
+    n_edges = et_x.shape[0]
+    active_edges = np.empty(n_edges, dtype=np.int64)  # the active edge list, by x
+    x = et_x.copy()  # each edge's x at the current line, kept incrementally
+    n_active = 0
+    event_at = np.empty(2 * n_surfaces, dtype=np.int64)
+    event_kind = np.empty(2 * n_surfaces, dtype=np.int64)
+    event_surface = np.empty(2 * n_surfaces, dtype=np.int64)
+    on = np.empty(n_surfaces, dtype=np.int64)  # the surfaces whose flag is on
+    keys_on = np.empty(n_surfaces)
+    # d(key)/d(q), signed so that a positive gap closing rate means "comes nearer":
+    # perspective keys fall as q = 1/z_eye grows, orthographic keys grow with q = z_eye
+    key_per_q = far * near / (far - near) if perspective else -1.0 / (far - near)
+    spans = 0
+    coherent_pixels = 0
+    depth_calculations = 0
+    splits = 0
+    for j in range(height):
+        py = j + 0.5
+        # update the active edge list: drop finished edges, step the rest, add new ones
+        kept = 0
+        for k in range(n_active):
+            e = active_edges[k]
+            if et_last[e] >= j:
+                x[e] += et_inverse_slope[e]
+                active_edges[kept] = e
+                kept += 1
+        n_active = kept
+        for e in range(bucket_start[j], bucket_start[j + 1]):
+            active_edges[n_active] = e
+            n_active += 1
+        # insertion sort by x: nearly sorted from the last line, so nearly linear
+        for k in range(1, n_active):
+            e = active_edges[k]
+            m = k - 1
+            while m >= 0 and x[active_edges[m]] > x[e]:
+                active_edges[m + 1] = active_edges[m]
+                m -= 1
+            active_edges[m + 1] = e
+        # walk the crossings left to right: a surface's flag turns on at its left edge
+        # and off at its right edge, at the pixels the exact predicate gives
+        n_events = 0
+        for k in range(n_active):
+            s = et_surface[active_edges[k]]
+            if seen_on_line[s] == j:
+                continue
+            seen_on_line[s] = j
+            lo, hi = row_span(
+                vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
+                vertices[s, 2, 0], vertices[s, 2, 1], py, bounds[s, 0], bounds[s, 1],
+            )
+            if lo >= hi:
+                continue
+            event_at[n_events], event_kind[n_events], event_surface[n_events] = lo, ENTER, s
+            event_at[n_events + 1], event_kind[n_events + 1], event_surface[n_events + 1] = hi, LEAVE, s
+            n_events += 2
+        for k in range(1, n_events):  # order the events by pixel (ties: any order)
+            at, kind, s = event_at[k], event_kind[k], event_surface[k]
+            m = k - 1
+            while m >= 0 and event_at[m] > at:
+                event_at[m + 1], event_kind[m + 1], event_surface[m + 1] = event_at[m], event_kind[m], event_surface[m]
+                m -= 1
+            event_at[m + 1], event_kind[m + 1], event_surface[m + 1] = at, kind, s
+        n_on = 0
+        k = 0
+        while k < n_events:
+            start = event_at[k]
+            while k < n_events and event_at[k] == start:
+                s = event_surface[k]
+                if event_kind[k] == ENTER:
+                    flag[s] = True
+                    on[n_on] = s
+                    n_on += 1
+                else:
+                    flag[s] = False
+                    for m in range(n_on):
+                        if on[m] == s:
+                            on[m] = on[n_on - 1]
+                            break
+                    n_on -= 1
+                k += 1
+            if n_on == 0 or k >= n_events:
+                continue
+            end = event_at[k]
+            spans += 1
+            if n_on == 1:
+                s = on[0]
+                for i in range(start, end):
+                    winner[j, i] = s
+                coherent_pixels += end - start
+                continue
+            i = start
+            previous = -1
+            while i < end:
+                px = i + 0.5
+                best = -1
+                best_key = np.inf
+                for m in range(n_on):
+                    s = on[m]
+                    keys_on[m] = _depth_at(plane, s, px, py, perspective, near, far, mode)
+                    depth_calculations += 1
+                    if keys_on[m] < best_key or (keys_on[m] == best_key and s < best):
+                        best, best_key = s, keys_on[m]
+                if previous >= 0 and best != previous:
+                    splits += 1
+                previous = best
+                if mode != DEPTH_FLOAT64:
+                    winner[j, i] = best
+                    i += 1
+                    continue
+                # the depth lines are straight: find the first pixel where another
+                # surface may come nearer than the winner, and split the span there
+                split = end
+                best_slope = -plane[best, 0] / plane[best, 2]  # dq/dx of the winner
+                for m in range(n_on):
+                    s = on[m]
+                    if s == best:
+                        continue
+                    gap = keys_on[m] - best_key  # >= 0 here
+                    rate = (-plane[s, 0] / plane[s, 2] - best_slope) * key_per_q  # how fast the gap closes
+                    if rate <= 0.0:
+                        continue
+                    # one pixel early at worst: the evaluation there decides
+                    crossing = i + int(math.floor(min(gap / rate, 1e9)))
+                    split = min(split, max(crossing, i + 1))
+                for p in range(i, split):
+                    winner[j, p] = best
+                i = split
+    return winner, spans, coherent_pixels, depth_calculations, splits, degenerate
