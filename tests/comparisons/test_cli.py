@@ -40,6 +40,14 @@ def test_render_by_bundled_name_with_method_and_shading(tmp_path, capsys):
     assert "shading gouraud" in capsys.readouterr().out
 
 
+def test_render_with_the_scanline_method_prints_its_coherence(tmp_path, capsys):
+    code = main(["render", "scanline-fig-13-10", "-o", str(tmp_path), "--method", "scanline"])
+    assert code == EXIT_OK
+    printed = capsys.readouterr().out
+    assert "method scanline" in printed
+    assert "pixels filled without a depth calculation" in printed and "span splits" in printed
+
+
 BAD = [
     ('name = "x"\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nfov = 45\n', "camera.fov"),
     ('name = "x"\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\nnear = 0\n', "camera.near"),
