@@ -68,6 +68,7 @@ def render(
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""
     import renderer
+    from renderer.abuffer import FragmentMemoryError
     from reports.images import slug, write_frame_images
 
     loaded = _load(scene)
@@ -78,6 +79,8 @@ def render(
         _bad_input(f"{loaded.path}: render: {err}")
     except NotImplementedError as err:
         _bad_input(f"{loaded.path}: render.method: {err}")
+    except FragmentMemoryError as err:
+        _bad_input(f"{loaded.path}: render.fragment_memory: {err}")
     out_dir = out if out is not None else Path("out") / slug(loaded.name)
     written = write_frame_images(frame, out_dir, slug(loaded.name))
     _print_summary(loaded, frame, written)
@@ -100,6 +103,12 @@ def _print_summary(scene, frame, written) -> None:
     covered = f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
     if "fragments" in c:
         say(f"depth buffer: {c['fragments']:,} fragments, {c['depth_writes']:,} depth writes, {covered}")
+    if "fragments_stored" in c:
+        say(
+            f"A-buffer: {c['samples']} samples per pixel, shading per {frame.source['settings']['shading_rate']}; "
+            f"{c['fragments_stored']:,} fragments stored, {c['fragments_discarded']:,} discarded behind opaque "
+            f"coverage, longest list {c['longest_list']}, {c['bytes_used'] / 2**20:.1f} MiB; {covered}"
+        )
     if "spans" in c:
         say(
             f"scan lines: {c['spans']:,} spans, {c['pixels_without_depth']:,} pixels filled without a depth "

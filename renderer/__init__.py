@@ -59,6 +59,9 @@ def warm_up() -> float | None:
     scene = tiny_scene()
     for method in METHODS:
         for shading in ("flat", "faceted", "gouraud", "phong"):
-            for with_terms in (False, True):
+            for with_terms in (False, True) if method != "abuffer" else (False,):
                 render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=with_terms)
+    for samples in (1, 16):
+        for rate in ("fragment", "sample"):
+            render_frame(scene, resolve_settings(scene, method="abuffer", samples=samples, shading_rate=rate))
     return (time.perf_counter_ns() - start) * 1e-9

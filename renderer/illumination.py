@@ -32,7 +32,8 @@ KS = 6  # 3 columns
 SHININESS = 9
 FRESNEL = 10  # f0 of Schlick's W(theta); -1: constant ks
 TWO_SIDED = 11  # 1.0 or 0.0
-MATERIAL_COLUMNS = 12
+KT = 12  # 3 columns: transparency, RGB
+MATERIAL_COLUMNS = 15
 
 
 def pack_materials(materials) -> np.ndarray:
@@ -44,6 +45,7 @@ def pack_materials(materials) -> np.ndarray:
         table[k, SHININESS] = m.shininess
         table[k, FRESNEL] = -1.0 if m.fresnel is None else m.fresnel
         table[k, TWO_SIDED] = 1.0 if m.two_sided else 0.0
+        table[k, KT : KT + 3] = m.kt
     return table
 
 

@@ -25,7 +25,7 @@ from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .shading import FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, vertex_channels
 
-METHODS = ("zbuffer", "scanline")
+METHODS = ("zbuffer", "scanline", "abuffer")
 _NOT_SIMULATED = {
     "zbuffer": {
         "transparency": "the depth buffer treats every surface as opaque",
@@ -35,6 +35,9 @@ _NOT_SIMULATED = {
     "scanline": {
         "transparency": "the scan-line method treats every surface as opaque",
         "antialiasing": "the scan-line method takes one sample per pixel centre",
+        "shadows": "this renderer has no shadow pass yet",
+    },
+    "abuffer": {
         "shadows": "this renderer has no shadow pass yet",
     },
 }
@@ -99,12 +102,22 @@ def triangle_soup(scene, view: View) -> TriangleSoup:
     )
 
 
-def frame_effects(scene, method: str) -> dict:
+def frame_effects(scene, method: str, samples: int = 1) -> dict:
     """What this method simulates of what the scene calls for, and why the rest is skipped."""
     effects = scene.effects()
     skipped = {e: r for e, r in effects.absent.items() if r == "switched off in [effects]"}
     not_called_for = {e: r for e, r in effects.absent.items() if e not in skipped}
     simulated = set(effects.enabled)
+    if method == "abuffer":
+        # the A-buffer's own mask decides: more than one subsample antialiases
+        switched_off = not scene.effect_switches.antialiasing
+        if samples > 1 and not switched_off:
+            simulated.add("antialiasing")
+            not_called_for.pop("antialiasing", None)
+        elif samples == 1 and not switched_off:
+            simulated.discard("antialiasing")
+            skipped["antialiasing"] = "a 1-sample mask takes only the pixel centre"
+            not_called_for.pop("antialiasing", None)
     for effect, reason in _NOT_SIMULATED[method].items():
         if effect in simulated:
             simulated.discard(effect)
@@ -128,28 +141,59 @@ class _Clock:
         self._last = now
 
 
-def render_frame(scene, settings, with_terms: bool = False) -> Frame:
-    """One frame by the visible-surface method `settings.method`."""
-    clock = _Clock()
+@dataclass
+class Prepared:
+    """A scene after set-up and the geometry stage: what every visibility method starts from."""
+
+    view: View
+    soup: TriangleSoup
+    materials: np.ndarray
+    lights: np.ndarray
+    effects: dict
+    simulated: set
+    screen: np.ndarray  # raster triangles: (R, 3, 2)
+    q: np.ndarray  # (R, 3) affine depth
+    source: np.ndarray  # (R,) source triangle
+    clip_slot: np.ndarray
+    clip_weights: np.ndarray
+    back: np.ndarray  # (T,) seen from its back
+    counters: dict
+
+
+def prepare(scene, settings, clock) -> Prepared:
     view = view_of(scene.camera)
     soup = triangle_soup(scene, view)
     materials = pack_materials(scene.material_list)
     lights = pack_lights(scene.lights, view.eye)
-    effects = frame_effects(scene, settings.method)
-    simulated = set(effects["simulated"])
+    effects = frame_effects(scene, settings.method, settings.resolved_samples)
     clock.lap("setup")
-
     raster = geometry.geometry_stage(
         soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
         view.width, view.height, view.near, view.far,
     )
     screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
     clock.lap("geometry")
+    counters = dict(
+        triangles=int(len(soup.triangles)), culled=int(culled), clipped=int(clipped),
+        clipped_away=int(clipped_away), raster_triangles=int(len(source)),
+    )
+    return Prepared(view, soup, materials, lights, effects, set(effects["simulated"]), screen, q, source,
+                    clip_slot, clip_weights, v_dot_n > 0.0, counters)
 
+
+def render_frame(scene, settings, with_terms: bool = False) -> Frame:
+    """One frame by the visible-surface method `settings.method`."""
+    if settings.method == "abuffer":
+        from .abuffer import render_abuffer
+
+        return render_abuffer(scene, settings, with_terms)
+    clock = _Clock()
+    prep = prepare(scene, settings, clock)
+    view = prep.view
     mode = zbuffer.DEPTH_MODES[settings.depth]
     if settings.method == "scanline":
         winner, spans, coherent, depth_calculations, splits, degenerate = scanline.scan_lines(
-            screen, q, view.width, view.height, view.perspective, view.near, view.far, mode,
+            prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
         )
         visibility_counters = dict(
             spans=int(spans), pixels_without_depth=int(coherent), depth_calculations=int(depth_calculations),
@@ -157,32 +201,62 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
         )
     else:
         _, winner, fragments, writes, degenerate = zbuffer.depth_buffer(
-            screen, q, view.width, view.height, view.perspective, view.near, view.far, mode,
+            prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
         )
         visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes))
     clock.lap("visibility")
 
-    frame = shade(
-        scene, settings, view, soup, materials, lights, simulated, v_dot_n > 0.0,
-        winner, screen, q, source, clip_slot, clip_weights, with_terms, clock,
-    )
-    frame.counters.update(
-        triangles=int(len(soup.triangles)),
-        culled=int(culled),
-        clipped=int(clipped),
-        clipped_away=int(clipped_away),
-        raster_triangles=int(len(source)),
-        degenerate=int(degenerate),
-        **visibility_counters,
-    )
-    frame.effects = effects
-    return frame
-
-
-def shade(scene, settings, view, soup, materials, lights, simulated, back,
-          winner, screen, q, source, clip_slot, clip_weights, with_terms, clock) -> Frame:
-    """Deferred shading of the visible surfaces and assembly of the Frame."""
+    visible = geometry.visible_sources(winner, prep.source, len(prep.soup.triangles))
+    surfaces = surface_data(scene, settings, prep, visible, with_terms, clock)
     height, width = winner.shape
+    radiance = np.empty((height, width, 3), dtype=np.float32)
+    depth = np.empty((height, width))
+    normal_image = np.zeros((height, width, 3), dtype=np.float32)
+    ids = np.empty((height, width), dtype=np.int64)
+    alpha = np.empty((height, width), dtype=np.float32)
+    terms_image = np.zeros((term_count(scene) if with_terms else 0, height, width, 3), dtype=np.float32)
+    background = np.asarray(settings.background, dtype=np.float64)
+    shaded = shade_pixels(
+        winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image, ids, alpha, terms_image,
+    )
+    clock.lap("shading")
+    return assemble(
+        scene, settings, prep, clock,
+        ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
+        terms=terms_image if with_terms else None,
+        counters={**prep.counters, "degenerate": int(degenerate), **visibility_counters,
+                  "pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded)},
+    )
+
+
+def term_count(scene) -> int:
+    return 1 + 2 * len(scene.lights)
+
+
+def term_names(scene) -> list[str]:
+    names = ["ambient"]
+    for k in range(len(scene.lights)):
+        names += [f"light{k}.diffuse", f"light{k}.specular"]
+    return names
+
+
+def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alpha, terms, counters) -> Frame:
+    timings = dict(clock.timings)
+    timings["total"] = sum(timings.values())
+    return Frame(
+        ids=ids, depth=depth, radiance=radiance, normal=normal, alpha=alpha,
+        terms=None if terms is None else {name: terms[k] for k, name in enumerate(term_names(scene))},
+        timings=timings, counters=counters, effects=prep.effects, source=_source(settings),
+    )
+
+
+def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, clock) -> tuple:
+    """Everything `shading.shade_sample` needs, as the one tuple the kernels pass along.
+
+    Gouraud and flat shading evaluate the model here, at the vertices or polygons of
+    the visible triangles only ("lighting" stage).
+    """
+    view, soup, materials, lights, simulated = prep.view, prep.soup, prep.materials, prep.lights, prep.simulated
     mode = SHADING_MODES[settings.shading]
     ambient = np.asarray(scene.ambient, dtype=np.float64) if "ambient" in simulated else np.zeros(3)
     flags = (
@@ -192,19 +266,15 @@ def shade(scene, settings, view, soup, materials, lights, simulated, back,
         "spotlights" in simulated,
         SPECULAR_PHONG if settings.specular == "phong" else SPECULAR_BLINN,
     )
-    n_channels = 1 + (1 + 2 * len(scene.lights) if with_terms else 0)
+    n_channels = 1 + (term_count(scene) if with_terms else 0)
     ortho_v = np.ascontiguousarray(view.rotation[2])  # toward the viewer
-    triangle_count = len(soup.triangles)
-
     vertex_ch = np.zeros((1, 3, n_channels, 3))
     polygon_ch = np.zeros((1, n_channels, 3))
-    if mode in (GOURAUD, FLAT):
-        visible_triangle = geometry.visible_sources(winner, source, triangle_count)
     if mode == GOURAUD:
-        vertex_ch = np.zeros((triangle_count, 3, n_channels, 3))
+        vertex_ch = np.zeros((len(soup.triangles), 3, n_channels, 3))
         vertex_channels(
             visible_triangle, soup.vertices, soup.triangles, soup.face_normal, soup.normals,
-            soup.has_vertex_normals, soup.material, back, view.perspective, ortho_v,
+            soup.has_vertex_normals, soup.material, prep.back, view.perspective, ortho_v,
             materials, ambient, lights, *flags, vertex_ch,
         )
     elif mode == FLAT:
@@ -222,42 +292,12 @@ def shade(scene, settings, view, soup, materials, lights, simulated, back,
         )
     if mode in (GOURAUD, FLAT):
         clock.lap("lighting")
-
-    radiance = np.empty((height, width, 3), dtype=np.float32)
-    depth = np.empty((height, width))
-    normal_image = np.zeros((height, width, 3), dtype=np.float32)
-    ids = np.empty((height, width), dtype=np.int64)
-    alpha = np.empty((height, width), dtype=np.float32)
-    terms_image = np.zeros((n_channels - 1, height, width, 3), dtype=np.float32)
-    vertex_depth = np.ascontiguousarray(-soup.view_vertices[:, 2])
-    background = np.asarray(settings.background, dtype=np.float64)
-    planes = interpolation_planes(screen, q, view.perspective)
-    shaded = shade_pixels(
-        winner, planes, source, clip_slot, clip_weights, view.perspective, ortho_v, mode,
-        soup.vertices, soup.triangles, vertex_depth, soup.face_normal, soup.normals, soup.has_vertex_normals,
-        soup.material, back, soup.polygon, soup.ids, vertex_ch, polygon_ch, materials, ambient, lights, *flags,
-        background, radiance, depth, normal_image, ids, alpha, terms_image,
-    )
-    clock.lap("shading")
-
-    terms = None
-    if with_terms:
-        names = ["ambient"]
-        for k in range(len(scene.lights)):
-            names += [f"light{k}.diffuse", f"light{k}.specular"]
-        terms = {name: terms_image[k] for k, name in enumerate(names)}
-    timings = dict(clock.timings)
-    timings["total"] = sum(timings.values())
-    return Frame(
-        ids=ids,
-        depth=depth,
-        radiance=radiance,
-        normal=normal_image,
-        alpha=alpha,
-        terms=terms,
-        timings=timings,
-        counters={"pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded)},
-        source=_source(settings),
+    return (
+        interpolation_planes(prep.screen, prep.q, view.perspective), prep.source, prep.clip_slot, prep.clip_weights,
+        view.perspective, ortho_v, mode,
+        soup.vertices, soup.triangles, np.ascontiguousarray(-soup.view_vertices[:, 2]), soup.face_normal,
+        soup.normals, soup.has_vertex_normals, soup.material, prep.back, soup.polygon, vertex_ch, polygon_ch,
+        materials, ambient, lights, np.ones(len(lights)), *flags,
     )
 
 

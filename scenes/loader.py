@@ -221,6 +221,7 @@ def _build(spec: schema.SceneSpec, base_dir: Path, file: str | None, text: str) 
         shading_rate=r.shading_rate,
         depth=r.depth,
         background=_array(r.background),
+        fragment_memory=None if r.fragment_memory is None else float(r.fragment_memory),
     )
     shadows = _shadow_settings(spec.shadows)
     materials = {

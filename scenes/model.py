@@ -56,6 +56,7 @@ class RenderSettings:
     shading_rate: Literal["fragment", "sample"] = "fragment"
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fragment_memory: float | None = None  # A-buffer fragment storage limit, GiB; None: 4 GiB
 
     @property
     def resolved_samples(self) -> int:

@@ -181,6 +181,7 @@ class RenderSpec(Spec):
     shading_rate: Literal["fragment", "sample"] = "fragment"
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
     background: Colour = (0.0, 0.0, 0.0)
+    fragment_memory: Annotated[float, Field(gt=0)] | None = None  # GiB the A-buffer's fragments may use
 
 
 class EffectsSpec(Spec):

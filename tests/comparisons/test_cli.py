@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
-    path = scenes.bundled_scenes()[0]
+    path = scenes.library_dir() / "backface-polyhedron.toml"
     code = main(["render", str(path), "-o", str(tmp_path / "out")])
     assert code == EXIT_OK
     printed = capsys.readouterr().out
@@ -38,6 +38,12 @@ def test_render_by_bundled_name_with_method_and_shading(tmp_path, capsys):
     code = main(["render", name, "-o", str(tmp_path), "--method", "zbuffer", "--shading", "gouraud"])
     assert code == EXIT_OK
     assert "shading gouraud" in capsys.readouterr().out
+
+
+def test_render_with_the_abuffer_prints_its_fragments(tmp_path, capsys):
+    assert main(["render", "abuffer-slivers", "-o", str(tmp_path)]) == EXIT_OK
+    printed = capsys.readouterr().out
+    assert "A-buffer: 16 samples per pixel" in printed and "fragments stored" in printed
 
 
 def test_render_with_the_scanline_method_prints_its_coherence(tmp_path, capsys):

@@ -1,0 +1,525 @@
+"""The A-buffer: antialiased, area-averaged visible surfaces with transparency.
+
+Source: the seed, "A-buffer method" (the accumulation buffer: per pixel a depth field
+and an intensity field; depth >= 0: a single surface covers the pixel and the
+intensity field holds its RGB and its percent of coverage; depth < 0: several surfaces
+contribute and the intensity field points to a list of fragments, each with RGB
+intensity, opacity, depth, percent of area coverage and surface identifier), the
+seed's transparency rule I = (1 - kt) I_refl + kt I_trans, and L. Carpenter, "The
+A-buffer, an Antialiased Hidden Surface Method", SIGGRAPH 1984 (coverage as a
+subpixel bit mask, 4x8 in the original; one shading per fragment).
+
+Conventions (DESIGN.md): subsamples at fixed positions inside each pixel (below),
+tested with the depth buffer's own predicate (raster.py: edge functions, top-left
+rule), so a mesh's shared edges split every subsample between exactly one of its
+triangles; depths compared with the depth buffer's key and tie rule (the surface
+drawn first wins); the Frame's ids, depth and normal are those of the nearest
+fragment at the subsample nearest the pixel centre.
+
+Subsample positions: a regular grid of nx x ny points, (i + (a + 0.5)/nx, j + (b + 0.5)/ny)
+for pixel (i, j), a = 0..nx-1, b = 0..ny-1, bit a + nx*b of the mask. Sizes: 1 (the
+pixel centre), 4 = 2x2, 16 = 4x4, 32 = 8 wide by 4 tall (Carpenter's 4x8), 64 = 8x8.
+"The subsample nearest the pixel centre" is the pixel centre for 1 and, where four
+are equally near, the one up and to the left of it (the lowest bit).
+
+Passes:
+1. opaque pre-pass: per pixel, the farthest depth (over the pixel's corners) of the
+   nearest opaque fragment that covers the whole pixel; a later fragment that lies
+   entirely behind it (its nearest corner farther) never enters a list;
+2. fragments: per raster triangle and pixel, the coverage mask; fragments kept go into
+   per-pixel lists (the accumulation buffer);
+3. resolve, per pixel: a single fragment (depth field >= 0) is shaded once and blended
+   with the background by its coverage; otherwise, per subsample, the fragments that
+   cover it are sorted by depth there and composited front to back, an opaque one
+   ending the subsample, the background behind everything; the pixel is the box-filtered
+   average of its subsamples.
+
+Shading rate: `fragment` shades a fragment once, at the centroid of its covered
+subsamples (moved to the nearest covered subsample where the centroid falls outside
+the triangle); `sample` shades every covered subsample (supersampling).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from numba import njit
+
+from scenes.frame import Frame
+
+from .illumination import KT
+from .raster import covers, edge_value, is_top_left, setup_edge
+from .scanline import polygon_table
+from .shading import shade_sample, surface_point
+from .zbuffer import DEPTH_MODES, depth_key
+
+GRIDS = {1: (1, 1), 4: (2, 2), 16: (4, 4), 32: (8, 4), 64: (8, 8)}
+RATE_FRAGMENT, RATE_SAMPLE = 0, 1
+BYTES_PER_FRAGMENT = 24  # surface identifier, coverage mask, list link: 3 x 8 bytes
+BYTES_PER_PIXEL = 24  # accumulation buffer: depth field, list head, list length
+DEFAULT_FRAGMENT_MEMORY_GIB = 4.0
+_NOT_FOUND = -1
+
+
+class FragmentMemoryError(ValueError):
+    """The A-buffer would need more fragment storage than its limit allows."""
+
+
+def subsample_offsets(samples: int) -> np.ndarray:
+    """(S, 2) offsets in [0, 1)^2 of the subsamples inside a pixel, in bit order."""
+    nx, ny = GRIDS[samples]
+    b, a = np.mgrid[0:ny, 0:nx]
+    return np.stack([(a.ravel() + 0.5) / nx, (b.ravel() + 0.5) / ny], axis=1)
+
+
+def centre_subsample(samples: int) -> int:
+    """The subsample nearest the pixel centre (the lowest bit among equally near ones)."""
+    offsets = subsample_offsets(samples)
+    distance = np.round(((offsets - 0.5) ** 2).sum(axis=1), 12)
+    return int(np.flatnonzero(distance == distance.min())[0])
+
+
+def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:
+    """Fragments the raster triangles will make at most, roughly: per triangle, the pixels
+    its area and perimeter can touch, but never more than its clamped bounding box."""
+    if len(screen) == 0:
+        return 0
+    x, y = screen[..., 0], screen[..., 1]
+    area = 0.5 * np.abs((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0]))
+    perimeter = sum(np.hypot(x[:, k] - x[:, (k + 1) % 3], y[:, k] - y[:, (k + 1) % 3]) for k in range(3))
+    box_w = np.clip(np.ceil(x.max(axis=1)), 0, width) - np.clip(np.floor(x.min(axis=1)), 0, width)
+    box_h = np.clip(np.ceil(y.max(axis=1)), 0, height) - np.clip(np.floor(y.min(axis=1)), 0, height)
+    touched = np.minimum(area + 1.5 * perimeter + 4.0, np.maximum(box_w, 0) * np.maximum(box_h, 0))
+    return int(np.nan_to_num(touched, posinf=width * height).sum())
+
+
+@njit(cache=True, inline="always")
+def _popcount(mask):
+    count = 0
+    while mask:
+        mask &= mask - np.uint64(1)
+        count += 1
+    return count
+
+
+@njit(cache=True, inline="always")
+def _key_at(plane, s, x, y, perspective, near, far, mode):
+    z = (-plane[s, 0] * x - plane[s, 1] * y - plane[s, 3]) / plane[s, 2]
+    return depth_key(z, perspective, near, far, mode)
+
+
+@njit(cache=True, error_model="numpy")
+def coverage_mask(vertices, r, i, j, offsets, full):
+    """The subsample coverage mask of oriented raster triangle r over pixel (i, j).
+
+    The pixel's four corners settle the common cases exactly: the edge function is
+    monotone in x and in y separately, so if an edge is positive (negative) at all four
+    corners it is positive (negative) at every subsample.
+    """
+    xa, ya = vertices[r, 0, 0], vertices[r, 0, 1]
+    xb, yb = vertices[r, 1, 0], vertices[r, 1, 1]
+    xc, yc = vertices[r, 2, 0], vertices[r, 2, 1]
+    all_inside = True
+    # edges a: b -> c, b: c -> a, c: a -> b, as the depth buffer orders them
+    for e in range(3):
+        if e == 0:
+            ox, oy, dx, dy, sg = setup_edge(xb, yb, xc, yc)
+        elif e == 1:
+            ox, oy, dx, dy, sg = setup_edge(xc, yc, xa, ya)
+        else:
+            ox, oy, dx, dy, sg = setup_edge(xa, ya, xb, yb)
+        e00 = edge_value(ox, oy, dx, dy, sg, i * 1.0, j * 1.0)
+        e10 = edge_value(ox, oy, dx, dy, sg, i + 1.0, j * 1.0)
+        e01 = edge_value(ox, oy, dx, dy, sg, i * 1.0, j + 1.0)
+        e11 = edge_value(ox, oy, dx, dy, sg, i + 1.0, j + 1.0)
+        if e00 < 0.0 and e10 < 0.0 and e01 < 0.0 and e11 < 0.0:
+            return np.uint64(0)
+        if not (e00 > 0.0 and e10 > 0.0 and e01 > 0.0 and e11 > 0.0):
+            all_inside = False
+    if all_inside:
+        return full
+    tl_a = is_top_left(xb, yb, xc, yc)
+    tl_b = is_top_left(xc, yc, xa, ya)
+    tl_c = is_top_left(xa, ya, xb, yb)
+    oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
+    oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
+    oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+    mask = np.uint64(0)
+    for k in range(offsets.shape[0]):
+        px = i + offsets[k, 0]
+        py = j + offsets[k, 1]
+        if (
+            covers(edge_value(oxa, oya, dxa, dya, sa, px, py), tl_a)
+            and covers(edge_value(oxb, oyb, dxb, dyb, sb, px, py), tl_b)
+            and covers(edge_value(oxc, oyc, dxc, dyc, sc, px, py), tl_c)
+        ):
+            mask |= np.uint64(1) << np.uint64(k)
+    return mask
+
+
+@njit(cache=True, error_model="numpy")
+def coverage_sum(vertices, bounds, offsets, width, height):
+    """Per pixel, the summed coverage (covered subsamples / S) of every raster triangle.
+
+    Exactly 1 inside a watertight tiling: tests use it to prove the masks neither leave
+    gaps nor double-cover at any mask size.
+    """
+    total = np.zeros((height, width))
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    for r in range(vertices.shape[0]):
+        for j in range(bounds[r, 2], bounds[r, 3] + 1):
+            for i in range(bounds[r, 0], bounds[r, 1] + 1):
+                total[j, i] += _popcount(coverage_mask(vertices, r, i, j, offsets, full)) / offsets.shape[0]
+    return total
+
+
+@njit(cache=True, error_model="numpy")
+def _cover_bounds(vertices, plane, width, height):
+    """Pixel bounds for coverage by subsamples anywhere in the pixel (not only its centre)."""
+    out = np.empty((vertices.shape[0], 4), dtype=np.int64)
+    for r in range(vertices.shape[0]):
+        if plane[r, 2] == 0.0:
+            out[r, 0], out[r, 1], out[r, 2], out[r, 3] = 0, -1, 0, -1  # degenerate: covers nothing
+            continue
+        x_min = min(vertices[r, 0, 0], min(vertices[r, 1, 0], vertices[r, 2, 0]))
+        x_max = max(vertices[r, 0, 0], max(vertices[r, 1, 0], vertices[r, 2, 0]))
+        y_min = min(vertices[r, 0, 1], min(vertices[r, 1, 1], vertices[r, 2, 1]))
+        y_max = max(vertices[r, 0, 1], max(vertices[r, 1, 1], vertices[r, 2, 1]))
+        out[r, 0] = max(0, int(math.floor(min(max(x_min, -1e9), 1e9))))
+        out[r, 1] = min(width - 1, int(math.floor(min(max(x_max, -1e9), 1e9))))
+        out[r, 2] = max(0, int(math.floor(min(max(y_min, -1e9), 1e9))))
+        out[r, 3] = min(height - 1, int(math.floor(min(max(y_max, -1e9), 1e9))))
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, perspective, near, far, mode):
+    """Per pixel, the farthest corner key of the nearest opaque fragment covering all of it."""
+    bound = np.full((height, width), np.inf)
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    for r in range(vertices.shape[0]):
+        if not opaque[r]:
+            continue
+        for j in range(bounds[r, 2], bounds[r, 3] + 1):
+            for i in range(bounds[r, 0], bounds[r, 1] + 1):
+                if coverage_mask(vertices, r, i, j, offsets, full) != full:
+                    continue
+                far_key = max(
+                    max(_key_at(plane, r, i, j, perspective, near, far, mode),
+                        _key_at(plane, r, i + 1.0, j, perspective, near, far, mode)),
+                    max(_key_at(plane, r, i, j + 1.0, perspective, near, far, mode),
+                        _key_at(plane, r, i + 1.0, j + 1.0, perspective, near, far, mode)),
+                )
+                if far_key < bound[j, i]:
+                    bound[j, i] = far_key
+    return bound
+
+
+@njit(cache=True, error_model="numpy")
+def build_fragments(vertices, bounds, plane, bound, offsets, width, height, perspective, near, far, mode,
+                    capacity, limit):
+    """Every raster triangle's fragments into per-pixel lists (the accumulation buffer).
+
+    Returns (list head per pixel, list length per pixel, fragment surface, coverage mask,
+    next link, fragments stored, discarded behind opaque coverage, status: 0 ok, 1 the
+    storage would pass `limit` fragments).
+    """
+    head = np.full((height, width), _NOT_FOUND, dtype=np.int64)
+    length = np.zeros((height, width), dtype=np.int64)
+    surface = np.empty(capacity, dtype=np.int64)
+    coverage = np.empty(capacity, dtype=np.uint64)
+    link = np.empty(capacity, dtype=np.int64)
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    n = 0
+    discarded = 0
+    for r in range(vertices.shape[0]):
+        for j in range(bounds[r, 2], bounds[r, 3] + 1):
+            for i in range(bounds[r, 0], bounds[r, 1] + 1):
+                mask = coverage_mask(vertices, r, i, j, offsets, full)
+                if mask == 0:
+                    continue
+                if bound[j, i] < np.inf:
+                    near_key = min(
+                        min(_key_at(plane, r, i, j, perspective, near, far, mode),
+                            _key_at(plane, r, i + 1.0, j, perspective, near, far, mode)),
+                        min(_key_at(plane, r, i, j + 1.0, perspective, near, far, mode),
+                            _key_at(plane, r, i + 1.0, j + 1.0, perspective, near, far, mode)),
+                    )
+                    if near_key > bound[j, i]:
+                        discarded += 1
+                        continue
+                if n == surface.shape[0]:
+                    grown = min(2 * n + 1024, limit)
+                    if grown <= n:
+                        return head, length, surface, coverage, link, n, discarded, 1
+                    surface2 = np.empty(grown, dtype=np.int64)
+                    coverage2 = np.empty(grown, dtype=np.uint64)
+                    link2 = np.empty(grown, dtype=np.int64)
+                    surface2[:n] = surface[:n]
+                    coverage2[:n] = coverage[:n]
+                    link2[:n] = link[:n]
+                    surface, coverage, link = surface2, coverage2, link2
+                surface[n] = r
+                coverage[n] = mask
+                link[n] = head[j, i]
+                head[j, i] = n
+                length[j, i] += 1
+                n += 1
+    return head, length, surface[:n], coverage[:n], link[:n], n, discarded, 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _shading_point(vertices, r, i, j, offsets, mask):
+    """The centroid of the covered subsamples, or the covered subsample nearest it when
+    the centroid lies outside the triangle."""
+    sx = 0.0
+    sy = 0.0
+    count = 0
+    for k in range(offsets.shape[0]):
+        if mask & (np.uint64(1) << np.uint64(k)):
+            sx += offsets[k, 0]
+            sy += offsets[k, 1]
+            count += 1
+    cx = i + sx / count
+    cy = j + sy / count
+    xa, ya = vertices[r, 0, 0], vertices[r, 0, 1]
+    xb, yb = vertices[r, 1, 0], vertices[r, 1, 1]
+    xc, yc = vertices[r, 2, 0], vertices[r, 2, 1]
+    ox, oy, dx, dy, sa = setup_edge(xb, yb, xc, yc)
+    inside = edge_value(ox, oy, dx, dy, sa, cx, cy) >= 0.0
+    ox, oy, dx, dy, sb = setup_edge(xc, yc, xa, ya)
+    inside = inside and edge_value(ox, oy, dx, dy, sb, cx, cy) >= 0.0
+    ox, oy, dx, dy, sc = setup_edge(xa, ya, xb, yb)
+    inside = inside and edge_value(ox, oy, dx, dy, sc, cx, cy) >= 0.0
+    if inside:
+        return cx, cy
+    best = np.inf
+    bx, by = cx, cy
+    for k in range(offsets.shape[0]):
+        if mask & (np.uint64(1) << np.uint64(k)):
+            x = i + offsets[k, 0]
+            y = j + offsets[k, 1]
+            d = (x - cx) ** 2 + (y - cy) ** 2
+            if d < best:
+                best, bx, by = d, x, y
+    return bx, by
+
+
+@njit(cache=True, error_model="numpy")
+def resolve(head, length, surface, coverage, link, vertices, plane, offsets, centre, rate, surfaces,
+            surface_id, background, perspective, near, far, mode,
+            radiance, depth_out, normal_out, ids, alpha):
+    """Shade and composite every pixel; returns (single-surface pixels, longest list)."""
+    height, width = head.shape
+    n_samples = offsets.shape[0]
+    materials = surfaces[18]
+    material = surfaces[13]
+    source = surfaces[1]
+    no_terms = np.zeros((0, 3))
+    longest = 0
+    single = 0
+    max_list = 0
+    for j in range(height):
+        for i in range(width):
+            max_list = max(max_list, length[j, i])
+    # the fragment list of one pixel: surface identifier, coverage, RGB intensity,
+    # opacity (1 - kt, RGB), and per subsample its depth key
+    frag = np.empty(max_list, dtype=np.int64)
+    frag_coverage = np.empty(max_list, dtype=np.uint64)
+    frag_rgb = np.empty((max_list, 3))
+    frag_opacity = np.empty((max_list, 3))
+    frag_depth = np.empty(max_list)
+    order = np.empty(max_list, dtype=np.int64)
+    for j in range(height):
+        for i in range(width):
+            n = length[j, i]
+            longest = max(longest, n)
+            if n == 0:
+                ids[j, i] = -1
+                depth_out[j, i] = np.inf
+                alpha[j, i] = 0.0
+                for c in range(3):
+                    radiance[j, i, c] = background[c]
+                continue
+            f = head[j, i]
+            for k in range(n):
+                frag[k] = surface[f]
+                frag_coverage[k] = coverage[f]
+                m = material[source[surface[f]]]
+                for c in range(3):
+                    frag_opacity[k, c] = 1.0 - materials[m, KT + c]
+                f = link[f]
+            if rate == RATE_FRAGMENT:
+                for k in range(n):
+                    sx, sy = _shading_point(vertices, frag[k], i, j, offsets, frag_coverage[k])
+                    red, green, blue, nx, ny, nz, d, t = shade_sample(surfaces, frag[k], sx, sy, no_terms)
+                    frag_rgb[k, 0], frag_rgb[k, 1], frag_rgb[k, 2] = red, green, blue
+            if n == 1 and rate == RATE_FRAGMENT:
+                # depth field >= 0: one surface, its RGB and its percent of coverage
+                single += 1
+                cover = _popcount(frag_coverage[0]) / n_samples
+                for c in range(3):
+                    surface_value = frag_opacity[0, c] * frag_rgb[0, c] + (1.0 - frag_opacity[0, c]) * background[c]
+                    radiance[j, i, c] = cover * surface_value + (1.0 - cover) * background[c]
+                weight = 0.0
+                for c in range(3):
+                    weight += (1.0 - frag_opacity[0, c]) / 3.0
+                alpha[j, i] = cover * (1.0 - weight)
+            else:
+                # depth field < 0: composite the fragment list per subsample, front to back
+                total_r = 0.0
+                total_g = 0.0
+                total_b = 0.0
+                background_weight = 0.0
+                for k in range(n_samples):
+                    bit = np.uint64(1) << np.uint64(k)
+                    px = i + offsets[k, 0]
+                    py = j + offsets[k, 1]
+                    count = 0
+                    for m in range(n):
+                        if frag_coverage[m] & bit:
+                            frag_depth[m] = _key_at(plane, frag[m], px, py, perspective, near, far, mode)
+                            # insertion by (depth key, drawing order): the depth buffer's tie rule
+                            p = count
+                            while p > 0 and (frag_depth[order[p - 1]] > frag_depth[m] or (
+                                    frag_depth[order[p - 1]] == frag_depth[m] and frag[order[p - 1]] > frag[m])):
+                                order[p] = order[p - 1]
+                                p -= 1
+                            order[p] = m
+                            count += 1
+                    tr, tg, tb = 1.0, 1.0, 1.0
+                    ar, ag, ab = 0.0, 0.0, 0.0
+                    for p in range(count):
+                        m = order[p]
+                        if rate == RATE_FRAGMENT:
+                            cr, cg, cb = frag_rgb[m, 0], frag_rgb[m, 1], frag_rgb[m, 2]
+                        else:
+                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(surfaces, frag[m], px, py, no_terms)
+                        ar += tr * frag_opacity[m, 0] * cr
+                        ag += tg * frag_opacity[m, 1] * cg
+                        ab += tb * frag_opacity[m, 2] * cb
+                        tr *= 1.0 - frag_opacity[m, 0]
+                        tg *= 1.0 - frag_opacity[m, 1]
+                        tb *= 1.0 - frag_opacity[m, 2]
+                        if tr == 0.0 and tg == 0.0 and tb == 0.0:
+                            break  # opaque: the subsample ends here
+                    total_r += ar + tr * background[0]
+                    total_g += ag + tg * background[1]
+                    total_b += ab + tb * background[2]
+                    background_weight += (tr + tg + tb) / 3.0
+                radiance[j, i, 0] = total_r / n_samples
+                radiance[j, i, 1] = total_g / n_samples
+                radiance[j, i, 2] = total_b / n_samples
+                alpha[j, i] = 1.0 - background_weight / n_samples
+            # ids, depth and normal: the nearest fragment at the subsample nearest the centre
+            bit = np.uint64(1) << np.uint64(centre)
+            px = i + offsets[centre, 0]
+            py = j + offsets[centre, 1]
+            nearest = -1
+            nearest_key = np.inf
+            for m in range(n):
+                if frag_coverage[m] & bit:
+                    key = _key_at(plane, frag[m], px, py, perspective, near, far, mode)
+                    if key < nearest_key or (key == nearest_key and frag[m] < nearest):
+                        nearest, nearest_key = frag[m], key
+            if nearest < 0:
+                ids[j, i] = -1
+                depth_out[j, i] = np.inf
+                continue
+            b0, b1, b2, qx, qy, qz, nx, ny, nz, d, t = surface_point(surfaces, nearest, px, py)
+            ids[j, i] = surface_id[t]
+            depth_out[j, i] = d
+            normal_out[j, i, 0], normal_out[j, i, 1], normal_out[j, i, 2] = nx, ny, nz
+    return single, longest
+
+
+def fragment_memory_limit(settings) -> int:
+    """Bytes the fragment storage may use: `render.fragment_memory` GiB, or the
+    CROSSRENDER_FRAGMENT_MEMORY environment variable (GiB), or 4 GiB."""
+    gib = getattr(settings, "fragment_memory", None)
+    if gib is None:
+        gib = float(os.environ.get("CROSSRENDER_FRAGMENT_MEMORY", DEFAULT_FRAGMENT_MEMORY_GIB))
+    return int(gib * 2**30)
+
+
+def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
+    from .pipeline import _Clock, assemble, prepare, surface_data
+
+    if with_terms:
+        raise NotImplementedError("per-term images (terms=True) are not available for the A-buffer yet")
+    clock = _Clock()
+    prep = prepare(scene, settings, clock)
+    view = prep.view
+    samples = settings.resolved_samples
+    if "antialiasing" not in prep.simulated and samples > 1:
+        samples = 1  # [effects] antialiasing = false: one sample per pixel centre
+    offsets = subsample_offsets(samples)
+    mode = DEPTH_MODES[settings.depth]
+    plane, centre_bounds, vertices, degenerate = polygon_table(prep.screen, prep.q, view.width, view.height)
+    bounds = centre_bounds if samples == 1 else _cover_bounds(vertices, plane, view.width, view.height)
+
+    limit_bytes = fragment_memory_limit(settings)
+    pixel_bytes = BYTES_PER_PIXEL * view.width * view.height
+    estimate = fragment_estimate(prep.screen, view.width, view.height)
+    estimate_bytes = estimate * BYTES_PER_FRAGMENT + pixel_bytes
+    if estimate_bytes > limit_bytes:
+        raise FragmentMemoryError(
+            f"the A-buffer needs an estimated {estimate_bytes / 2**30:.2f} GiB ({estimate:,} fragments at "
+            f"{samples} samples) but the limit is {limit_bytes / 2**30:.2f} GiB (render.fragment_memory)"
+        )
+    limit_fragments = max(1, (limit_bytes - pixel_bytes) // BYTES_PER_FRAGMENT)
+    clock.lap("setup")
+
+    materials = prep.materials
+    kt = materials[prep.soup.material[prep.source], KT : KT + 3] if len(prep.source) else np.zeros((0, 3))
+    opaque = np.ascontiguousarray(~np.any(kt > 0.0, axis=1)) if "transparency" in prep.simulated else np.ones(
+        len(prep.source), dtype=bool
+    )
+    if "transparency" not in prep.simulated:
+        materials = materials.copy()
+        materials[:, KT : KT + 3] = 0.0  # transparency not simulated: every surface opaque
+    bound = opaque_prepass(vertices, bounds, plane, opaque, offsets, view.width, view.height,
+                           view.perspective, view.near, view.far, mode)
+    head, length, surface, coverage, link, stored, discarded, status = build_fragments(
+        vertices, bounds, plane, bound, offsets, view.width, view.height, view.perspective, view.near, view.far,
+        mode, int(min(max(estimate, 1024), limit_fragments)), int(limit_fragments),
+    )
+    if status != 0:
+        raise FragmentMemoryError(
+            f"the A-buffer ran past its fragment storage limit of {limit_bytes / 2**30:.2f} GiB "
+            f"({limit_fragments:,} fragments at {samples} samples; render.fragment_memory)"
+        )
+    clock.lap("visibility")
+
+    visible = np.zeros(len(prep.soup.triangles), dtype=bool)
+    visible[prep.source[surface]] = True
+    prep.materials = materials
+    surfaces = surface_data(scene, settings, prep, visible, False, clock)
+    height, width = view.height, view.width
+    radiance = np.empty((height, width, 3), dtype=np.float32)
+    depth = np.empty((height, width))
+    normal_image = np.zeros((height, width, 3), dtype=np.float32)
+    ids = np.empty((height, width), dtype=np.int64)
+    alpha = np.empty((height, width), dtype=np.float32)
+    rate = RATE_SAMPLE if settings.shading_rate == "sample" else RATE_FRAGMENT
+    single, longest = resolve(
+        head, length, surface, coverage, link, vertices, plane, offsets, centre_subsample(samples), rate,
+        surfaces, prep.soup.ids, np.asarray(settings.background, dtype=np.float64),
+        view.perspective, view.near, view.far, mode, radiance, depth, normal_image, ids, alpha,
+    )
+    clock.lap("shading")
+    frame = assemble(
+        scene, settings, prep, clock, ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
+        terms=None,
+        counters={
+            **prep.counters, "degenerate": int(degenerate), "samples": samples,
+            "fragments_stored": int(stored), "fragments_discarded": int(discarded),
+            "single_surface_pixels": int(single), "longest_list": int(longest),
+            "bytes_used": int(stored * BYTES_PER_FRAGMENT + pixel_bytes),
+            "fragment_estimate": int(estimate), "pixels_covered": int(np.count_nonzero(alpha)),
+        },
+    )
+    frame.source["settings"]["shading_rate"] = settings.shading_rate
+    return frame

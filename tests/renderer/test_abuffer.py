@@ -1,0 +1,287 @@
+"""The A-buffer: exact agreement with the depth buffer at one sample, watertight coverage at
+every mask size, the seed's transparency rule, antialiasing that converges, a memory budget."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import renderer
+import scenes
+from renderer import geometry
+from renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
+from renderer.camera import view_of
+from renderer.pipeline import triangle_soup
+from renderer.scanline import polygon_table
+
+from .conftest import ortho_camera, toml_array
+
+SAMPLES = sorted(GRIDS)
+
+
+def opaque(scene):
+    switches = dataclasses.replace(scene.effect_switches, transparency=False)
+    return dataclasses.replace(scene, effect_switches=switches)
+
+
+@pytest.mark.parametrize("path", scenes.bundled_scenes(), ids=lambda p: p.stem)
+def test_one_sample_without_transparency_is_exactly_the_depth_buffer(path):
+    scene = opaque(scenes.load(path))
+    z = renderer.render(scene, "zbuffer")
+    a = renderer.render(scene, "abuffer", samples=1)
+    np.testing.assert_array_equal(a.ids, z.ids)
+    np.testing.assert_array_equal(a.depth, z.depth)
+    np.testing.assert_array_equal(a.radiance, z.radiance)
+    np.testing.assert_array_equal(a.normal, z.normal)
+    np.testing.assert_array_equal(a.alpha, z.alpha)
+    assert "transparency" not in a.effects["simulated"] and "antialiasing" not in a.effects["simulated"]
+
+
+def raster_of(scene):
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    screen, q, *_ = geometry.geometry_stage(
+        soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
+        view.width, view.height, view.near, view.far,
+    )
+    plane, bounds, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    from renderer.abuffer import _cover_bounds
+
+    return vertices, _cover_bounds(vertices, plane, view.width, view.height), view
+
+
+@pytest.mark.parametrize("samples", SAMPLES)
+def test_a_tiling_of_the_screen_sums_to_exactly_one_coverage_everywhere(make_scene, samples):
+    from .test_conventions import grid_mesh_toml
+
+    mesh, _ = grid_mesh_toml(10, -6.0, 6.0, 0.3, np.random.default_rng(samples), snap=0.5)
+    material = '[[materials]]\nname = "white"\nka = 1.0\n'
+    scene = make_scene(ortho_camera(width=12, height=12, ortho_height=12.0), material, mesh)
+    vertices, bounds, view = raster_of(scene)
+    total = coverage_sum(vertices, bounds, subsample_offsets(samples), view.width, view.height)
+    assert (total == 1.0).all(), total
+
+
+@pytest.mark.parametrize("samples", SAMPLES)
+def test_a_closed_mesh_seen_from_outside_covers_its_interior_exactly_once(make_scene, samples):
+    mesh = """
+    [[materials]]
+    name = "m"
+    ka = 1.0
+
+    [[meshes]]
+    name = "ball"
+    material = "m"
+    closed = true
+    sphere = { center = [0.0, 0.0, 0.0], radius = 1.0, subdivisions = 2 }
+    """
+    camera = """
+    [camera]
+    eye = [0.3, 0.4, 3.5]
+    target = [0.0, 0.0, 0.0]
+    fov_y = 45.0
+    width = 40
+    height = 40
+    """
+    scene = make_scene(camera, mesh)
+    vertices, bounds, view = raster_of(scene)  # back faces culled: the front half only
+    total = coverage_sum(vertices, bounds, subsample_offsets(samples), view.width, view.height)
+    assert total.max() <= 1.0 + 1e-12, "no subsample is covered twice"
+    covered = total > 0
+    interior = covered.copy()
+    for dj in (-1, 0, 1):
+        for di in (-1, 0, 1):
+            interior &= np.roll(np.roll(covered, dj, axis=0), di, axis=1)
+    interior[[0, -1], :] = interior[:, [0, -1]] = False
+    assert interior.sum() > 400
+    np.testing.assert_array_equal(total[interior], 1.0)
+
+
+def panes(kt_front, kt_back, samples, background=(0.1, 0.2, 0.3)):
+    return f"""
+    [render]
+    method = "abuffer"
+    samples = {samples}
+    background = {toml_array(background)}
+
+    [ambient]
+    intensity = 1.0
+
+    [[materials]]
+    name = "front"
+    ka = [0.8, 0.6, 0.4]
+    kd = 0.0
+    kt = {toml_array(kt_front)}
+
+    [[materials]]
+    name = "back"
+    ka = [0.2, 0.5, 0.9]
+    kd = 0.0
+    kt = {toml_array(kt_back)}
+
+    [[meshes]]
+    name = "front"
+    material = "front"
+    vertices = [[-3.0, -3.0, 1.0], [1.0, -3.0, 1.0], [1.0, 1.0, 1.0], [-3.0, 1.0, 1.0]]
+    faces = [[0, 1, 2, 3]]
+
+    [[meshes]]
+    name = "back"
+    material = "back"
+    vertices = [[-1.0, -1.0, 0.0], [3.0, -1.0, 0.0], [3.0, 3.0, 0.0], [-1.0, 3.0, 0.0]]
+    faces = [[0, 1, 2, 3]]
+    """
+
+
+@pytest.mark.parametrize("samples", [1, 16])
+@pytest.mark.parametrize("kt_front, kt_back", [(0.5, 0.0), (0.3, 0.6), ([0.1, 0.5, 0.9], [0.7, 0.2, 0.0]), (1.0, 1.0)])
+def test_two_overlapping_panes_match_the_closed_form_composite(make_scene, samples, kt_front, kt_back):
+    bg = np.array([0.1, 0.2, 0.3])
+    scene = make_scene(ortho_camera(), panes(kt_front, kt_back, samples))
+    frame = renderer.render(scene)
+    ktf, ktb = np.broadcast_to(kt_front, 3), np.broadcast_to(kt_back, 3)
+    front, back = np.array([0.8, 0.6, 0.4]), np.array([0.2, 0.5, 0.9])
+    only_front = (1 - ktf) * front + ktf * bg
+    only_back = (1 - ktb) * back + ktb * bg
+    both = (1 - ktf) * front + ktf * ((1 - ktb) * back + ktb * bg)
+    # screen x = world x + 4, y = 4 - world y: front covers columns 1-4, rows 3-6;
+    # back covers columns 3-6, rows 1-4; both: columns 3-4, rows 3-4
+    np.testing.assert_allclose(frame.radiance[3:5, 3:5], np.broadcast_to(both, (2, 2, 3)), atol=1e-6)
+    np.testing.assert_allclose(frame.radiance[5:7, 1:3], np.broadcast_to(only_front, (2, 2, 3)), atol=1e-6)
+    np.testing.assert_allclose(frame.radiance[1:3, 5:7], np.broadcast_to(only_back, (2, 2, 3)), atol=1e-6)
+    np.testing.assert_allclose(frame.radiance[0, 0], bg, atol=1e-7)
+    np.testing.assert_allclose(frame.alpha[3, 3], 1 - np.mean(ktf * ktb), atol=1e-6)
+    assert (frame.ids[3:5, 3:5] >> 32 == 0).all(), "ids are those of the nearest fragment"
+
+
+def test_partial_coverage_blends_with_the_background(make_scene):
+    # an opaque quad whose right edge runs through the middle of column 4 (world x = 0.5)
+    mesh = """
+    [render]
+    method = "abuffer"
+    samples = 16
+    background = [0.0, 0.0, 1.0]
+
+    [ambient]
+    intensity = 1.0
+
+    [[materials]]
+    name = "red"
+    ka = [1.0, 0.0, 0.0]
+
+    [[meshes]]
+    name = "half"
+    material = "red"
+    vertices = [[-4.0, -4.0, 0.0], [0.5, -4.0, 0.0], [0.5, 4.0, 0.0], [-4.0, 4.0, 0.0]]
+    faces = [[0, 1, 2, 3]]
+    """
+    frame = renderer.render(make_scene(ortho_camera(), mesh))
+    np.testing.assert_allclose(frame.radiance[:, 4], np.broadcast_to([0.5, 0.0, 0.5], (8, 3)), atol=1e-7)
+    np.testing.assert_allclose(frame.alpha[:, 4], 0.5)
+    np.testing.assert_allclose(frame.radiance[:, 3], np.broadcast_to([1.0, 0.0, 0.0], (8, 3)))
+
+
+def test_a_hundred_layers_composite_front_to_back():
+    scene = scenes.load(scenes.library_dir() / "abuffer-layers.toml")
+    frame = renderer.render(scene)
+    assert frame.counters["longest_list"] >= 101
+    layer = 0.03 * np.array([0.02, 0.01, 0.0])
+    expected = sum(0.97**k * layer for k in range(100)) + 0.97**100 * np.array([0.1, 0.3, 0.9])
+    j, i = scene.camera.height // 2, scene.camera.width // 2
+    np.testing.assert_allclose(frame.radiance[j, i], expected, rtol=1e-6)
+
+
+def supersampled_reference(scene, factor=64):
+    """A depth-buffer render at factor x factor resolution, box-filtered down."""
+    camera = dataclasses.replace(scene.camera, width=scene.camera.width * factor, height=scene.camera.height * factor)
+    big = renderer.render(dataclasses.replace(scene, camera=camera), "zbuffer")
+    h, w = scene.camera.height, scene.camera.width
+    return big.radiance.astype(np.float64).reshape(h, factor, w, factor, 3).mean(axis=(1, 3))
+
+
+def test_antialiasing_converges_to_the_supersampled_image_as_masks_grow():
+    scene = scenes.load(scenes.library_dir() / "abuffer-slivers.toml")
+    reference = supersampled_reference(scene)
+    errors = {}
+    for samples in SAMPLES:
+        frame = renderer.render(scene, "abuffer", samples=samples)
+        errors[samples] = float(np.abs(frame.radiance - reference).mean())
+    print("mean |A-buffer - 64x64 supersampled|:", errors)
+    square = [errors[s] for s in (1, 4, 16, 64)]
+    assert all(a > b for a, b in zip(square, square[1:])), errors
+    assert errors[64] < 0.25 * errors[1]
+    assert errors[32] < errors[4]  # Carpenter's 4x8, anisotropic, between the square ones
+
+
+def test_sample_rate_shading_antialiases_highlights_that_fragment_rate_does_not(make_scene):
+    mesh = """
+    [render]
+    method = "abuffer"
+    samples = 16
+
+    [[materials]]
+    name = "shiny"
+    ka = 0.0
+    kd = 0.2
+    ks = 1.0
+    shininess = 200.0
+
+    [[meshes]]
+    name = "plane"
+    material = "shiny"
+    vertices = [[-4.0, -4.0, 0.0], [4.0, -4.0, 0.0], [4.0, 4.0, 0.0], [-4.0, 4.0, 0.0]]
+    faces = [[0, 1, 2, 3]]
+
+    [[lights]]
+    type = "point"
+    position = [0.3, 0.2, 1.0]
+    intensity = 1.0
+    attenuation = [1.0, 0.0, 0.0]
+    casts_shadows = false
+    """
+    scene = make_scene(ortho_camera(), mesh)
+    per_fragment = renderer.render(scene, shading_rate="fragment")
+    per_sample = renderer.render(scene, shading_rate="sample")
+    assert np.abs(per_fragment.radiance - per_sample.radiance).max() > 1e-3
+    # per-sample shading is the average of the model over the pixel's 16 subsamples
+    from renderer.abuffer import subsample_offsets as offsets
+
+    j, i = 3, 4
+    values = []
+    for ox, oy in offsets(16):
+        x, y = i + ox - 4.0, 4.0 - (j + oy)
+        l = np.array([0.3 - x, 0.2 - y, 1.0])
+        l /= np.linalg.norm(l)
+        h = l + np.array([0.0, 0.0, 1.0])
+        h /= np.linalg.norm(h)
+        values.append(0.2 * l[2] + h[2] ** 200.0)
+    np.testing.assert_allclose(per_sample.radiance[j, i, 0], np.mean(values), rtol=1e-5)
+
+
+def test_the_memory_budget_refuses_before_rendering(make_scene, tmp_path, capsys):
+    text = (scenes.library_dir() / "abuffer-panes.toml").read_text()
+    small = text.replace("samples = 16", "samples = 16\nfragment_memory = 0.001")
+    with pytest.raises(FragmentMemoryError, match=r"estimated .* GiB .* limit is 0.00 GiB"):
+        renderer.render(scenes.loads(small))
+    path = tmp_path / "small.toml"
+    path.write_text(small)
+    from comparisons.cli import main
+
+    assert main(["render", str(path), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "fragment_memory" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_counters_and_the_opaque_prepass():
+    scene = scenes.load(scenes.library_dir() / "abuffer-panes.toml")
+    frame = renderer.render(scene)
+    c = frame.counters
+    for name in ("fragments_stored", "fragments_discarded", "longest_list", "bytes_used", "samples"):
+        assert name in c
+    assert c["fragments_discarded"] > 0, "fragments behind opaque full coverage stay out of the lists"
+    assert c["samples"] == 16 and c["longest_list"] >= 3
+    assert {"transparency", "antialiasing"} <= set(frame.effects["simulated"])
+    assert frame.source["settings"]["shading_rate"] == "fragment"
