@@ -153,23 +153,11 @@ def list_scenes() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the process exit code."""
     try:
-        # without standalone mode, click returns an Exit's code instead of raising it
-        result = app(args=argv, standalone_mode=False)
-        if isinstance(result, int):
-            return result
-    except typer.Exit as stop:
-        return stop.exit_code
-    except SystemExit as stop:  # click's own usage errors
-        return int(stop.code or 0)
-    except Exception as err:  # noqa: BLE001 - the crash exit code is the contract
-        import click
-
-        if isinstance(err, click.exceptions.UsageError):
-            err.show()
-            return EXIT_BAD_INPUT
-        if isinstance(err, click.exceptions.Abort):
-            return EXIT_CRASH
-        error_console.print(f"crossrender crashed: {type(err).__name__}: {err}", markup=False)
+        app(args=argv, standalone_mode=True)  # always ends in SystemExit, usage errors with code 2
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else EXIT_BAD_INPUT)
+    except Exception as err:  # noqa: BLE001 - a crash has its own exit code
+        error_console.print(f"crossrender crashed: {type(err).__name__}: {err}", markup=False, soft_wrap=True)
         return EXIT_CRASH
     return EXIT_OK
 

@@ -308,15 +308,17 @@ def _shading_point(vertices, r, i, j, offsets, mask):
 
 
 @njit(cache=True, error_model="numpy")
-def resolve(head, length, surface, coverage, link, vertices, plane, offsets, centre, rate, surfaces,
-            surface_id, background, perspective, near, far, mode,
+def resolve(head, length, surface, coverage, link, oriented_vertices, plane, offsets, centre, rate, surfaces,
+            surface_id, background, perspective_projection, near, far, depth_mode,
             radiance, depth_out, normal_out, ids, alpha):
     """Shade and composite every pixel; returns (single-surface pixels, longest list)."""
+    (planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
+     vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
+     triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow,
+     flags) = surfaces
     height, width = head.shape
     n_samples = offsets.shape[0]
-    materials = surfaces[18]
-    material = surfaces[13]
-    source = surfaces[1]
+    source = raster_source
     no_terms = np.zeros((0, 3))
     longest = 0
     single = 0
@@ -353,8 +355,8 @@ def resolve(head, length, surface, coverage, link, vertices, plane, offsets, cen
                 f = link[f]
             if rate == RATE_FRAGMENT:
                 for k in range(n):
-                    sx, sy = _shading_point(vertices, frag[k], i, j, offsets, frag_coverage[k])
-                    red, green, blue, nx, ny, nz, d, t = shade_sample(surfaces, frag[k], sx, sy, no_terms)
+                    sx, sy = _shading_point(oriented_vertices, frag[k], i, j, offsets, frag_coverage[k])
+                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, frag[k], sx, sy, no_terms)
                     frag_rgb[k, 0], frag_rgb[k, 1], frag_rgb[k, 2] = red, green, blue
             if n == 1 and rate == RATE_FRAGMENT:
                 # depth field >= 0: one surface, its RGB and its percent of coverage
@@ -380,7 +382,7 @@ def resolve(head, length, surface, coverage, link, vertices, plane, offsets, cen
                     count = 0
                     for m in range(n):
                         if frag_coverage[m] & bit:
-                            frag_depth[m] = _key_at(plane, frag[m], px, py, perspective, near, far, mode)
+                            frag_depth[m] = _key_at(plane, frag[m], px, py, perspective_projection, near, far, depth_mode)
                             # insertion by (depth key, drawing order): the depth buffer's tie rule
                             p = count
                             while p > 0 and (frag_depth[order[p - 1]] > frag_depth[m] or (
@@ -396,7 +398,7 @@ def resolve(head, length, surface, coverage, link, vertices, plane, offsets, cen
                         if rate == RATE_FRAGMENT:
                             cr, cg, cb = frag_rgb[m, 0], frag_rgb[m, 1], frag_rgb[m, 2]
                         else:
-                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(surfaces, frag[m], px, py, no_terms)
+                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, frag[m], px, py, no_terms)
                         ar += tr * frag_opacity[m, 0] * cr
                         ag += tg * frag_opacity[m, 1] * cg
                         ab += tb * frag_opacity[m, 2] * cb
@@ -421,14 +423,14 @@ def resolve(head, length, surface, coverage, link, vertices, plane, offsets, cen
             nearest_key = np.inf
             for m in range(n):
                 if frag_coverage[m] & bit:
-                    key = _key_at(plane, frag[m], px, py, perspective, near, far, mode)
+                    key = _key_at(plane, frag[m], px, py, perspective_projection, near, far, depth_mode)
                     if key < nearest_key or (key == nearest_key and frag[m] < nearest):
                         nearest, nearest_key = frag[m], key
             if nearest < 0:
                 ids[j, i] = -1
                 depth_out[j, i] = np.inf
                 continue
-            b0, b1, b2, qx, qy, qz, nx, ny, nz, d, t = surface_point(surfaces, nearest, px, py)
+            b0, b1, b2, qx, qy, qz, nx, ny, nz, d, t = surface_point(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, nearest, px, py)
             ids[j, i] = surface_id[t]
             depth_out[j, i] = d
             normal_out[j, i, 0], normal_out[j, i, 1], normal_out[j, i, 2] = nx, ny, nz

@@ -217,7 +217,7 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
     terms_image = np.zeros((term_count(scene) if with_terms else 0, height, width, 3), dtype=np.float32)
     background = np.asarray(settings.background, dtype=np.float64)
     shaded = shade_pixels(
-        winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image, ids, alpha, terms_image,
+        winner, *surfaces, prep.soup.ids, background, radiance, depth, normal_image, ids, alpha, terms_image,
     )
     clock.lap("shading")
     return assemble(
@@ -297,7 +297,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         view.perspective, ortho_v, mode,
         soup.vertices, soup.triangles, np.ascontiguousarray(-soup.view_vertices[:, 2]), soup.face_normal,
         soup.normals, soup.has_vertex_normals, soup.material, prep.back, soup.polygon, vertex_ch, polygon_ch,
-        materials, ambient, lights, np.ones(len(lights)), *flags,
+        materials, ambient, lights, np.ones(len(lights)), (bool(flags[0]), bool(flags[1]), bool(flags[2]), bool(flags[3]), int(flags[4])),
     )
 
 

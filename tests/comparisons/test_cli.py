@@ -106,3 +106,21 @@ def test_console_script_exit_code_reaches_the_shell(tmp_path):
     assert result.returncode == EXIT_BAD_INPUT, result.stderr
     assert "unknown_key" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_crash_in_a_renderer_is_exit_code_3_with_one_line(tmp_path, capsys, monkeypatch):
+    import renderer
+
+    def explode(*args, **kwargs):
+        raise RuntimeError("kernel fell over")
+
+    monkeypatch.setattr(renderer, "render", explode)
+    code = main(["render", "backface-polyhedron", "-o", str(tmp_path / "o")])
+    assert code == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["crossrender crashed: RuntimeError: kernel fell over"]
+    assert not (tmp_path / "o").exists()
+
+
+def test_usage_errors_are_bad_input(capsys):
+    assert main(["render", "--no-such-option"]) == EXIT_BAD_INPUT
