@@ -23,9 +23,9 @@ pixel centre), 4 = 2x2, 16 = 4x4, 32 = 8 wide by 4 tall (Carpenter's 4x8), 64 = 
 are equally near, the one up and to the left of it (the lowest bit).
 
 Passes:
-1. opaque pre-pass: per pixel, the farthest depth (over the pixel's corners) of the
+1. opaque pre-pass: per pixel, the farthest depth (over the pixel's square) of the
    nearest opaque fragment that covers the whole pixel; a later fragment that lies
-   entirely behind it (its nearest corner farther) never enters a list;
+   entirely behind it (its nearest point over the square farther) never enters a list;
 2. fragments: per raster triangle and pixel, the coverage mask; fragments kept go into
    per-pixel lists (the accumulation buffer);
 3. resolve, per pixel: a single fragment (depth field >= 0) is shaded once and blended
@@ -110,50 +110,89 @@ def _key_at(plane, s, x, y, perspective, near, far, mode):
     return depth_key(z, perspective, near, far, mode)
 
 
-@njit(cache=True, error_model="numpy")
-def coverage_mask(vertices, r, i, j, offsets, full):
-    """The subsample coverage mask of oriented raster triangle r over pixel (i, j).
+@njit(cache=True, inline="always")
+def _corner_key(plane, s, i, j, perspective, near, far, mode, nearest):
+    """The nearest (or farthest) depth key of surface s over pixel (i, j)'s square.
 
-    The pixel's four corners settle the common cases exactly: the edge function is
-    monotone in x and in y separately, so if an edge is positive (negative) at all four
-    corners it is positive (negative) at every subsample.
+    z = q is affine on the screen, and every key is monotone in q, so the extreme lies at
+    the corner the plane's gradient points to: one evaluation instead of four.
     """
+    dq_dx = -plane[s, 0] / plane[s, 2]
+    dq_dy = -plane[s, 1] / plane[s, 2]
+    # nearer means larger q = 1/z_eye under perspective, smaller q = z_eye under orthographic
+    toward_larger_q = nearest == perspective
+    x = i + 1.0 if (dq_dx > 0.0) == toward_larger_q else i * 1.0
+    y = j + 1.0 if (dq_dy > 0.0) == toward_larger_q else j * 1.0
+    return _key_at(plane, s, x, y, perspective, near, far, mode)
+
+
+@njit(cache=True, inline="always")
+def triangle_edges(vertices, r):
+    """The three edges of oriented raster triangle r, set up once for all its pixels:
+    (origin x, origin y, dx, dy, sign, top-left) each, in the depth buffer's order
+    (a: b -> c, b: c -> a, c: a -> b)."""
     xa, ya = vertices[r, 0, 0], vertices[r, 0, 1]
     xb, yb = vertices[r, 1, 0], vertices[r, 1, 1]
     xc, yc = vertices[r, 2, 0], vertices[r, 2, 1]
-    all_inside = True
-    # edges a: b -> c, b: c -> a, c: a -> b, as the depth buffer orders them
-    for e in range(3):
-        if e == 0:
-            ox, oy, dx, dy, sg = setup_edge(xb, yb, xc, yc)
-        elif e == 1:
-            ox, oy, dx, dy, sg = setup_edge(xc, yc, xa, ya)
-        else:
-            ox, oy, dx, dy, sg = setup_edge(xa, ya, xb, yb)
-        e00 = edge_value(ox, oy, dx, dy, sg, i * 1.0, j * 1.0)
-        e10 = edge_value(ox, oy, dx, dy, sg, i + 1.0, j * 1.0)
-        e01 = edge_value(ox, oy, dx, dy, sg, i * 1.0, j + 1.0)
-        e11 = edge_value(ox, oy, dx, dy, sg, i + 1.0, j + 1.0)
-        if e00 < 0.0 and e10 < 0.0 and e01 < 0.0 and e11 < 0.0:
-            return np.uint64(0)
-        if not (e00 > 0.0 and e10 > 0.0 and e01 > 0.0 and e11 > 0.0):
-            all_inside = False
-    if all_inside:
-        return full
-    tl_a = is_top_left(xb, yb, xc, yc)
-    tl_b = is_top_left(xc, yc, xa, ya)
-    tl_c = is_top_left(xa, ya, xb, yb)
     oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
     oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
     oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+    return (
+        (oxa, oya, dxa, dya, sa, is_top_left(xb, yb, xc, yc)),
+        (oxb, oyb, dxb, dyb, sb, is_top_left(xc, yc, xa, ya)),
+        (oxc, oyc, dxc, dyc, sc, is_top_left(xa, ya, xb, yb)),
+    )
+
+
+@njit(cache=True, inline="always")
+def _corner_state(edge, i, j):
+    """+1 if the edge function is positive at all four corners of pixel (i, j), -1 if
+    negative at all four, 0 otherwise. Exact: the edge function is monotone in x and in y
+    separately, so every subsample then has the corners' sign."""
+    ox, oy, dx, dy, sign, top_left = edge
+    e00 = edge_value(ox, oy, dx, dy, sign, i * 1.0, j * 1.0)
+    e10 = edge_value(ox, oy, dx, dy, sign, i + 1.0, j * 1.0)
+    e01 = edge_value(ox, oy, dx, dy, sign, i * 1.0, j + 1.0)
+    e11 = edge_value(ox, oy, dx, dy, sign, i + 1.0, j + 1.0)
+    if e00 > 0.0 and e10 > 0.0 and e01 > 0.0 and e11 > 0.0:
+        return 1
+    if e00 < 0.0 and e10 < 0.0 and e01 < 0.0 and e11 < 0.0:
+        return -1
+    return 0
+
+
+@njit(cache=True, inline="always")
+def _passes(edge, px, py):
+    ox, oy, dx, dy, sign, top_left = edge
+    return covers(edge_value(ox, oy, dx, dy, sign, px, py), top_left)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def pixel_mask(edges, i, j, offsets, full):
+    """The subsample coverage mask of a triangle (its `triangle_edges`) over pixel (i, j)."""
+    edge_a, edge_b, edge_c = edges
+    if offsets.shape[0] == 1:  # the pixel centre: exactly the depth buffer's test
+        px, py = i + offsets[0, 0], j + offsets[0, 1]
+        if _passes(edge_a, px, py) and _passes(edge_b, px, py) and _passes(edge_c, px, py):
+            return full
+        return np.uint64(0)
+    state_a = _corner_state(edge_a, i, j)
+    if state_a < 0:
+        return np.uint64(0)
+    state_b = _corner_state(edge_b, i, j)
+    if state_b < 0:
+        return np.uint64(0)
+    state_c = _corner_state(edge_c, i, j)
+    if state_c < 0:
+        return np.uint64(0)
+    if state_a > 0 and state_b > 0 and state_c > 0:
+        return full
     mask = np.uint64(0)
     for k in range(offsets.shape[0]):
         px = i + offsets[k, 0]
         py = j + offsets[k, 1]
-        if (
-            covers(edge_value(oxa, oya, dxa, dya, sa, px, py), tl_a)
-            and covers(edge_value(oxb, oyb, dxb, dyb, sb, px, py), tl_b)
-            and covers(edge_value(oxc, oyc, dxc, dyc, sc, px, py), tl_c)
+        if (state_a > 0 or _passes(edge_a, px, py)) and (state_b > 0 or _passes(edge_b, px, py)) and (
+            state_c > 0 or _passes(edge_c, px, py)
         ):
             mask |= np.uint64(1) << np.uint64(k)
     return mask
@@ -169,9 +208,10 @@ def coverage_sum(vertices, bounds, offsets, width, height):
     total = np.zeros((height, width))
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
     for r in range(vertices.shape[0]):
+        edges = triangle_edges(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                total[j, i] += _popcount(coverage_mask(vertices, r, i, j, offsets, full)) / offsets.shape[0]
+                total[j, i] += _popcount(pixel_mask(edges, i, j, offsets, full)) / offsets.shape[0]
     return total
 
 
@@ -202,16 +242,12 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
+        edges = triangle_edges(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                if coverage_mask(vertices, r, i, j, offsets, full) != full:
+                if pixel_mask(edges, i, j, offsets, full) != full:
                     continue
-                far_key = max(
-                    max(_key_at(plane, r, i, j, perspective, near, far, mode),
-                        _key_at(plane, r, i + 1.0, j, perspective, near, far, mode)),
-                    max(_key_at(plane, r, i, j + 1.0, perspective, near, far, mode),
-                        _key_at(plane, r, i + 1.0, j + 1.0, perspective, near, far, mode)),
-                )
+                far_key = _corner_key(plane, r, i, j, perspective, near, far, mode, False)
                 if far_key < bound[j, i]:
                     bound[j, i] = far_key
     return bound
@@ -235,18 +271,14 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     n = 0
     discarded = 0
     for r in range(vertices.shape[0]):
+        edges = triangle_edges(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                mask = coverage_mask(vertices, r, i, j, offsets, full)
+                mask = pixel_mask(edges, i, j, offsets, full)
                 if mask == 0:
                     continue
                 if bound[j, i] < np.inf:
-                    near_key = min(
-                        min(_key_at(plane, r, i, j, perspective, near, far, mode),
-                            _key_at(plane, r, i + 1.0, j, perspective, near, far, mode)),
-                        min(_key_at(plane, r, i, j + 1.0, perspective, near, far, mode),
-                            _key_at(plane, r, i + 1.0, j + 1.0, perspective, near, far, mode)),
-                    )
+                    near_key = _corner_key(plane, r, i, j, perspective, near, far, mode, True)
                     if near_key > bound[j, i]:
                         discarded += 1
                         continue
