@@ -76,6 +76,22 @@ def oriented(x0, y0, x1, y1, x2, y2):
 
 
 @njit(cache=True, inline="always")
+def oriented_triangle(screen, q, r):
+    """Raster triangle r with its vertex order made positive (b and c swapped if needed),
+    as every method orders it: (xa, ya, xb, yb, xc, yc, qa, qb, qc, area2); area2 <= 0
+    (or NaN): degenerate."""
+    xa, ya = screen[r, 0, 0], screen[r, 0, 1]
+    xb, yb = screen[r, 1, 0], screen[r, 1, 1]
+    xc, yc = screen[r, 2, 0], screen[r, 2, 1]
+    qa, qb, qc = q[r, 0], q[r, 1], q[r, 2]
+    area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+    if swapped:
+        xb, yb, xc, yc = xc, yc, xb, yb
+        qb, qc = qc, qb
+    return xa, ya, xb, yb, xc, yc, qa, qb, qc, area2
+
+
+@njit(cache=True, inline="always")
 def _clamp(x):
     # far off-screen vertices (an unbounded guard band) must not overflow int()
     return min(max(x, -1e9), 1e9)

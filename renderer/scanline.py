@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .raster import oriented, pixel_bounds, row_span
+from .raster import oriented_triangle, pixel_bounds, row_span
 from .zbuffer import DEPTH_FLOAT64, depth_key
 
 ENTER, LEAVE = 1, 0
@@ -69,18 +69,11 @@ def polygon_table(screen, q, width, height):
     vertices = np.empty((count, 3, 2))
     degenerate = 0
     for r in range(count):
-        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
-        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
-        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
-        qa, qb, qc = q[r, 0], q[r, 1], q[r, 2]
-        area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
             degenerate += 1
             bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = 0, -1, 0, -1
             continue
-        if swapped:
-            xb, yb, xc, yc = xc, yc, xb, yb
-            qb, qc = qc, qb
         vertices[r, 0, 0], vertices[r, 0, 1] = xa, ya
         vertices[r, 1, 0], vertices[r, 1, 1] = xb, yb
         vertices[r, 2, 0], vertices[r, 2, 1] = xc, yc

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import covers, edge_value, is_top_left, oriented, pixel_bounds, setup_edge
+from .raster import covers, edge_value, is_top_left, oriented_triangle, pixel_bounds, setup_edge
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -70,17 +70,10 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     writes = 0
     degenerate = 0
     for r in range(screen.shape[0]):
-        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
-        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
-        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
-        qa, qb, qc = q[r, 0], q[r, 1], q[r, 2]
-        area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
             degenerate += 1
             continue
-        if swapped:
-            xb, yb, xc, yc = xc, yc, xb, yb
-            qb, qc = qc, qb
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
         oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
         oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
