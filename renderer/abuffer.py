@@ -346,7 +346,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     """Shade and composite every pixel; returns (single-surface pixels, longest list)."""
     (planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
      vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
-     triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow,
+     triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing,
      flags) = surfaces
     height, width = head.shape
     n_samples = offsets.shape[0]
@@ -388,7 +388,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
             if rate == RATE_FRAGMENT:
                 for k in range(n):
                     sx, sy = _shading_point(oriented_vertices, frag[k], i, j, offsets, frag_coverage[k])
-                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, frag[k], sx, sy, no_terms)
+                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[k], sx, sy, no_terms)
                     frag_rgb[k, 0], frag_rgb[k, 1], frag_rgb[k, 2] = red, green, blue
             if n == 1 and rate == RATE_FRAGMENT:
                 # depth field >= 0: one surface, its RGB and its percent of coverage
@@ -430,7 +430,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                         if rate == RATE_FRAGMENT:
                             cr, cg, cb = frag_rgb[m, 0], frag_rgb[m, 1], frag_rgb[m, 2]
                         else:
-                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, frag[m], px, py, no_terms)
+                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[m], px, py, no_terms)
                         ar += tr * frag_opacity[m, 0] * cr
                         ag += tg * frag_opacity[m, 1] * cg
                         ab += tb * frag_opacity[m, 2] * cb
@@ -462,7 +462,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                 ids[j, i] = -1
                 depth_out[j, i] = np.inf
                 continue
-            b0, b1, b2, qx, qy, qz, nx, ny, nz, d, t = surface_point(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, nearest, px, py)
+            b0, b1, b2, qx, qy, qz, nx, ny, nz, d, t = surface_point(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, nearest, px, py)
             ids[j, i] = surface_id[t]
             depth_out[j, i] = d
             normal_out[j, i, 0], normal_out[j, i, 1], normal_out[j, i, 2] = nx, ny, nz

@@ -10,8 +10,9 @@ the combined multi-light model with attenuation (Eq. 14-13) and RGB coefficients
 
 with spec_i = 0 where N.L_i <= 0, W(theta) = 1 unless the material sets `fresnel`
 (Schlick: f0 + (1 - f0)(1 - cos theta)^5, theta the angle of incidence, cos theta = N.L).
-The classic model does not test V.N. S_i (shadows) is supplied by the caller; this
-renderer passes 1 until a shadow pass exists.
+The classic model does not test V.N. S_i (shadows, RGB where transparent surfaces
+filter the light) comes from the shadow maps (shadows.py), looked up only where a light
+could contribute (N.L > 0).
 
 All vectors are camera-relative (the eye at the origin). N and V must be unit.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .shadows import shadow_factor
 from .lights import ATTENUATION, DIRECTION, DIRECTIONAL, INTENSITY, KIND, POSITION, SPOT, attenuation_factor, warn_factor
 
 SPECULAR_PHONG, SPECULAR_BLINN = 0, 1
@@ -59,8 +61,8 @@ def illuminate(
     m, materials,  # material index into the material table
     ambient,  # (3,) I_a, already zero when the ambient effect is off
     lights,  # (L, LIGHT_COLUMNS) light table
-    shadow,  # (L,) S_i per light at this point
-    do_diffuse, do_specular, do_attenuation, do_spot, specular_model,
+    shadowing,  # the shadow maps (ShadowMaps.as_tuple())
+    do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
     terms,  # (1 + 2L, 3) filled with ambient, then diffuse and specular of each light; or (0, 3)
 ):
     """The radiance (r, g, b) at one surface point."""
@@ -74,8 +76,6 @@ def illuminate(
     shininess = materials[m, SHININESS]
     f0 = materials[m, FRESNEL]
     for i in range(lights.shape[0]):
-        if shadow[i] <= 0.0:
-            continue
         if lights[i, KIND] == DIRECTIONAL:
             lx = -lights[i, DIRECTION]
             ly = -lights[i, DIRECTION + 1]
@@ -98,15 +98,19 @@ def illuminate(
                 )
             if do_spot and lights[i, KIND] == SPOT:
                 scale *= warn_factor(lights, i, -dx, -dy, -dz)
-        scale *= shadow[i]
         if scale == 0.0:
             continue
         n_dot_l = nx * lx + ny * ly + nz * lz
         if n_dot_l <= 0.0:
             continue  # no diffuse, and spec_i = 0 where N.L <= 0
-        ir = scale * lights[i, INTENSITY]
-        ig = scale * lights[i, INTENSITY + 1]
-        ib = scale * lights[i, INTENSITY + 2]
+        sr, sg, sb = 1.0, 1.0, 1.0
+        if do_shadows:
+            sr, sg, sb = shadow_factor(shadowing, i, px, py, pz, nx, ny, nz, lx, ly, lz)
+            if sr == 0.0 and sg == 0.0 and sb == 0.0:
+                continue
+        ir = scale * sr * lights[i, INTENSITY]
+        ig = scale * sg * lights[i, INTENSITY + 1]
+        ib = scale * sb * lights[i, INTENSITY + 2]
         if do_diffuse:
             dr = ir * materials[m, KD] * n_dot_l
             dg = ig * materials[m, KD + 1] * n_dot_l

@@ -23,6 +23,7 @@ from . import geometry, scanline, zbuffer
 from .camera import View, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
+from .shadows import build_shadow_maps
 from .shading import FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, vertex_channels
 
 METHODS = ("zbuffer", "scanline", "abuffer")
@@ -30,16 +31,12 @@ _NOT_SIMULATED = {
     "zbuffer": {
         "transparency": "the depth buffer treats every surface as opaque",
         "antialiasing": "the depth buffer takes one sample per pixel centre",
-        "shadows": "this renderer has no shadow pass yet",
     },
     "scanline": {
         "transparency": "the scan-line method treats every surface as opaque",
         "antialiasing": "the scan-line method takes one sample per pixel centre",
-        "shadows": "this renderer has no shadow pass yet",
     },
-    "abuffer": {
-        "shadows": "this renderer has no shadow pass yet",
-    },
+    "abuffer": {},
 }
 
 
@@ -158,6 +155,7 @@ class Prepared:
     clip_weights: np.ndarray
     back: np.ndarray  # (T,) seen from its back
     counters: dict
+    shadow_counters: dict | None = None
 
 
 def prepare(scene, settings, clock) -> Prepared:
@@ -241,6 +239,7 @@ def term_names(scene) -> list[str]:
 
 
 def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alpha, terms, counters) -> Frame:
+    counters = {**counters, **(prep.shadow_counters or {})}
     timings = dict(clock.timings)
     timings["total"] = sum(timings.values())
     return Frame(
@@ -257,6 +256,11 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
     the visible triangles only ("lighting" stage).
     """
     view, soup, materials, lights, simulated = prep.view, prep.soup, prep.materials, prep.lights, prep.simulated
+    maps = build_shadow_maps(scene, soup, lights, materials, simulated, view.eye)
+    if maps.counters["shadow_maps"]:
+        clock.lap("shadows")
+    prep.shadow_counters = maps.counters
+    shadowing = maps.as_tuple()
     mode = SHADING_MODES[settings.shading]
     ambient = np.asarray(scene.ambient, dtype=np.float64) if "ambient" in simulated else np.zeros(3)
     flags = (
@@ -265,6 +269,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         "attenuation" in simulated,
         "spotlights" in simulated,
         SPECULAR_PHONG if settings.specular == "phong" else SPECULAR_BLINN,
+        maps.counters["shadow_maps"] > 0,
     )
     n_channels = 1 + (term_count(scene) if with_terms else 0)
     ortho_v = np.ascontiguousarray(view.rotation[2])  # toward the viewer
@@ -275,7 +280,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         vertex_channels(
             visible_triangle, soup.vertices, soup.triangles, soup.face_normal, soup.normals,
             soup.has_vertex_normals, soup.material, prep.back, view.perspective, ortho_v,
-            materials, ambient, lights, *flags, vertex_ch,
+            materials, ambient, lights, shadowing, *flags, vertex_ch,
         )
     elif mode == FLAT:
         centroid, normal, material, visible_polygon = geometry.polygons(
@@ -288,7 +293,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         polygon_ch = np.zeros((soup.polygon_count, n_channels, 3))
         polygon_channels(
             visible_polygon, centroid, normal, material, poly_back, view.perspective,
-            ortho_v, materials, ambient, lights, *flags, polygon_ch,
+            ortho_v, materials, ambient, lights, shadowing, *flags, polygon_ch,
         )
     if mode in (GOURAUD, FLAT):
         clock.lap("lighting")
@@ -297,7 +302,8 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         view.perspective, ortho_v, mode,
         soup.vertices, soup.triangles, np.ascontiguousarray(-soup.view_vertices[:, 2]), soup.face_normal,
         soup.normals, soup.has_vertex_normals, soup.material, prep.back, soup.polygon, vertex_ch, polygon_ch,
-        materials, ambient, lights, np.ones(len(lights)), (bool(flags[0]), bool(flags[1]), bool(flags[2]), bool(flags[3]), int(flags[4])),
+        materials, ambient, lights, shadowing,
+        (bool(flags[0]), bool(flags[1]), bool(flags[2]), bool(flags[3]), int(flags[4]), bool(flags[5])),
     )
 
 

@@ -95,13 +95,12 @@ def _toward_viewer(px, py, pz, perspective, ox, oy, oz):
 def vertex_channels(
     visible, vertices, triangles, face_normal, normals, has_vertex_normals, material, back,
     perspective, ortho_v,
-    materials, ambient, lights,
-    do_diffuse, do_specular, do_attenuation, do_spot, specular_model,
+    materials, ambient, lights, shadowing,
+    do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
     channels,  # out (T, 3, C, 3): total, then (if C > 1) the terms
 ):
     """Gouraud: the illumination model at the three vertices of every visible triangle."""
     n_lights = lights.shape[0]
-    shadow = np.ones(n_lights)
     with_terms = channels.shape[2] > 1
     terms = np.zeros(((1 + 2 * n_lights) if with_terms else 0, 3))
     for t in range(triangles.shape[0]):
@@ -122,7 +121,7 @@ def vertex_channels(
             vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
             red, green, blue = illuminate(
                 px, py, pz, sign * nx, sign * ny, sign * nz, vx, vy, vz,
-                m, materials, ambient, lights, shadow, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, terms,
+                m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
             )
             channels[t, k, 0, 0], channels[t, k, 0, 1], channels[t, k, 0, 2] = red, green, blue
             if with_terms:
@@ -132,13 +131,12 @@ def vertex_channels(
 @njit(cache=True, error_model="numpy")
 def polygon_channels(
     visible, centroid, normal, material, back, perspective, ortho_v,
-    materials, ambient, lights,
-    do_diffuse, do_specular, do_attenuation, do_spot, specular_model,
+    materials, ambient, lights, shadowing,
+    do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
     channels,  # out (P, C, 3)
 ):
     """Flat: the illumination model once per visible polygon, at its centroid."""
     n_lights = lights.shape[0]
-    shadow = np.ones(n_lights)
     with_terms = channels.shape[1] > 1
     terms = np.zeros(((1 + 2 * n_lights) if with_terms else 0, 3))
     for p in range(centroid.shape[0]):
@@ -153,7 +151,7 @@ def polygon_channels(
         vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
         red, green, blue = illuminate(
             px, py, pz, sign * normal[p, 0], sign * normal[p, 1], sign * normal[p, 2], vx, vy, vz,
-            m, materials, ambient, lights, shadow, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, terms,
+            m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
         )
         channels[p, 0, 0], channels[p, 0, 1], channels[p, 0, 2] = red, green, blue
         if with_terms:
@@ -164,7 +162,7 @@ def polygon_channels(
 def surface_point(
     planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
     vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
-    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags,
+    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags,
     r, sx, sy,
 ):
     """The surface of raster triangle r under screen point (sx, sy).
@@ -199,7 +197,7 @@ def surface_point(
 def shade_sample(
     planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
     vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
-    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags,
+    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags,
     r, sx, sy, terms,
 ):
     """The shading of raster triangle r at screen point (sx, sy).
@@ -214,8 +212,8 @@ def shade_sample(
     pick the same surface at the same point their radiance is identical to the bit.
     """
     with_terms = terms.shape[0] > 0
-    do_diffuse, do_specular, do_attenuation, do_spot, specular_model = flags
-    b0, b1, b2, px, py, pz, nx, ny, nz, depth, t = surface_point(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags, r, sx, sy)
+    do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows = flags
+    b0, b1, b2, px, py, pz, nx, ny, nz, depth, t = surface_point(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, r, sx, sy)
     m = material[t]
     # one exit point: an inlined function with several returns compiles to slower code
     if back[t] and materials[m, TWO_SIDED] == 0.0:
@@ -239,14 +237,14 @@ def shade_sample(
         vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
         red, green, blue = illuminate(
             px, py, pz, nx, ny, nz, vx, vy, vz,
-            m, materials, ambient, lights, shadow, do_diffuse, do_specular, do_attenuation, do_spot, specular_model,
+            m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
             terms,
         )
     return red, green, blue, nx, ny, nz, depth, t
     vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
     red, green, blue = illuminate(
         px, py, pz, nx, ny, nz, vx, vy, vz,
-        m, materials, ambient, lights, shadow, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, terms,
+        m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
     )
     return red, green, blue, nx, ny, nz, depth, t
 
@@ -256,7 +254,7 @@ def shade_pixels(
     winner,
     planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
     vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
-    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadow, flags,
+    triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags,
     surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
 ):
     """Shade every pixel's winning surface once at the pixel centre: radiance, exact eye
@@ -268,7 +266,7 @@ def shade_pixels(
     with_terms = terms_image.shape[0] > 0
     terms = np.zeros((terms_image.shape[0], 3))
     shaded = 0
-    do_diffuse, do_specular, do_attenuation, do_spot, specular_model = flags
+    do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows = flags
     # This loop repeats shade_sample's arithmetic, in the same order (the A-buffer's
     # one-sample test holds the two to identical bits), instead of calling it: written
     # out here it measured 1.5x faster on the 1024x1024 benchmark, and this loop is the
@@ -337,7 +335,7 @@ def shade_pixels(
                 vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
                 red, green, blue = illuminate(
                     px, py, pz, nx, ny, nz, vx, vy, vz,
-                    m, materials, ambient, lights, shadow, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, terms,
+                    m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
                 )
                 radiance[j, i, 0], radiance[j, i, 1], radiance[j, i, 2] = red, green, blue
                 if with_terms:

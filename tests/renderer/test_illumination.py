@@ -212,5 +212,6 @@ def test_depth_buffer_frames_say_what_they_did_not_simulate(make_scene):
     frame = renderer.render(make_scene(CAMERA, glass, light, PLANE, PLANE.replace('"plane"', '"second"')))
     skipped = frame.effects["skipped"]
     assert "transparency" in skipped and "opaque" in skipped["transparency"]
-    assert "shadows" in skipped
     assert "transparency" not in frame.effects["simulated"]
+    assert "shadows" in frame.effects["simulated"]
+    assert frame.counters["shadow_maps"] == 6  # a point light: a cube map

@@ -1,0 +1,399 @@
+"""Shadows: hidden-surface detection with the light at the view position.
+
+Source: the seed, "Shadows" ("by applying a hidden-surface method with a light source at
+the view position, we can determine which surface sections cannot be seen from the
+light source"); L. Williams, "Casting Curved Shadows on Curved Surfaces", SIGGRAPH 1978
+(shadow depth maps); Reeves, Salesin and Cook, "Rendering Antialiased Shadows with Depth
+Maps", SIGGRAPH 1987 (percentage-closer filtering); and, for transparent occluders, the
+A-buffer's idea seen from the light (a list of transparent depths per texel, as in
+Lokovic and Veach's deep shadow maps, SIGGRAPH 2000, without their compression).
+
+DESIGN.md defines S_i: the product of kt of the transparent surfaces strictly between
+the point and light i, 0 if an opaque surface is in between, 1 if nothing is; a surface
+never shadows itself. Each shadow-casting light gets depth maps rendered by the
+renderer's own depth buffer (zbuffer.py), never culling back faces:
+
+- a spot whose cone fits one (cutoff <= 60 degrees): one perspective map around its axis;
+- a point light, or a wider spot: the six faces of a cube map;
+- a directional light: one orthographic map fitted to the scene's bounds.
+
+Per texel the map keeps the eye depths (along the map's axis) of the two nearest opaque
+surfaces, and the depths and kt of the transparent surfaces in front of the nearest. An
+opaque occluder shadows a point at map depth z when z lies beyond the midpoint of the
+two nearest opaque depths (A. Woo's midpoint shadow maps, Graphics Gems III, 1992) plus a
+bias: the occluder itself, at the first depth, never falls behind the midpoint, so it
+needs no bias to escape shadowing itself, and a receiver just behind a thin wall (a
+closed box) is not let through by a bias as wide as a texel's depth slope. Transparent
+surfaces filter the light of a point at depth z when they lie nearer than z - bias.
+The bias is a constant plus a slope-scaled part (the depth a surface at angle theta to
+the light gains across one texel). `filter` > 1 averages S over a filter x filter block
+of texels (percentage-closer filtering).
+
+Map near planes come from the scene (a small fraction of its extent), so a light lying on
+a surface still has a map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import geometry, zbuffer
+from .raster import covers, edge_value, is_top_left, oriented_triangle, pixel_bounds, setup_edge
+
+# Columns of the face table: one row per map face.
+ROTATION = 0  # 9: rows u, v, w; face view = R (P - origin), the face looks down -w
+ORIGIN = 9  # 3, camera-relative
+PERSPECTIVE = 12
+SCALE_X = 13
+SCALE_Y = 14
+NEAR = 15
+FAR = 16
+RESOLUTION = 17
+OFFSET = 18  # first texel in the flat texel arrays
+BIAS = 19
+SLOPE_BIAS = 20
+FILTER = 21
+FACE_COLUMNS = 22
+
+# With midpoint maps an opaque occluder needs no slope-scaled bias to escape itself, and a
+# slope bias would let light under thin walls, so its default is 0; transparent surfaces
+# (kept at their own depth) are skipped within TRANSPARENT_SLOPE texels of depth slope.
+DEFAULT_SLOPE_BIAS = 0.0  # texels of depth per unit tan(theta)
+TRANSPARENT_SLOPE = 2.0
+DEFAULT_BIAS_FRACTION = 1e-4  # of the scene's extent
+CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
+_CUBE_AXES = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
+
+
+@dataclass
+class ShadowMaps:
+    """Every light's maps, as the flat arrays the shading kernels read."""
+
+    faces: np.ndarray  # (F, FACE_COLUMNS)
+    light_faces: np.ndarray  # (L, 2) int64: first face, face count (0: the light casts no shadow)
+    opaque_depth: np.ndarray  # (texels,) midpoint of the two nearest opaque eye depths, +inf where none
+    head: np.ndarray  # (texels,) first transparent entry, -1 where none
+    link: np.ndarray  # (entries,) next entry
+    depth: np.ndarray  # (entries,) eye depth of a transparent surface
+    kt: np.ndarray  # (entries, 3) its transparency
+    counters: dict
+
+    def as_tuple(self) -> tuple:
+        return (self.faces, self.light_faces, self.opaque_depth, self.head, self.link, self.depth, self.kt)
+
+
+def no_shadows(light_count: int) -> ShadowMaps:
+    return ShadowMaps(
+        faces=np.zeros((0, FACE_COLUMNS)), light_faces=np.zeros((light_count, 2), dtype=np.int64),
+        opaque_depth=np.zeros(0), head=np.zeros(0, dtype=np.int64), link=np.zeros(0, dtype=np.int64),
+        depth=np.zeros(0), kt=np.zeros((0, 3)), counters={"shadow_maps": 0},
+    )
+
+
+def _basis(axis: np.ndarray) -> np.ndarray:
+    """Rows u, v, w of a frame looking along `axis` (w = -axis)."""
+    w = -axis / np.linalg.norm(axis)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(w[1]) < 0.999 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(helper, w)
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(w, u), w])
+
+
+def _face_row(rotation, origin, perspective, sx, sy, near, far, resolution, bias, slope_bias, filter_width):
+    row = np.zeros(FACE_COLUMNS)
+    row[ROTATION : ROTATION + 9] = rotation.ravel()
+    row[ORIGIN : ORIGIN + 3] = origin
+    row[PERSPECTIVE] = 1.0 if perspective else 0.0
+    row[SCALE_X], row[SCALE_Y] = sx, sy
+    row[NEAR], row[FAR] = near, far
+    row[RESOLUTION] = resolution
+    row[BIAS], row[SLOPE_BIAS], row[FILTER] = bias, slope_bias, filter_width
+    return row
+
+
+def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]:
+    """The map faces of one light: position camera-relative, vertices camera-relative."""
+    resolution = int(settings.resolution)
+    bias = settings.bias if settings.bias is not None else DEFAULT_BIAS_FRACTION * extent
+    slope_bias = settings.slope_bias if settings.slope_bias is not None else DEFAULT_SLOPE_BIAS
+    filter_width = int(settings.filter)
+    if light.type == "directional":
+        rotation = _basis(np.asarray(light.direction, dtype=np.float64))
+        local = vertices @ rotation.T
+        lo, hi = local.min(axis=0), local.max(axis=0)
+        margin = 0.01 * extent + 1e-12
+        centre = 0.5 * (lo + hi)
+        half = 0.5 * max(hi[0] - lo[0], hi[1] - lo[1]) * 1.02 + margin
+        origin = rotation.T @ np.array([centre[0], centre[1], hi[2] + margin])
+        far = hi[2] - lo[2] + 2 * margin
+        return [_face_row(rotation, origin, False, 1.0 / half, 1.0 / half, 0.5 * margin, far,
+                          resolution, bias, slope_bias, filter_width)]
+    distance = np.linalg.norm(vertices - position, axis=1) if len(vertices) else np.zeros(1)
+    near = max(1e-6 * extent, 1e-12)
+    far = float(distance.max()) * 1.01 + near
+    if light.type == "spot" and light.cutoff <= CUBE_CUTOFF:
+        half_angle = np.radians(min(light.cutoff + 2.0, 89.0))
+        scale = 1.0 / np.tan(half_angle)
+        rotation = _basis(np.asarray(light.direction, dtype=np.float64))
+        return [_face_row(rotation, position, True, scale, scale, near, far, resolution, bias, slope_bias, filter_width)]
+    return [
+        _face_row(_basis(np.array(axis)), position, True, 1.0, 1.0, near, far, resolution, bias, slope_bias, filter_width)
+        for axis in _CUBE_AXES
+    ]
+
+
+@njit(cache=True, error_model="numpy")
+def two_nearest(screen, q, nearest, resolution, perspective):
+    """Per texel, the eye depth of the second-nearest opaque surface, given the nearest.
+
+    The same predicate and interpolation as the depth buffer; a surface counts as
+    second only if it lies strictly farther than the nearest at that texel.
+    """
+    second = np.full((resolution, resolution), np.inf)
+    for r in range(screen.shape[0]):
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            continue
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, resolution, resolution)
+        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
+        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
+        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+        tl_a = is_top_left(xb, yb, xc, yc)
+        tl_b = is_top_left(xc, yc, xa, ya)
+        tl_c = is_top_left(xa, ya, xb, yb)
+        for j in range(j_lo, j_hi + 1):
+            py = j + 0.5
+            for i in range(i_lo, i_hi + 1):
+                px = i + 0.5
+                ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+                eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+                ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+                if not (covers(ea, tl_a) and covers(eb, tl_b) and covers(ec, tl_c)):
+                    continue
+                qp = (ea * qa + eb * qb + ec * qc) / area2
+                z = 1.0 / qp if perspective else qp
+                if z > nearest[j, i] and z < second[j, i]:
+                    second[j, i] = z
+    return second
+
+
+@njit(cache=True, error_model="numpy")
+def transparent_entries(screen, q, kt, opaque_depth, offset, resolution, perspective, head, capacity_hint):
+    """Per texel of one face, the transparent surfaces in front of its nearest opaque one.
+
+    Returns (link, depth, kt) of the new entries; `head` (this face's slice) is updated.
+    """
+    link = np.empty(capacity_hint, dtype=np.int64)
+    depth = np.empty(capacity_hint)
+    tint = np.empty((capacity_hint, 3))
+    n = 0
+    for r in range(screen.shape[0]):
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            continue
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, resolution, resolution)
+        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
+        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
+        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+        tl_a = is_top_left(xb, yb, xc, yc)
+        tl_b = is_top_left(xc, yc, xa, ya)
+        tl_c = is_top_left(xa, ya, xb, yb)
+        for j in range(j_lo, j_hi + 1):
+            py = j + 0.5
+            for i in range(i_lo, i_hi + 1):
+                px = i + 0.5
+                ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+                eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+                ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+                if not (covers(ea, tl_a) and covers(eb, tl_b) and covers(ec, tl_c)):
+                    continue
+                qp = (ea * qa + eb * qb + ec * qc) / area2
+                z = 1.0 / qp if perspective else qp
+                texel = offset + j * resolution + i
+                if z >= opaque_depth[texel]:
+                    continue
+                if n == link.shape[0]:
+                    grown = 2 * n + 1024
+                    link2 = np.empty(grown, dtype=np.int64)
+                    depth2 = np.empty(grown)
+                    tint2 = np.empty((grown, 3))
+                    link2[:n], depth2[:n], tint2[:n] = link[:n], depth[:n], tint[:n]
+                    link, depth, tint = link2, depth2, tint2
+                link[n] = head[texel]
+                depth[n] = z
+                tint[n, 0], tint[n, 1], tint[n, 2] = kt[r, 0], kt[r, 1], kt[r, 2]
+                head[texel] = n
+                n += 1
+    return link[:n], depth[:n], tint[:n]
+
+
+def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> ShadowMaps:
+    """Render every shadow-casting light's maps (only if the scene calls for shadows)."""
+    from .illumination import KT
+
+    if "shadows" not in simulated or len(soup.triangles) == 0:
+        return no_shadows(len(scene.lights))
+    vertices = soup.vertices
+    extent = float(np.ptp(vertices, axis=0).max()) if len(vertices) else 1.0
+    extent = max(extent, 1e-12)
+    kt_of_triangle = materials[soup.material, KT : KT + 3]
+    transparent = np.any(kt_of_triangle > 0.0, axis=1) if "transparency" in simulated else np.zeros(len(soup.material), bool)
+    faces, light_rows = [], np.zeros((len(scene.lights), 2), dtype=np.int64)
+    for index, light in enumerate(scene.lights):
+        if not light.casts_shadows or not np.any(light.intensity > 0):
+            continue
+        settings = light.shadow or scene.shadows
+        position = None if light.position is None else np.asarray(light.position, dtype=np.float64) - eye
+        rows = light_faces(light, position, vertices, settings, extent)
+        light_rows[index] = (len(faces), len(rows))
+        faces.extend(rows)
+    if not faces:
+        return no_shadows(len(scene.lights))
+    faces = np.array(faces)
+    offset = 0
+    for f in faces:
+        f[OFFSET] = offset
+        offset += int(f[RESOLUTION]) ** 2
+    opaque_depth = np.full(offset, np.inf)
+    nearest_all = np.full(offset, np.inf)
+    head = np.full(offset, -1, dtype=np.int64)
+    links, depths, tints = [], [], []
+    entry_count = 0
+    never_cull = np.zeros(len(soup.triangles), dtype=bool)
+    texels = 0
+    for f in faces:
+        rotation = f[ROTATION : ROTATION + 9].reshape(3, 3)
+        resolution = int(f[RESOLUTION])
+        perspective = bool(f[PERSPECTIVE])
+        near, far = float(f[NEAR]), float(f[FAR])
+        view_vertices = np.ascontiguousarray((vertices - f[ORIGIN : ORIGIN + 3]) @ rotation.T)
+        screen, q, source, *_ = geometry.geometry_stage(
+            view_vertices, soup.triangles, never_cull, perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
+            resolution, resolution, near, far,
+        )
+        is_transparent = transparent[source]
+        keep = ~is_transparent
+        keys, winner, *_ = zbuffer.depth_buffer(
+            np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]), resolution, resolution,
+            perspective, near, far, zbuffer.DEPTH_FLOAT64,
+        )
+        start = int(f[OFFSET])
+        first = _eye_depth_from_keys(keys, perspective, near, far)
+        # the nearest from the key is rounded; recompute it the way `two_nearest` does
+        second = two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]),
+                             first * (1.0 + 1e-12), resolution, perspective)
+        opaque_depth[start : start + resolution * resolution] = np.where(
+            np.isfinite(second), 0.5 * (first + second), np.inf
+        ).ravel()
+        nearest_all[start : start + resolution * resolution] = first.ravel()
+        texels += resolution * resolution
+        if is_transparent.any():
+            link, depth, tint = transparent_entries(
+                np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
+                np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), nearest_all, start, resolution,
+                perspective, head, 1024,
+            )
+            # entries of this face were numbered from 0: shift them into the global list
+            shifted = np.where(link >= 0, link + entry_count, -1)
+            face_heads = head[start : start + resolution * resolution]
+            head[start : start + resolution * resolution] = np.where(face_heads >= 0, face_heads + entry_count, -1)
+            links.append(shifted)
+            depths.append(depth)
+            tints.append(tint)
+            entry_count += len(depth)
+    return ShadowMaps(
+        faces=faces, light_faces=light_rows, opaque_depth=opaque_depth, head=head,
+        link=np.concatenate(links) if links else np.zeros(0, dtype=np.int64),
+        depth=np.concatenate(depths) if depths else np.zeros(0),
+        kt=np.concatenate(tints) if tints else np.zeros((0, 3)),
+        counters={
+            "shadow_maps": int(len(faces)),
+            "shadow_map_resolutions": sorted({int(f[RESOLUTION]) for f in faces}),
+            "shadow_texels": int(texels),
+            "shadow_transparent_entries": int(entry_count),
+        },
+    )
+
+
+def _eye_depth_from_keys(keys, perspective, near, far):
+    """Invert the float64 depth-buffer key to eye depth (inf stays inf)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if perspective:
+            q = (1.0 - keys * (far - near) / far) / near
+            depth = 1.0 / q
+        else:
+            depth = near + keys * (far - near)
+    return np.where(np.isfinite(keys), depth, np.inf)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _face_for(faces, first, count, dx, dy, dz):
+    """The face of a light's maps that sees direction (dx, dy, dz) from the light."""
+    if count == 1:
+        return first
+    # cube: the face whose axis (its -w) is the direction's major axis
+    ax, ay, az = abs(dx), abs(dy), abs(dz)
+    if ax >= ay and ax >= az:
+        return first + (0 if dx > 0 else 1)
+    if ay >= az:
+        return first + (2 if dy > 0 else 3)
+    return first + (4 if dz > 0 else 5)
+
+
+@njit(cache=True, error_model="numpy")
+def shadow_factor(shadowing, i, px, py, pz, nx, ny, nz, lx, ly, lz):
+    """S_i at camera-relative point P with unit normal N and unit L toward light i."""
+    faces, light_faces, opaque_depth, head, link, depth, kt = shadowing
+    count = light_faces[i, 1]
+    if count == 0:
+        return 1.0, 1.0, 1.0
+    first = light_faces[i, 0]
+    f = _face_for(faces, first, count, px - faces[first, ORIGIN], py - faces[first, ORIGIN + 1], pz - faces[first, ORIGIN + 2])
+    ox, oy, oz = px - faces[f, ORIGIN], py - faces[f, ORIGIN + 1], pz - faces[f, ORIGIN + 2]
+    vx = faces[f, 0] * ox + faces[f, 1] * oy + faces[f, 2] * oz
+    vy = faces[f, 3] * ox + faces[f, 4] * oy + faces[f, 5] * oz
+    vz = faces[f, 6] * ox + faces[f, 7] * oy + faces[f, 8] * oz
+    z = -vz
+    perspective = faces[f, PERSPECTIVE] > 0.0
+    if perspective and z <= 0.0:
+        return 1.0, 1.0, 1.0  # behind the light: no map covers it
+    w = z if perspective else 1.0
+    resolution = int(faces[f, RESOLUTION])
+    tx = (faces[f, SCALE_X] * vx / w + 1.0) * 0.5 * resolution
+    ty = (1.0 - faces[f, SCALE_Y] * vy / w) * 0.5 * resolution
+    # bias: constant, plus the depth the surface gains across one texel at its slope
+    cos_theta = max(nx * lx + ny * ly + nz * lz, 0.05)
+    tan_theta = min(np.sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta, 20.0)
+    texel = 2.0 * w / (faces[f, SCALE_X] * resolution)
+    opaque_limit = z - faces[f, BIAS] - faces[f, SLOPE_BIAS] * texel * tan_theta
+    limit = z - faces[f, BIAS] - max(faces[f, SLOPE_BIAS], TRANSPARENT_SLOPE) * texel * tan_theta
+    width = int(faces[f, FILTER])
+    ci = int(np.floor(tx))
+    cj = int(np.floor(ty))
+    total_r = 0.0
+    total_g = 0.0
+    total_b = 0.0
+    offset = int(faces[f, OFFSET])
+    for dj in range(-(width // 2), width // 2 + 1):
+        for di in range(-(width // 2), width // 2 + 1):
+            ti = min(max(ci + di, 0), resolution - 1)
+            tj = min(max(cj + dj, 0), resolution - 1)
+            texel_index = offset + tj * resolution + ti
+            if opaque_depth[texel_index] < opaque_limit:
+                continue  # an opaque surface lies in between
+            sr, sg, sb = 1.0, 1.0, 1.0
+            e = head[texel_index]
+            while e >= 0:
+                if depth[e] < limit:
+                    sr *= kt[e, 0]
+                    sg *= kt[e, 1]
+                    sb *= kt[e, 2]
+                e = link[e]
+            total_r += sr
+            total_g += sg
+            total_b += sb
+    n = width * width
+    return total_r / n, total_g / n, total_b / n

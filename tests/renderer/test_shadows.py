@@ -1,0 +1,292 @@
+"""Shadow maps: S_i exactly as DESIGN.md defines it, against closed forms and analytic shadows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import renderer
+from renderer.camera import pixel_rays, view_of
+from renderer.lights import LIGHT_COLUMNS, pack_lights, warn_factor
+from scenes.model import Flaps, Light
+
+from .conftest import ortho_camera, toml_array
+
+
+def test_warn_factor_matches_the_closed_form_to_1e_9():
+    light = Light(type="spot", intensity=np.ones(3), position=np.zeros(3), direction=np.array([0.2, -1.0, 0.1]),
+                  exponent=7.5, cutoff=35.0, flaps=Flaps(x=(-0.4, 0.9), y=(-0.2, 0.5)))
+    table = pack_lights([light], np.zeros(3))
+    assert table.shape == (1, LIGHT_COLUMNS)
+    x, y, a = light.frame()
+    rng = np.random.default_rng(5)
+    checked = {"axis": 0, "lit": 0, "cone": 0, "flap": 0}
+    directions = [a] + list(rng.normal(size=(400, 3)) * 0.5 + a)
+    for d in directions:
+        d = 3.0 * d / np.linalg.norm(d)
+        xp, yp, zp = d @ x, d @ y, d @ a
+        gamma = np.degrees(np.arccos(np.clip(zp / np.linalg.norm(d), -1, 1)))
+        inside_flaps = -0.4 <= xp <= 0.9 and -0.2 <= yp <= 0.5
+        expected = (zp / np.linalg.norm(d)) ** 7.5 if (zp > 0 and gamma <= 35.0 and inside_flaps) else 0.0
+        got = warn_factor(table, 0, d[0], d[1], d[2])
+        assert abs(got - expected) <= 1e-9 * max(1.0, expected)
+        key = "axis" if gamma < 1e-5 else ("cone" if gamma > 35.0 else ("flap" if not inside_flaps else "lit"))
+        checked[key] += 1
+    assert all(v > 0 for v in checked.values()), checked
+
+
+def panes_toml(kt_a, kt_b):
+    return f"""
+    [render]
+    method = "abuffer"
+    samples = 1
+
+    [[materials]]
+    name = "pane-a"
+    ka = 0.0
+    kd = [0.6, 0.5, 0.4]
+    kt = {toml_array(kt_a)}
+
+    [[materials]]
+    name = "pane-b"
+    ka = 0.0
+    kd = [0.3, 0.6, 0.2]
+    kt = {toml_array(kt_b)}
+
+    [[materials]]
+    name = "floor"
+    ka = 0.0
+    kd = [0.9, 0.8, 0.7]
+
+    [[meshes]]
+    name = "pane-a"
+    material = "pane-a"
+    vertices = [[-4.0, -4.0, 2.0], [1.0, -4.0, 2.0], [1.0, 4.0, 2.0], [-4.0, 4.0, 2.0]]
+    faces = [[0, 1, 2, 3]]
+
+    [[meshes]]
+    name = "pane-b"
+    material = "pane-b"
+    vertices = [[-1.0, -4.0, 1.0], [4.0, -4.0, 1.0], [4.0, 4.0, 1.0], [-1.0, 4.0, 1.0]]
+    faces = [[0, 1, 2, 3]]
+
+    [[meshes]]
+    name = "floor"
+    material = "floor"
+    vertices = [[-6.0, -6.0, 0.0], [6.0, -6.0, 0.0], [6.0, 6.0, 0.0], [-6.0, 6.0, 0.0]]
+    faces = [[0, 1, 2, 3]]
+
+    [[lights]]
+    type = "directional"
+    direction = [0.0, 0.0, -1.0]
+    intensity = 2.0
+    shadow = {{ resolution = 256 }}
+    """
+
+
+@pytest.mark.parametrize("kt_a, kt_b", [(0.5, 0.25), ([0.2, 0.6, 0.9], [0.8, 0.5, 0.1])])
+def test_light_through_two_panes_is_tinted_by_each_pane_in_front(make_scene, kt_a, kt_b):
+    scene = make_scene(ortho_camera(eye=(0.0, 0.0, 5.0)), panes_toml(kt_a, kt_b))
+    frame = renderer.render(scene)
+    ka_, kb_ = np.broadcast_to(kt_a, 3), np.broadcast_to(kt_b, 3)
+    a = np.array([0.6, 0.5, 0.4]) * 2.0  # pane A: lit, unshadowed
+    b = np.array([0.3, 0.6, 0.2]) * 2.0 * ka_  # pane B: behind A only
+    floor = np.array([0.9, 0.8, 0.7]) * 2.0
+    # screen column i samples world x = i + 0.5 - 4: A covers x < 1, B covers x > -1
+    only_a = (1 - ka_) * a + ka_ * (floor * ka_)
+    both = (1 - ka_) * a + ka_ * ((1 - kb_) * b + kb_ * (floor * ka_ * kb_))
+    only_b = (1 - kb_) * (np.array([0.3, 0.6, 0.2]) * 2.0) + kb_ * (floor * kb_)
+    np.testing.assert_allclose(frame.radiance[4, 1], only_a, atol=1e-6)
+    np.testing.assert_allclose(frame.radiance[4, 3], both, atol=1e-6)
+    np.testing.assert_allclose(frame.radiance[4, 6], only_b, atol=1e-6)
+    assert frame.counters["shadow_maps"] == 1 and frame.counters["shadow_transparent_entries"] > 0
+
+
+def sphere_over_plane(resolution, direction=(0.3, -1.0, 0.2), radius=1.0, height=2.0, subdivisions=5):
+    return f"""
+    [ambient]
+    intensity = 0.1
+
+    [[materials]]
+    name = "m"
+    ka = 1.0
+    kd = 0.8
+
+    [[meshes]]
+    name = "ball"
+    material = "m"
+    closed = true
+    sphere = {{ center = [0.0, {height}, 0.0], radius = {radius}, subdivisions = {subdivisions} }}
+
+    [[meshes]]
+    name = "floor"
+    material = "m"
+    quad = {{ center = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = [8.0, 8.0] }}
+
+    [[lights]]
+    type = "directional"
+    direction = {toml_array(direction)}
+    intensity = 1.0
+    shadow = {{ resolution = {resolution} }}
+    """
+
+
+def floor_points(scene):
+    view = view_of(scene.camera)
+    origins, directions = pixel_rays(view)
+    o = origins + view.eye
+    t = -o[..., 1] / directions[..., 1]
+    return o + t[..., None] * directions
+
+
+TOP_CAMERA = """
+[camera]
+eye = [0.0, 10.0, 0.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+projection = "orthographic"
+ortho_height = 6.0
+width = 96
+height = 96
+"""
+
+
+@pytest.mark.parametrize("resolution", [256, 1024, 4096])
+def test_a_sphere_casts_the_analytic_shadow_on_a_plane(make_scene, resolution):
+    direction = np.array([0.3, -1.0, 0.2])
+    scene = make_scene(TOP_CAMERA, sphere_over_plane(resolution, direction))
+    frame = renderer.render(scene)
+    p = floor_points(scene)
+    on_floor = (frame.ids >> 32) == 1
+    to_light = -direction / np.linalg.norm(direction)
+    c = np.array([0.0, 2.0, 0.0])
+    along = (c - p) @ to_light
+    closest = np.linalg.norm((c - p) - along[..., None] * to_light, axis=-1)
+    analytic = (closest < 1.0) & (along > 0)
+    lit_value = 0.1 + 0.8 * (to_light @ np.array([0.0, 1.0, 0.0]))
+    shadowed = frame.radiance[..., 0] < 0.5 * (0.1 + lit_value)
+    # allowed disagreement: one map texel (projected on the floor) plus the tessellation
+    maps_half_width = 4.0  # the ortho map spans the scene's bounds, about the floor's 8 units
+    texel = 2 * maps_half_width * 1.05 / resolution / abs(to_light[1])
+    tessellation = 1.0 * (1 - np.cos(np.radians(63.4 / 2**5)))  # subdivisions 5
+    margin = 1.5 * texel + tessellation + 0.5 * 6.0 / 96
+    decided = on_floor & (np.abs(closest - 1.0) > margin)
+    assert analytic[decided].sum() > 100 and (~analytic[decided]).sum() > 100
+    assert np.array_equal(shadowed[decided], analytic[decided])
+
+
+@pytest.mark.parametrize("elevation", [5.0, 15.0, 45.0, 85.0])
+def test_no_shadow_acne_down_to_five_degrees_from_grazing(make_scene, elevation):
+    e = np.radians(elevation)
+    direction = [np.cos(e), -np.sin(e), 0.3 * np.cos(e)]
+    mesh = f"""
+    [[materials]]
+    name = "m"
+    ka = 0.0
+    kd = 1.0
+
+    [[meshes]]
+    name = "floor"
+    material = "m"
+    quad = {{ center = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = [60.0, 60.0] }}
+
+    [[meshes]]
+    name = "occluder outside the view"
+    material = "m"
+    closed = true
+    box = {{ min = [25.0, 0.0, 25.0], max = [27.0, 2.0, 27.0] }}
+
+    [[lights]]
+    type = "directional"
+    direction = {toml_array(direction)}
+    intensity = 1.0
+    """
+    camera = """
+    [camera]
+    eye = [0.0, 6.0, 6.0]
+    target = [0.0, 0.0, 0.0]
+    fov_y = 50.0
+    width = 64
+    height = 64
+    """
+    frame = renderer.render(make_scene(camera, mesh))
+    assert frame.counters["shadow_maps"] == 1
+    floor = frame.ids >= 0
+    lit = np.sin(e) / np.linalg.norm(direction)  # kd I (N.L)
+    np.testing.assert_allclose(frame.radiance[floor][:, 0], lit, rtol=1e-5)
+
+
+def box_toml(light, closed_box="false"):
+    faces = []
+    return f"""
+    [ambient]
+    intensity = 0.05
+
+    [[materials]]
+    name = "m"
+    ka = 1.0
+    kd = 0.8
+
+    [[meshes]]
+    name = "room"
+    material = "m"
+    closed = {closed_box}
+    box = {{ min = [-2.0, 0.0, -2.0], max = [2.0, 3.0, 2.0] }}
+
+    [[meshes]]
+    name = "ground"
+    material = "m"
+    quad = {{ center = [0.0, -0.01, 0.0], normal = [0.0, 1.0, 0.0], size = [20.0, 20.0] }}
+
+    {light}
+    """
+
+
+def test_no_light_leaks_into_a_closed_box_from_outside(make_scene):
+    light = """
+    [[lights]]
+    type = "point"
+    position = [5.0, 8.0, 4.0]
+    intensity = 80.0
+    """
+    camera = """
+    [camera]
+    eye = [0.5, 2.5, 1.5]
+    target = [-0.5, 0.0, -1.0]
+    fov_y = 90.0
+    width = 64
+    height = 64
+    near = 0.01
+    """
+    frame = renderer.render(make_scene(camera, box_toml(light)))
+    seen = frame.ids >= 0
+    assert seen.all()
+    np.testing.assert_allclose(frame.radiance[seen][:, 0], 0.05, rtol=1e-6)  # ambient only
+
+
+def test_no_light_leaks_out_of_a_closed_box_from_inside(make_scene):
+    light = """
+    [[lights]]
+    type = "point"
+    position = [0.0, 2.5, 0.0]
+    intensity = 20.0
+    """
+    camera = """
+    [camera]
+    eye = [7.0, 6.0, 7.0]
+    target = [0.0, 0.0, 0.0]
+    fov_y = 60.0
+    width = 64
+    height = 64
+    """
+    frame = renderer.render(make_scene(camera, box_toml(light)))
+    seen = frame.ids >= 0
+    np.testing.assert_allclose(frame.radiance[seen][:, 0], 0.05, rtol=1e-6)
+
+
+def test_a_scene_without_shadow_casting_lights_builds_no_maps(make_scene):
+    scene = make_scene(TOP_CAMERA, sphere_over_plane(256).replace("intensity = 1.0\n", "intensity = 1.0\ncasts_shadows = false\n"))
+    frame = renderer.render(scene)
+    assert frame.counters["shadow_maps"] == 0
+    assert "shadows" not in frame.effects["simulated"]
+    assert "shadows" not in frame.timings
