@@ -11,7 +11,7 @@ Lokovic and Veach's deep shadow maps, SIGGRAPH 2000, without their compression).
 DESIGN.md defines S_i: the product of kt of the transparent surfaces strictly between
 the point and light i, 0 if an opaque surface is in between, 1 if nothing is; a surface
 never shadows itself. Each shadow-casting light gets depth maps rendered by the
-renderer's own depth buffer (zbuffer.py), never culling back faces:
+renderer's own depth buffer (zbuffer.py), never culling back faces, with the depth buffer's predicate and interpolation:
 
 - a spot whose cone fits one (cutoff <= 60 degrees): one perspective map around its axis;
 - a point light, or a wider spot: the six faces of a cube map;
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from . import geometry, zbuffer
+from . import geometry
 from .raster import covers, edge_value, is_top_left, oriented_triangle, pixel_bounds, setup_edge
 
 # Columns of the face table: one row per map face.
@@ -146,12 +146,15 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
 
 
 @njit(cache=True, error_model="numpy")
-def two_nearest(screen, q, nearest, resolution, perspective):
-    """Per texel, the eye depth of the second-nearest opaque surface, given the nearest.
+def two_nearest(screen, q, resolution, perspective):
+    """The depth buffer with two depth fields: per texel the eye depths of the nearest and
+    the second-nearest opaque surface (+inf where there is none).
 
-    The same predicate and interpolation as the depth buffer; a surface counts as
-    second only if it lies strictly farther than the nearest at that texel.
+    The depth buffer's own predicate and interpolation (raster.py, as zbuffer.py uses
+    them); both depths come from the same arithmetic, so a surface is never its own
+    second.
     """
+    first = np.full((resolution, resolution), np.inf)
     second = np.full((resolution, resolution), np.inf)
     for r in range(screen.shape[0]):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
@@ -169,15 +172,22 @@ def two_nearest(screen, q, nearest, resolution, perspective):
             for i in range(i_lo, i_hi + 1):
                 px = i + 0.5
                 ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+                if not covers(ea, tl_a):
+                    continue
                 eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+                if not covers(eb, tl_b):
+                    continue
                 ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-                if not (covers(ea, tl_a) and covers(eb, tl_b) and covers(ec, tl_c)):
+                if not covers(ec, tl_c):
                     continue
                 qp = (ea * qa + eb * qb + ec * qc) / area2
                 z = 1.0 / qp if perspective else qp
-                if z > nearest[j, i] and z < second[j, i]:
+                if z < first[j, i]:
+                    second[j, i] = first[j, i]
+                    first[j, i] = z
+                elif z < second[j, i]:
                     second[j, i] = z
-    return second
+    return first, second
 
 
 @njit(cache=True, error_model="numpy")
@@ -276,15 +286,9 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         )
         is_transparent = transparent[source]
         keep = ~is_transparent
-        keys, winner, *_ = zbuffer.depth_buffer(
-            np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]), resolution, resolution,
-            perspective, near, far, zbuffer.DEPTH_FLOAT64,
-        )
         start = int(f[OFFSET])
-        first = _eye_depth_from_keys(keys, perspective, near, far)
-        # the nearest from the key is rounded; recompute it the way `two_nearest` does
-        second = two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]),
-                             first * (1.0 + 1e-12), resolution, perspective)
+        first, second = two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]),
+                                    resolution, perspective)
         opaque_depth[start : start + resolution * resolution] = np.where(
             np.isfinite(second), 0.5 * (first + second), np.inf
         ).ravel()
@@ -316,17 +320,6 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
             "shadow_transparent_entries": int(entry_count),
         },
     )
-
-
-def _eye_depth_from_keys(keys, perspective, near, far):
-    """Invert the float64 depth-buffer key to eye depth (inf stays inf)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        if perspective:
-            q = (1.0 - keys * (far - near) / far) / near
-            depth = 1.0 / q
-        else:
-            depth = near + keys * (far - near)
-    return np.where(np.isfinite(keys), depth, np.inf)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
