@@ -109,6 +109,12 @@ def _print_summary(scene, frame, written) -> None:
             f"{c['fragments_stored']:,} fragments stored, {c['fragments_discarded']:,} discarded behind opaque "
             f"coverage, longest list {c['longest_list']}, {c['bytes_used'] / 2**20:.1f} MiB; {covered}"
         )
+    if c.get("shadow_maps"):
+        say(
+            f"shadows: {c['shadow_maps']} maps of {', '.join(str(r) for r in c['shadow_map_resolutions'])} texels "
+            f"per side, {c['shadow_texels']:,} texels, {c['shadow_transparent_entries']:,} transparent entries, "
+            f"{c.get('shadow_lookups', 0):,} lookups"
+        )
     if "spans" in c:
         say(
             f"scan lines: {c['spans']:,} spans, {c['pixels_without_depth']:,} pixels filled without a depth "

@@ -156,6 +156,7 @@ class Prepared:
     back: np.ndarray  # (T,) seen from its back
     counters: dict
     shadow_counters: dict | None = None
+    shadow_maps: object = None
 
 
 def prepare(scene, settings, clock) -> Prepared:
@@ -240,6 +241,8 @@ def term_names(scene) -> list[str]:
 
 def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alpha, terms, counters) -> Frame:
     counters = {**counters, **(prep.shadow_counters or {})}
+    if prep.shadow_maps is not None and prep.shadow_counters.get("shadow_maps"):
+        counters["shadow_lookups"] = int(prep.shadow_maps.lookups[0])
     timings = dict(clock.timings)
     timings["total"] = sum(timings.values())
     return Frame(
@@ -260,6 +263,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
     if maps.counters["shadow_maps"]:
         clock.lap("shadows")
     prep.shadow_counters = maps.counters
+    prep.shadow_maps = maps
     shadowing = maps.as_tuple()
     mode = SHADING_MODES[settings.shading]
     ambient = np.asarray(scene.ambient, dtype=np.float64) if "ambient" in simulated else np.zeros(3)

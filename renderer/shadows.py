@@ -63,7 +63,7 @@ FACE_COLUMNS = 22
 # (kept at their own depth) are skipped within TRANSPARENT_SLOPE texels of depth slope.
 DEFAULT_SLOPE_BIAS = 0.0  # texels of depth per unit tan(theta)
 TRANSPARENT_SLOPE = 2.0
-DEFAULT_BIAS_FRACTION = 1e-4  # of the scene's extent
+DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
 _CUBE_AXES = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
 
@@ -80,9 +80,15 @@ class ShadowMaps:
     depth: np.ndarray  # (entries,) eye depth of a transparent surface
     kt: np.ndarray  # (entries, 3) its transparency
     counters: dict
+    lookups: np.ndarray = None  # (1,) int64, counted by shadow_factor as shading runs
+
+    def __post_init__(self):
+        if self.lookups is None:
+            self.lookups = np.zeros(1, dtype=np.int64)
 
     def as_tuple(self) -> tuple:
-        return (self.faces, self.light_faces, self.opaque_depth, self.head, self.link, self.depth, self.kt)
+        return (self.faces, self.light_faces, self.opaque_depth, self.head, self.link, self.depth, self.kt,
+                self.lookups)
 
 
 def no_shadows(light_count: int) -> ShadowMaps:
@@ -339,10 +345,11 @@ def _face_for(faces, first, count, dx, dy, dz):
 @njit(cache=True, error_model="numpy")
 def shadow_factor(shadowing, i, px, py, pz, nx, ny, nz, lx, ly, lz):
     """S_i at camera-relative point P with unit normal N and unit L toward light i."""
-    faces, light_faces, opaque_depth, head, link, depth, kt = shadowing
+    faces, light_faces, opaque_depth, head, link, depth, kt, lookups = shadowing
     count = light_faces[i, 1]
     if count == 0:
         return 1.0, 1.0, 1.0
+    lookups[0] += 1
     first = light_faces[i, 0]
     f = _face_for(faces, first, count, px - faces[first, ORIGIN], py - faces[first, ORIGIN + 1], pz - faces[first, ORIGIN + 2])
     ox, oy, oz = px - faces[f, ORIGIN], py - faces[f, ORIGIN + 1], pz - faces[f, ORIGIN + 2]

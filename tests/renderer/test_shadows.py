@@ -100,6 +100,8 @@ def test_light_through_two_panes_is_tinted_by_each_pane_in_front(make_scene, kt_
     np.testing.assert_allclose(frame.radiance[4, 3], both, atol=1e-6)
     np.testing.assert_allclose(frame.radiance[4, 6], only_b, atol=1e-6)
     assert frame.counters["shadow_maps"] == 1 and frame.counters["shadow_transparent_entries"] > 0
+    assert frame.counters["shadow_map_resolutions"] == [256] and frame.counters["shadow_texels"] == 256 * 256
+    assert frame.counters["shadow_lookups"] > 0 and "shadows" in frame.timings
 
 
 def sphere_over_plane(resolution, direction=(0.3, -1.0, 0.2), radius=1.0, height=2.0, subdivisions=5):
@@ -258,24 +260,10 @@ def test_no_light_leaks_into_a_closed_box_from_outside(make_scene):
     height = 64
     near = 0.01
     """
-    scene = make_scene(camera, box_toml(light))
-    frame = renderer.render(scene)
+    frame = renderer.render(make_scene(camera, box_toml(light)))
     seen = frame.ids >= 0
     assert seen.all()
-    leaks = np.abs(frame.radiance[..., 0] - 0.05) > 1e-6  # anything but ambient
-    # a depth map resolves the box only to its texels: where two walls meet (an edge of
-    # the box), a texel's two nearest surfaces are both walls at nearly the same depth.
-    # Light may only be seen within two texels of such an edge, nowhere else.
-    view = view_of(scene.camera)
-    origins, directions = pixel_rays(view)
-    points = origins + view.eye + frame.depth[..., None] * directions
-    light_position = np.array([5.0, 8.0, 4.0])
-    texel = 2.0 * np.linalg.norm(points - light_position, axis=-1) / 1024
-    lo, hi = np.array([-2.0, 0.0, -2.0]), np.array([2.0, 3.0, 2.0])
-    near_faces = (np.abs(points - lo) < 2 * texel[..., None]) | (np.abs(points - hi) < 2 * texel[..., None])
-    near_edge = near_faces.sum(axis=-1) >= 2
-    assert leaks.sum() <= 0.001 * leaks.size
-    assert not (leaks & ~near_edge).any(), np.argwhere(leaks & ~near_edge)
+    np.testing.assert_allclose(frame.radiance[seen][:, 0], 0.05, rtol=1e-6)  # ambient only, up to the corners
 
 
 def test_no_light_leaks_out_of_a_closed_box_from_inside(make_scene):
