@@ -292,3 +292,43 @@ def test_a_scene_without_shadow_casting_lights_builds_no_maps(make_scene):
     assert frame.counters["shadow_maps"] == 0
     assert "shadows" not in frame.effects["simulated"]
     assert "shadows" not in frame.timings
+
+
+def test_percentage_closer_filtering_softens_only_the_boundary(make_scene):
+    hard = make_scene(TOP_CAMERA, sphere_over_plane(256))
+    soft = make_scene(TOP_CAMERA, sphere_over_plane(256).replace("shadow = { resolution = 256 }",
+                                                                  "shadow = { resolution = 256, filter = 5 }"))
+    a, b = renderer.render(hard), renderer.render(soft)
+    floor = (a.ids >> 32) == 1
+    lit, dark = a.radiance[floor][:, 0].max(), a.radiance[floor][:, 0].min()
+    between = floor & (b.radiance[..., 0] > dark + 1e-4) & (b.radiance[..., 0] < lit - 1e-4)
+    assert between.sum() > 20, "a 5x5 kernel gives partial shadow along the boundary"
+    assert not (floor & (a.radiance[..., 0] > dark + 1e-4) & (a.radiance[..., 0] < lit - 1e-4)).any()
+    far_from_edge = floor & (np.abs(a.radiance[..., 0] - b.radiance[..., 0]) > 1e-6)
+    assert far_from_edge.sum() < 0.2 * floor.sum()
+
+
+def test_a_point_light_lying_on_a_surface_still_gets_maps(make_scene):
+    # the light lies on the floor (d = 0 there): the floor's own N.L is 0, but the ball
+    # above is lit on the side that faces the light, and nothing is NaN
+    light = """
+    [[lights]]
+    type = "point"
+    position = [2.0, 0.0, 0.0]
+    intensity = 9.0
+    """
+    side = """
+    [camera]
+    eye = [7.0, 1.0, 3.0]
+    target = [0.0, 1.5, 0.0]
+    fov_y = 40.0
+    width = 64
+    height = 64
+    """
+    frame = renderer.render(make_scene(side, sphere_over_plane(256).split("[[lights]]")[0], light))
+    assert frame.counters["shadow_maps"] == 6
+    assert np.isfinite(frame.radiance).all()
+    ball = (frame.ids >> 32) == 0
+    assert (frame.radiance[ball][:, 0] > 0.1 + 1e-3).sum() > 50
+    floor = (frame.ids >> 32) == 1
+    np.testing.assert_allclose(frame.radiance[floor][:, 0], 0.1, rtol=1e-6)  # N.L = 0 on the floor
