@@ -16,11 +16,12 @@ triangles; depths compared with the depth buffer's key and tie rule (the surface
 drawn first wins); the Frame's ids, depth and normal are those of the nearest
 fragment at the subsample nearest the pixel centre.
 
-Subsample positions: a regular grid of nx x ny points, (i + (a + 0.5)/nx, j + (b + 0.5)/ny)
-for pixel (i, j), a = 0..nx-1, b = 0..ny-1, bit a + nx*b of the mask. Sizes: 1 (the
-pixel centre), 4 = 2x2, 16 = 4x4, 32 = 8 wide by 4 tall (Carpenter's 4x8), 64 = 8x8.
-"The subsample nearest the pixel centre" is the pixel centre for 1 and, where four
-are equally near, the one up and to the left of it (the lowest bit).
+Subsample positions (scenes/sampling.py, shared with the references' subsample modes):
+a regular grid of nx x ny points, (i + (a + 0.5)/nx, j + (b + 0.5)/ny) for pixel (i, j),
+bit a + nx*b of the mask. Sizes: 1 (the pixel centre), 4 = 2x2, 16 = 4x4, 32 = 8 wide
+by 4 tall (Carpenter's 4x8), 64 = 8x8. "The subsample nearest the pixel centre" is the
+pixel centre for 1 and, where four are equally near, the one up and to the left of it
+(the lowest bit).
 
 Passes:
 1. opaque pre-pass: per pixel, the farthest depth (over the pixel's square) of the
@@ -48,6 +49,7 @@ import numpy as np
 from numba import njit
 
 from scenes.frame import Frame
+from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
 from .illumination import KT
 from .raster import covers, edge_value, is_top_left, setup_edge
@@ -55,7 +57,6 @@ from .scanline import polygon_table
 from .shading import shade_sample, surface_point
 from .zbuffer import DEPTH_MODES, depth_key
 
-GRIDS = {1: (1, 1), 4: (2, 2), 16: (4, 4), 32: (8, 4), 64: (8, 8)}
 RATE_FRAGMENT, RATE_SAMPLE = 0, 1
 BYTES_PER_FRAGMENT = 24  # surface identifier, coverage mask, list link: 3 x 8 bytes
 BYTES_PER_PIXEL = 24  # accumulation buffer: depth field, list head, list length
@@ -65,20 +66,6 @@ _NOT_FOUND = -1
 
 class FragmentMemoryError(ValueError):
     """The A-buffer would need more fragment storage than its limit allows."""
-
-
-def subsample_offsets(samples: int) -> np.ndarray:
-    """(S, 2) offsets in [0, 1)^2 of the subsamples inside a pixel, in bit order."""
-    nx, ny = GRIDS[samples]
-    b, a = np.mgrid[0:ny, 0:nx]
-    return np.stack([(a.ravel() + 0.5) / nx, (b.ravel() + 0.5) / ny], axis=1)
-
-
-def centre_subsample(samples: int) -> int:
-    """The subsample nearest the pixel centre (the lowest bit among equally near ones)."""
-    offsets = subsample_offsets(samples)
-    distance = np.round(((offsets - 0.5) ** 2).sum(axis=1), 12)
-    return int(np.flatnonzero(distance == distance.min())[0])
 
 
 def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:

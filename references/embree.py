@@ -1,0 +1,325 @@
+"""The visibility reference: Intel Embree ray casting through the same pixel centres.
+
+Source: Intel Embree (robust mode) through the `embreex` binding; Embree answers "which surface is visible at this pixel centre, at what eye
+depth" with its own watertight intersector, independently of the renderer under test
+(which this module never imports). Shadow rays compute S_i of DESIGN.md exactly.
+
+Conventions, the same as the renderer's (DESIGN.md), implemented here on their own:
+
+- the scene's float64 vertices are made camera-relative (the eye subtracted in float64)
+  before the float32 cast, so a scene far from the origin keeps its precision;
+- one Embree geometry per scene mesh, in scene order: geomID is the mesh index and
+  primID the triangle index, so ids are (mesh << 32) | triangle;
+- rays through pixel centres (i + 0.5, j + 0.5), row 0 at the top, built in float64 and
+  cast to float32; directions scaled so that the ray parameter is eye depth;
+- near <= depth <= far: rays start on the near plane (embreex's tnear is fixed at 0) and
+  are capped at the far plane;
+- back faces: a hit on the back of a closed opaque mesh (V.N >= 0, V from the eye to
+  the triangle, as the renderer's back-face detection decides) does not count: the ray
+  goes on past it.
+
+embreex's sharp edges, wrapped here: float32 C-contiguous inputs only and no shape
+checks (checked before every call), `dists` overwritten in place (always a fresh
+array), tnear fixed at 0 (rays re-started past a hit instead), meshes added after the
+first `run()` ignored (the scene is built once, then committed by one warm-up ray), and
+a serial `run()` that releases the GIL (traced in threads over row bands).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from scenes.frame import Frame
+from scenes.sampling import centre_subsample, subsample_offsets
+
+_MISS = -1
+
+
+class EmbreeScene:
+    """A scene's meshes in one committed Embree BVH, camera-relative."""
+
+    def __init__(self, scene, origin: np.ndarray):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        clock = time.perf_counter_ns()
+        self.origin = np.asarray(origin, dtype=np.float64)
+        self.embree = rtcore_scene.EmbreeScene(robust=True)
+        self.meshes = []
+        for mesh in scene.meshes:
+            vertices = np.ascontiguousarray(mesh.vertices - self.origin, dtype=np.float32)
+            triangles = np.ascontiguousarray(mesh.triangles, dtype=np.int32)
+            if vertices.ndim != 2 or vertices.shape[1] != 3 or triangles.ndim != 2 or triangles.shape[1] != 3:
+                raise ValueError(f"mesh {mesh.name!r}: vertices must be (V, 3) and triangles (T, 3)")
+            if len(triangles) and (triangles.min() < 0 or triangles.max() >= len(vertices)):
+                raise ValueError(f"mesh {mesh.name!r}: triangle indices past the vertex list")
+            # an empty mesh still takes its geomID, so later meshes keep theirs
+            if len(triangles) == 0:
+                vertices = np.zeros((3, 3), dtype=np.float32)
+                triangles = np.zeros((1, 3), dtype=np.int32)  # degenerate: never hit
+            TriangleMesh(self.embree, vertices, triangles)
+            self.meshes.append(mesh)
+        self.copy_seconds = (time.perf_counter_ns() - clock) * 1e-9
+        clock = time.perf_counter_ns()
+        self._run(np.zeros((1, 3), np.float32), np.array([[0.0, 0.0, 1.0]], np.float32), np.ones(1, np.float32))
+        self.build_seconds = (time.perf_counter_ns() - clock) * 1e-9
+
+        self.kt = [scene.materials[m.material].kt for m in scene.meshes]
+        # per mesh and triangle: float64 camera-relative vertices and the cull rule
+        self.triangle_vertices = [m.vertices[m.triangles] - self.origin for m in scene.meshes]
+        self.cullable = [bool(m.closed and scene.materials[m.material].opaque) for m in scene.meshes]
+
+    def _run(self, origins, directions, dists, output=True):
+        for name, a in (("origins", origins), ("directions", directions)):
+            if a.dtype != np.float32 or a.ndim != 2 or a.shape[1] != 3 or not a.flags.c_contiguous:
+                raise ValueError(f"embree {name}: need C-contiguous float32 (N, 3), got {a.dtype} {a.shape}")
+        if dists.dtype != np.float32 or dists.shape != (len(origins),) or not dists.flags.c_contiguous:
+            raise ValueError("embree dists: need C-contiguous float32 (N,)")
+        return self.embree.run(origins, directions, dists=dists.copy(), output=1 if output else 0)
+
+    def intersect(self, origins, directions, tfar, threads: int | None = None):
+        """Closest hits: (geomID, primID, t, Ng) per ray, traced in threads over bands."""
+        n = len(origins)
+        geom = np.full(n, _MISS, dtype=np.int64)
+        prim = np.full(n, _MISS, dtype=np.int64)
+        t = np.full(n, np.inf)
+        ng = np.zeros((n, 3), dtype=np.float32)
+        threads = threads or os.cpu_count() or 1
+        # one float32 cast for all rays; contiguous row bands of it need no copies
+        origins32 = np.ascontiguousarray(origins, dtype=np.float32)
+        directions32 = np.ascontiguousarray(directions, dtype=np.float32)
+        tfar32 = np.ascontiguousarray(tfar, dtype=np.float32)
+        edges = np.linspace(0, n, max(1, min(threads * 4, n)) + 1).astype(int)
+
+        def trace(k):
+            lo, hi = edges[k], edges[k + 1]
+            if hi <= lo:
+                return
+            out = self._run(origins32[lo:hi], directions32[lo:hi], tfar32[lo:hi])
+            hit = out["geomID"] >= 0
+            geom[lo:hi] = np.where(hit, out["geomID"], _MISS)
+            prim[lo:hi] = np.where(hit, out["primID"], _MISS)
+            t[lo:hi] = np.where(hit, out["tfar"], np.inf)
+            ng[lo:hi] = out["Ng"]
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(trace, range(len(edges) - 1)))
+        return geom, prim, t, ng
+
+    def back_facing(self, geom, prim, view_direction=None):
+        """Whether each hit is on the back of a closed opaque mesh (the renderer's rule).
+
+        V.N >= 0 with V from the eye (the origin) to the triangle's first vertex, or
+        along `view_direction` under orthographic projection; N = (v1 - v0) x (v2 - v0).
+        """
+        culled = np.zeros(len(geom), dtype=bool)
+        for mesh_index, cullable in enumerate(self.cullable):
+            if not cullable:
+                continue
+            rows = np.flatnonzero(geom == mesh_index)
+            if len(rows) == 0:
+                continue
+            tri = self.triangle_vertices[mesh_index][prim[rows]]
+            normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            v = tri[:, 0] if view_direction is None else np.broadcast_to(view_direction, tri[:, 0].shape)
+            culled[rows] = np.einsum("ij,ij->i", v, normal) >= 0.0
+        return culled
+
+
+def _camera_basis(camera):
+    w = camera.eye - camera.target
+    w = w / np.linalg.norm(w)
+    u = np.cross(camera.up, w)
+    u = u / np.linalg.norm(u)
+    return u, np.cross(w, u), w
+
+
+def camera_rays(camera, samples: int = 1):
+    """Camera-relative float64 rays through every pixel's sample points.
+
+    Returns (origins, directions) of shape (H, W, S, 3): origins on the near plane,
+    directions scaled so that the ray parameter is eye depth measured from it.
+    """
+    u, v, w = _camera_basis(camera)
+    offsets = subsample_offsets(samples)
+    jj, ii = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
+    sx = ii[..., None] + offsets[:, 0]
+    sy = jj[..., None] + offsets[:, 1]
+    x_ndc = sx / camera.width * 2.0 - 1.0
+    y_ndc = 1.0 - sy / camera.height * 2.0
+    if camera.projection == "perspective":
+        f = 1.0 / np.tan(np.radians(camera.fov_y) / 2.0)
+        xv, yv = x_ndc * camera.aspect / f, y_ndc / f
+        directions = xv[..., None] * u + yv[..., None] * v - w
+        origins = camera.near * directions
+    else:
+        half_h = camera.ortho_height / 2.0
+        xv, yv = x_ndc * half_h * camera.aspect, y_ndc * half_h
+        origins = xv[..., None] * u + yv[..., None] * v - camera.near * w
+        directions = np.broadcast_to(-w, origins.shape).copy()
+    return origins, directions
+
+
+def render(scene, effects=None, samples: int = 1, threads: int | None = None) -> Frame:
+    """Visible surface, eye depth and geometric normal at every pixel centre.
+
+    `samples` > 1 is the subsample mode: rays at the A-buffer's subsample positions
+    (scenes.sampling); their ids and depths are `Frame.source["subsample_ids"]` and
+    `["subsample_depth"]` (H, W, S), and the Frame's own ids and depth are those of the
+    subsample nearest the pixel centre, as the A-buffer reports them.
+    `effects` is accepted for the common reference interface; Embree simulates none
+    (visibility only).
+    """
+    timings = {}
+    clock = time.perf_counter_ns()
+    camera = scene.camera
+    embree = EmbreeScene(scene, camera.eye)
+    timings["geometry copy"] = embree.copy_seconds
+    timings["bvh build"] = embree.build_seconds
+    clock = time.perf_counter_ns()
+    origins, directions = camera_rays(camera, samples)
+    shape = origins.shape[:-1]
+    o = origins.reshape(-1, 3)
+    d = directions.reshape(-1, 3)
+    tfar = np.full(len(o), camera.far - camera.near)
+    timings["ray generation"] = (time.perf_counter_ns() - clock) * 1e-9
+    clock = time.perf_counter_ns()
+    geom, prim, t, ng, recasts = _first_visible(embree, o, d, tfar, camera, threads)
+    timings["tracing"] = (time.perf_counter_ns() - clock) * 1e-9
+
+    hit = geom >= 0
+    ids = np.where(hit, (geom << 32) | prim, -1).reshape(shape)
+    depth = np.where(hit, t + camera.near, np.inf).reshape(shape)
+    normal = ng.astype(np.float64)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    # the normal as a renderer would use it: flipped toward the viewer
+    toward = np.einsum("ij,ij->i", normal, d) > 0
+    normal[toward] *= -1.0
+    normal = normal.reshape(shape + (3,)).astype(np.float32)
+    source = {
+        "renderer": "embree",
+        "method": "ray casting",
+        "settings": {"samples": samples, "robust": True},
+        "versions": {"embreex": _embreex_version(), "numpy": np.__version__},
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+    centre = centre_subsample(samples)
+    if samples > 1:
+        source["subsample_ids"] = ids
+        source["subsample_depth"] = depth
+    ids, depth, normal = ids[..., centre], depth[..., centre], normal[..., centre, :]
+    timings["total"] = sum(timings.values())
+    frame = Frame(
+        ids=np.ascontiguousarray(ids, dtype=np.int64), depth=np.ascontiguousarray(depth), normal=np.ascontiguousarray(normal),
+        timings=timings, counters={"rays": int(len(o)), "recast_past_culled_back_faces": int(recasts),
+                                   "hits": int(hit.sum())},
+        effects={"simulated": [], "skipped": {}, "visibility_only": True}, source=source,
+    )
+    return frame.check()
+
+
+def _first_visible(embree, origins, directions, tfar, camera, threads):
+    """Closest hits that count: past back faces of closed opaque meshes, within the far plane."""
+    view_direction = None if camera.projection == "perspective" else -_camera_basis(camera)[2]
+    geom, prim, t, ng = embree.intersect(origins, directions, tfar, threads)
+    total = np.zeros(len(origins))
+    recasts = 0
+    for _ in range(64):
+        culled = (geom >= 0) & embree.back_facing(geom, prim, view_direction)
+        if not culled.any():
+            break
+        rows = np.flatnonzero(culled)
+        recasts += len(rows)
+        # tnear is fixed at 0: restart just past the culled hit, by an offset scaled to the
+        # coordinates' magnitude so that the float32 origin lies beyond the surface
+        hit_point = origins[rows] + t[rows][:, None] * directions[rows]
+        length = np.linalg.norm(directions[rows], axis=1)
+        step = t[rows] + np.maximum(np.abs(hit_point).max(axis=1), 1.0) * 2.0**-16 / length
+        total[rows] += step
+        o = origins[rows] + step[:, None] * directions[rows]
+        origins = origins.copy()
+        origins[rows] = o
+        remaining = tfar[rows] - total[rows]
+        g, p, tt, n = embree.intersect(o, directions[rows], np.maximum(remaining, 0.0), threads)
+        geom[rows], prim[rows], ng[rows] = g, p, n
+        t[rows] = tt
+    t = t + total
+    return geom, prim, t, ng, recasts
+
+
+def shadow_factor(scene, points, light, normals=None, embree=None, origin=None) -> np.ndarray:
+    """S_i of DESIGN.md at world points (N, 3): RGB, the product of kt of the transparent
+    surfaces strictly between each point and the light, 0 behind anything opaque.
+
+    Point lights and spots: rays from the light toward the point, stopping just short of
+    it (t < 1 - 1e-4 of the segment), so the receiver never shadows itself. Directional
+    lights: rays from the point toward the light, the origin offset along the geometric
+    normal (`normals`, required) by an amount scaled to the magnitude of the coordinates
+    (Ray Tracing Gems, ch. 6). Transparent hits are passed by re-casting past them.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if origin is None:
+        origin = scene.camera.eye
+    if embree is None:
+        embree = EmbreeScene(scene, origin)
+    rel = points - embree.origin
+    n = len(rel)
+    if light.type == "directional":
+        if normals is None:
+            raise ValueError("shadow rays for a directional light need the receivers' normals")
+        to_light = -np.asarray(light.direction, dtype=np.float64)
+        to_light = to_light / np.linalg.norm(to_light)
+        normals = np.asarray(normals, dtype=np.float64)
+        side = np.sign(normals @ to_light)[:, None]
+        side[side == 0] = 1.0
+        scale = np.maximum(np.abs(rel).max(axis=1, initial=0.0), 1.0)
+        start = rel + side * normals * (scale * 2.0**-16)[:, None]
+        directions = np.broadcast_to(to_light, rel.shape).copy()
+        limit = np.full(n, 1e30)
+    else:
+        position = np.asarray(light.position, dtype=np.float64) - embree.origin
+        start = np.broadcast_to(position, rel.shape).copy()
+        directions = rel - position  # t in [0, 1] spans the segment light -> point
+        limit = np.full(n, 1.0 - 1e-4)
+    s = np.ones((n, 3))
+    active = np.arange(n)
+    travelled = np.zeros(n)
+    for _ in range(256):
+        if len(active) == 0:
+            break
+        g, p, t, _ = embree.intersect(start[active], directions[active], limit[active] - travelled[active])
+        hit = g >= 0
+        active, g, t = active[hit], g[hit], t[hit]
+        if len(active) == 0:
+            break
+        kt = np.array([embree.kt[k] for k in g]).reshape(-1, 3)
+        opaque = ~np.any(kt > 0.0, axis=1)
+        s[active[opaque]] = 0.0
+        keep = ~opaque & np.any(s[active] > 0, axis=1)
+        s[active[keep]] *= kt[keep]
+        # restart past the transparent hit (tnear is 0): an offset scaled to the
+        # coordinates' magnitude, so the float32 origin really lies beyond the surface
+        rows = active[keep]
+        hit_point = start[rows] + t[keep][:, None] * directions[rows]
+        length = np.linalg.norm(directions[rows], axis=1)
+        offset = np.maximum(np.abs(hit_point).max(axis=1), 1.0) * 2.0**-16 / length
+        step = t[keep] + offset
+        travelled[rows] += step
+        start[rows] += step[:, None] * directions[rows]
+        active = rows
+    return s
+
+
+def _embreex_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("embreex")
+    except Exception:  # noqa: BLE001 - a version string is informational
+        return "unknown"
