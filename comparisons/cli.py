@@ -156,6 +156,28 @@ def list_scenes() -> None:
     console.print(table)
 
 
+@app.command()
+def doctor() -> None:
+    """Report library versions and the render back ends this machine can use."""
+    import importlib.metadata as metadata
+    import os
+    import platform
+
+    say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
+    say(f"python {platform.python_version()} on {platform.platform()}, {os.cpu_count()} CPUs")
+    for package in ("numpy", "numba", "trimesh", "pydantic", "colour-science", "embreex", "mitsuba", "drjit"):
+        try:
+            say(f"{package} {metadata.version(package)}")
+        except metadata.PackageNotFoundError:
+            say(f"{package}: not installed")
+    from references.mitsuba.variant import select_variant
+
+    choice = select_variant()
+    say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
+    for probe in choice.probes:
+        say(f"  probe {probe.library}: {'passed' if probe.passed else 'failed'}: {probe.detail}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the process exit code."""
     try:

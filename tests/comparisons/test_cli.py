@@ -124,3 +124,11 @@ def test_a_crash_in_a_renderer_is_exit_code_3_with_one_line(tmp_path, capsys, mo
 
 def test_usage_errors_are_bad_input(capsys):
     assert main(["render", "--no-such-option"]) == EXIT_BAD_INPUT
+
+
+def test_doctor_reports_versions_and_the_mitsuba_variant(capsys):
+    assert main(["doctor"]) == EXIT_OK
+    printed = capsys.readouterr().out
+    for expected in ("numpy", "numba", "embreex", "mitsuba variant", "libLLVM"):
+        assert expected in printed
+    assert "llvm_ad_rgb" in printed or "scalar_rgb" in printed
