@@ -52,7 +52,7 @@ from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
 from .illumination import KT
-from .raster import covers, edge_value, is_top_left, setup_edge
+from .raster import covers, edge_value, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import shade_sample, surface_point
 from .zbuffer import DEPTH_MODES, depth_key
@@ -114,21 +114,9 @@ def _corner_key(plane, s, i, j, perspective, near, far, mode, nearest):
 
 
 @njit(cache=True, inline="always")
-def triangle_edges(vertices, r):
-    """The three edges of oriented raster triangle r, set up once for all its pixels:
-    (origin x, origin y, dx, dy, sign, top-left) each, in the depth buffer's order
-    (a: b -> c, b: c -> a, c: a -> b)."""
-    xa, ya = vertices[r, 0, 0], vertices[r, 0, 1]
-    xb, yb = vertices[r, 1, 0], vertices[r, 1, 1]
-    xc, yc = vertices[r, 2, 0], vertices[r, 2, 1]
-    oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
-    oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
-    oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
-    return (
-        (oxa, oya, dxa, dya, sa, is_top_left(xb, yb, xc, yc)),
-        (oxb, oyb, dxb, dyb, sb, is_top_left(xc, yc, xa, ya)),
-        (oxc, oyc, dxc, dyc, sc, is_top_left(xa, ya, xb, yb)),
-    )
+def _edges_of(vertices, r):
+    return triangle_edges(vertices[r, 0, 0], vertices[r, 0, 1], vertices[r, 1, 0], vertices[r, 1, 1],
+                          vertices[r, 2, 0], vertices[r, 2, 1])
 
 
 @njit(cache=True, inline="always")
@@ -195,7 +183,7 @@ def coverage_sum(vertices, bounds, offsets, width, height):
     total = np.zeros((height, width))
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
     for r in range(vertices.shape[0]):
-        edges = triangle_edges(vertices, r)
+        edges = _edges_of(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
                 total[j, i] += _popcount(pixel_mask(edges, i, j, offsets, full)) / offsets.shape[0]
@@ -229,7 +217,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
-        edges = triangle_edges(vertices, r)
+        edges = _edges_of(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
                 if pixel_mask(edges, i, j, offsets, full) != full:
@@ -258,7 +246,7 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     n = 0
     discarded = 0
     for r in range(vertices.shape[0]):
-        edges = triangle_edges(vertices, r)
+        edges = _edges_of(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
                 mask = pixel_mask(edges, i, j, offsets, full)

@@ -92,6 +92,37 @@ def oriented_triangle(screen, q, r):
 
 
 @njit(cache=True, inline="always")
+def triangle_edges(xa, ya, xb, yb, xc, yc):
+    """The three edges of an oriented triangle, set up once for all its samples: each
+    (origin x, origin y, dx, dy, sign, top-left), in the order every method uses
+    (a: b -> c, b: c -> a, c: a -> b)."""
+    oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
+    oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
+    oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
+    return (
+        (oxa, oya, dxa, dya, sa, is_top_left(xb, yb, xc, yc)),
+        (oxb, oyb, dxb, dyb, sb, is_top_left(xc, yc, xa, ya)),
+        (oxc, oyc, dxc, dyc, sc, is_top_left(xa, ya, xb, yb)),
+    )
+
+
+@njit(cache=True, inline="always")
+def sample_inside(edges, px, py):
+    """(covered, ea, eb, ec): the shared predicate at one sample, with the three edge
+    values (the unnormalised barycentrics) where it holds; stops at the first edge that
+    fails."""
+    edge_a, edge_b, edge_c = edges
+    ea = edge_value(edge_a[0], edge_a[1], edge_a[2], edge_a[3], edge_a[4], px, py)
+    if not covers(ea, edge_a[5]):
+        return False, ea, 0.0, 0.0
+    eb = edge_value(edge_b[0], edge_b[1], edge_b[2], edge_b[3], edge_b[4], px, py)
+    if not covers(eb, edge_b[5]):
+        return False, ea, eb, 0.0
+    ec = edge_value(edge_c[0], edge_c[1], edge_c[2], edge_c[3], edge_c[4], px, py)
+    return covers(ec, edge_c[5]), ea, eb, ec
+
+
+@njit(cache=True, inline="always")
 def _clamp(x):
     # far off-screen vertices (an unbounded guard band) must not overflow int()
     return min(max(x, -1e9), 1e9)
@@ -120,31 +151,16 @@ def coverage_count(screen, width, height):
     prove that a mesh tiling the screen covers every pixel centre exactly once.
     """
     count = np.zeros((height, width), dtype=np.int64)
+    q = np.zeros((screen.shape[0], 3))
     for r in range(screen.shape[0]):
-        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
-        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
-        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
-        area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
             continue
-        if swapped:
-            xb, yb, xc, yc = xc, yc, xb, yb
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
-        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
-        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
-        tl_a = is_top_left(xb, yb, xc, yc)
-        tl_b = is_top_left(xc, yc, xa, ya)
-        tl_c = is_top_left(xa, ya, xb, yb)
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
         for j in range(j_lo, j_hi + 1):
-            py = j + 0.5
             for i in range(i_lo, i_hi + 1):
-                px = i + 0.5
-                if (
-                    covers(edge_value(oxa, oya, dxa, dya, sa, px, py), tl_a)
-                    and covers(edge_value(oxb, oyb, dxb, dyb, sb, px, py), tl_b)
-                    and covers(edge_value(oxc, oyc, dxc, dyc, sc, px, py), tl_c)
-                ):
+                if sample_inside(edges, i + 0.5, j + 0.5)[0]:
                     count[j, i] += 1
     return count
 

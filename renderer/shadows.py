@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from . import geometry
-from .raster import covers, edge_value, is_top_left, oriented_triangle, pixel_bounds, setup_edge
+from .raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
 
 # Columns of the face table: one row per map face.
 ROTATION = 0  # 9: rows u, v, w; face view = R (P - origin), the face looks down -w
@@ -167,24 +167,12 @@ def two_nearest(screen, q, resolution, perspective):
         if not area2 > 0.0:
             continue
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, resolution, resolution)
-        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
-        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
-        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
-        tl_a = is_top_left(xb, yb, xc, yc)
-        tl_b = is_top_left(xc, yc, xa, ya)
-        tl_c = is_top_left(xa, ya, xb, yb)
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
         for j in range(j_lo, j_hi + 1):
             py = j + 0.5
             for i in range(i_lo, i_hi + 1):
-                px = i + 0.5
-                ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-                if not covers(ea, tl_a):
-                    continue
-                eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-                if not covers(eb, tl_b):
-                    continue
-                ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-                if not covers(ec, tl_c):
+                inside, ea, eb, ec = sample_inside(edges, i + 0.5, py)
+                if not inside:
                     continue
                 qp = (ea * qa + eb * qb + ec * qc) / area2
                 z = 1.0 / qp if perspective else qp
@@ -211,20 +199,12 @@ def transparent_entries(screen, q, kt, opaque_depth, offset, resolution, perspec
         if not area2 > 0.0:
             continue
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, resolution, resolution)
-        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
-        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
-        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
-        tl_a = is_top_left(xb, yb, xc, yc)
-        tl_b = is_top_left(xc, yc, xa, ya)
-        tl_c = is_top_left(xa, ya, xb, yb)
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
         for j in range(j_lo, j_hi + 1):
             py = j + 0.5
             for i in range(i_lo, i_hi + 1):
-                px = i + 0.5
-                ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-                eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-                ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-                if not (covers(ea, tl_a) and covers(eb, tl_b) and covers(ec, tl_c)):
+                inside, ea, eb, ec = sample_inside(edges, i + 0.5, py)
+                if not inside:
                     continue
                 qp = (ea * qa + eb * qb + ec * qc) / area2
                 z = 1.0 / qp if perspective else qp

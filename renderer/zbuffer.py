@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import covers, edge_value, is_top_left, oriented_triangle, pixel_bounds, setup_edge
+from .raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -75,25 +75,13 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
             degenerate += 1
             continue
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-        oxa, oya, dxa, dya, sa = setup_edge(xb, yb, xc, yc)
-        oxb, oyb, dxb, dyb, sb = setup_edge(xc, yc, xa, ya)
-        oxc, oyc, dxc, dyc, sc = setup_edge(xa, ya, xb, yb)
-        tl_a = is_top_left(xb, yb, xc, yc)
-        tl_b = is_top_left(xc, yc, xa, ya)
-        tl_c = is_top_left(xa, ya, xb, yb)
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
         inv_area2 = 1.0 / area2
         for j in range(j_lo, j_hi + 1):
             py = j + 0.5
             for i in range(i_lo, i_hi + 1):
-                px = i + 0.5
-                ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-                if not covers(ea, tl_a):
-                    continue
-                eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-                if not covers(eb, tl_b):
-                    continue
-                ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-                if not covers(ec, tl_c):
+                inside, ea, eb, ec = sample_inside(edges, i + 0.5, py)
+                if not inside:
                     continue
                 fragments += 1
                 qp = (ea * qa + eb * qb + ec * qc) * inv_area2

@@ -147,7 +147,7 @@ def test_near_and_far_planes_bound_what_is_visible():
 
 
 def test_subsample_mode_hits_exactly_the_abuffer_subsamples():
-    from renderer.abuffer import pixel_mask, triangle_edges
+    from renderer.abuffer import _edges_of, pixel_mask
     from renderer.scanline import polygon_table
     from renderer import geometry
     from renderer.camera import view_of
@@ -176,7 +176,7 @@ def test_subsample_mode_hits_exactly_the_abuffer_subsamples():
             for k in range(samples):
                 expected = -1
                 for r in depth_order:
-                    if int(pixel_mask(triangle_edges(vertices, r), i, j, offsets, full)) >> k & 1:
+                    if int(pixel_mask(_edges_of(vertices, r), i, j, offsets, full)) >> k & 1:
                         expected = int(soup.ids[source[r]])
                         break
                 total += 1
