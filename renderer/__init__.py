@@ -5,9 +5,9 @@ the scene's own `[render].method` and settings any `[render]` key (shading, spec
 depth, background, ...). `terms=True` also returns the per-term images (ambient, and
 diffuse and specular per light) in `Frame.terms`.
 
-The first call in a process compiles (or loads from Numba's cache) every kernel on a
-tiny scene; that time is reported as `Frame.timings["warmup"]` and is never part of
-`Frame.timings["total"]`.
+The first call in a process for a method and shading mode compiles (or loads from
+Numba's cache) the kernels it needs on a tiny scene; that time is reported as
+`Frame.timings["warmup"]` and is never part of `Frame.timings["total"]`.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from .zbuffer import DEPTH_MODES
 
 __all__ = ["render", "METHODS", "warm_up"]
 
-_warm = False
+_warm: set = set()  # (method, shading, terms) already compiled in this process
 _ALLOWED = {
     "method": ("zbuffer", "scanline", "abuffer"),
     "shading": tuple(SHADING_MODES),
@@ -40,28 +40,31 @@ def render(scene, method: str | None = None, *, terms: bool = False, **settings)
             raise ValueError(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
         raise NotImplementedError(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
-    warmup = warm_up()
+    warmup = warm_up(resolved, terms)
     frame = render_frame(scene, resolved, with_terms=terms)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
 
 
-def warm_up() -> float | None:
-    """Compile every kernel once per process; returns the seconds it took, or None if done."""
-    global _warm
-    if _warm:
-        return None
-    _warm = True
+def warm_up(settings=None, with_terms: bool = False) -> float | None:
+    """Compile (or load from Numba's cache) the kernels a render with these settings
+    needs, once per process, on a tiny scene; returns the seconds it took, or None if
+    they were ready. `settings` None warms every method and mode."""
     from .warmup import tiny_scene
 
-    start = time.perf_counter_ns()
     scene = tiny_scene()
-    for method in METHODS:
-        for shading in ("flat", "faceted", "gouraud", "phong"):
-            for with_terms in (False, True) if method != "abuffer" else (False,):
-                render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=with_terms)
-    for samples in (1, 16):
-        for rate in ("fragment", "sample"):
-            render_frame(scene, resolve_settings(scene, method="abuffer", samples=samples, shading_rate=rate))
+    if settings is None:
+        wanted = [(m, sh, t) for m in METHODS for sh in SHADING_MODES for t in ((False, True) if m != "abuffer" else (False,))]
+    else:
+        wanted = [(settings.method, settings.shading, with_terms)]
+    todo = [w for w in wanted if w not in _warm]
+    if not todo:
+        return None
+    start = time.perf_counter_ns()
+    for method, shading, terms in todo:
+        render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms)
+        if method == "abuffer":
+            render_frame(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample"))
+        _warm.add((method, shading, terms))
     return (time.perf_counter_ns() - start) * 1e-9

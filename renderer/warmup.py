@@ -13,6 +13,7 @@ from scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSe
 def tiny_scene() -> Scene:
     grey = np.full(3, 0.5)
     material = Material(name="m", ka=grey, kd=grey, ks=grey, shininess=8.0, fresnel=0.04)
+    glass = Material(name="glass", ka=grey, kd=grey, ks=grey, kt=np.full(3, 0.5))
     mesh = Mesh(
         name="t",
         material="m",
@@ -41,8 +42,13 @@ def tiny_scene() -> Scene:
         effect_switches=EffectSwitches(),
         ambient=np.full(3, 0.1),
         shadows=ShadowSettings(),
-        materials={"m": material},
-        meshes=[mesh],
+        materials={"m": material, "glass": glass},
+        meshes=[mesh, Mesh(
+            name="pane", material="glass", material_index=1, closed=False,
+            vertices=np.array([[-0.5, -0.5, 0.5], [0.5, -0.5, 0.5], [0.0, 0.5, 0.5]]),
+            triangles=np.array([[0, 1, 2]], dtype=np.int64), triangle_polygon=np.array([0], dtype=np.int64),
+            normals=None, source="inline",
+        )],
         lights=lights,
         tolerances={},
     )
