@@ -3,9 +3,10 @@
 `render(scene, mode="center", spp=None, effects=None) -> Frame`. Built so far: variant
 selection (variant.py: `llvm_ad_rgb` when a libLLVM that works is found, probed in a
 subprocess, else `scalar_rgb`), the translation (translate.py) and the deterministic
-pixel-centre estimator (estimator.py) for opaque scenes with perspective cameras in the
-llvm variant. Not yet: the area mode, transparency, the scalar-variant estimator, the
-Python BSDF and emitter plugins, the XML import and export (issue 7).
+pixel-centre estimator (estimator.py), transparency and shadows through transparent
+surfaces included, for perspective cameras in the llvm variant. Not yet: the area mode,
+the scalar-variant estimator, orthographic cameras, the Python BSDF and emitter plugins,
+the XML import and export (issue 7).
 """
 
 from __future__ import annotations

@@ -16,8 +16,10 @@ built-in would test V.N); the two-sided flip. `Frame.source["checked"]` says, te
 term, which is which.
 
 Back-face hits on culled meshes (closed, opaque) are skipped and the ray continues, per
-DESIGN.md's table. Transparency (continuing camera rays and filtering shadow rays by kt)
-is not implemented yet: a Frame whose effects include it is refused.
+DESIGN.md's table. Transparency: the camera ray continues through transparent surfaces
+and the layers are composited front to back with the seed's rule; shadow rays re-cast
+past transparent surfaces and multiply their kt (the receiver itself excluded: Mitsuba's
+`spawn_ray_to` stops short of the light, and starts past the receiver).
 """
 
 from __future__ import annotations
@@ -80,8 +82,6 @@ def attenuation(light, distance: np.ndarray) -> np.ndarray:
 
 
 def render_center(scene, effects: set) -> Frame:
-    if "transparency" in effects:
-        raise MitsubaUnsupported("transparency is not simulated by the Mitsuba pixel-centre estimator yet")
     choice = select_variant()
     if choice.variant != LLVM_VARIANT:
         raise MitsubaUnsupported(f"the pixel-centre estimator needs {LLVM_VARIANT} ({choice.reason})")
@@ -98,103 +98,51 @@ def render_center(scene, effects: set) -> Frame:
     film_x = (mi.Float(index % width) + 0.5) / width
     film_y = (mi.Float(index // width) + 0.5) / height
     ray, _ = sensor.sample_ray(0.0, 0.0, mi.Point2f(film_x, film_y), mi.Point2f(0.5, 0.5))
-    pointers = [mi.ShapePtr(m) for m in tr.meshes]
     forward = np.asarray(camera.target, dtype=np.float64) - camera.eye
     forward /= np.linalg.norm(forward)
-
-    # first hit that counts: past back faces of closed opaque meshes
-    cullable = [bool(m.closed and scene.materials[m.material].opaque) for m in scene.meshes]
-    si = tr.mi_scene.ray_intersect(ray)
-    for _ in range(64):
-        mesh_of = _mesh_index(si, pointers)
-        back = _flat(dr.dot(si.n, ray.d)) >= 0.0
-        culled = back & np.isin(mesh_of, np.flatnonzero(cullable)) & (mesh_of >= 0)
-        if not culled.any():
-            break
-        mask = mi.Bool(culled)
-        next_ray = si.spawn_ray(ray.d)
-        ray = dr.select(mask, next_ray, ray)
-        si = dr.select(mask, tr.mi_scene.ray_intersect(ray, mask), si)
+    context = _Context(scene, tr, mi, dr, effects)
+    si, mesh_of = context.first_counting_hit(ray)
     timings["intersection"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
 
-    mesh_of = _mesh_index(si, pointers)
-    hit = mesh_of >= 0
-    p = _soa(si.p)
-    d = _soa(ray.d)
-    geometric = _soa(si.n)
-    shading = _soa(si.sh_frame.n)
-    has_normals = np.array([m.normals is not None for m in scene.meshes] + [False])[mesh_of]
-    normal = np.where(has_normals[:, None], shading, geometric)
-    view = -d / np.linalg.norm(d, axis=1, keepdims=True)
-    from_back = np.einsum("ij,ij->i", geometric, view) < 0.0
-    materials = [scene.materials[m.material] for m in scene.meshes]
-    two_sided = np.array([m.two_sided for m in materials] + [True])[mesh_of]
-    normal = np.where(from_back[:, None], -normal, normal)
-    black = hit & from_back & ~two_sided
-
-    def per_hit(attribute):
-        table = np.array([np.broadcast_to(getattr(m, attribute), 3) for m in materials] + [np.zeros(3)], dtype=np.float64)
-        return table[mesh_of]
-
-    ka, kd, ks = per_hit("ka"), per_hit("kd"), per_hit("ks")
-    shininess = np.array([m.shininess for m in materials] + [1.0])[mesh_of]
-    f0 = np.array([-1.0 if m.fresnel is None else m.fresnel for m in materials] + [-1.0])[mesh_of]
-    builtin = np.array(tr.builtin_diffuse + [False])[mesh_of]
-
-    radiance = np.zeros((len(p), 3))
-    if "ambient" in effects:
-        radiance += ka * np.asarray(scene.ambient)
-    ctx = mi.BSDFContext()
-    bsdf = si.bsdf(ray)
-    specular_form = scene.render.specular
-    valid = mi.Bool(hit)
-    for light, emitter in zip(scene.lights, tr.emitters):
-        if not np.any(light.intensity > 0):
-            continue
-        ds, value = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
-        to_light = _soa(ds.d)
-        distance = _flat(ds.dist)
-        intensity = _soa(value) / np.pi  # the translation carries pi * I_l
-        if light.type != "directional":
-            intensity = intensity * distance[:, None] ** 2  # undo the built-in 1/d^2 ...
-            if "attenuation" in effects:
-                intensity = intensity * attenuation(light, distance)[:, None]  # ... for the classic f(d)
-            if light.type == "spot" and "spotlights" in effects:
-                intensity = intensity * warn_factor(light, -to_light * distance[:, None])[:, None]
-        visible = hit & (distance > 0)
-        if "shadows" in effects and light.casts_shadows:
-            if light.type == "directional":
-                shadow_ray = si.spawn_ray(ds.d)
-            else:
-                shadow_ray = si.spawn_ray_to(ds.p)
-            visible &= ~_flat(tr.mi_scene.ray_test(shadow_ray, valid)).astype(bool)
-        n_dot_l = np.einsum("ij,ij->i", normal, to_light)
-        lit = visible & (n_dot_l > 0.0) & ~black
-        if "diffuse" in effects:
-            builtin_value = _soa(bsdf.eval(ctx, si, si.to_local(ds.d), valid)) * np.pi  # kd (N.L)
-            diffuse = np.where(builtin[:, None], builtin_value, kd * n_dot_l[:, None])
-            radiance += np.where(lit[:, None], intensity * diffuse, 0.0)
-        if "specular" in effects:
-            if specular_form == "phong":
-                reflected = 2.0 * n_dot_l[:, None] * normal - to_light
-                cos_phi = np.einsum("ij,ij->i", view, reflected)
-            else:
-                half = to_light + view
-                length = np.linalg.norm(half, axis=1)
-                cos_phi = np.divide(np.einsum("ij,ij->i", normal, half), length, out=np.zeros_like(length),
-                                    where=length > 0)
-            spec = np.where(cos_phi > 0, np.maximum(cos_phi, 0.0) ** shininess, 0.0)
-            w = np.where(f0 >= 0, f0 + (1 - f0) * (1 - np.clip(n_dot_l, 0, 1)) ** 5, 1.0)
-            radiance += np.where(lit[:, None], intensity * ks * (w * spec)[:, None], 0.0)
-    radiance[black] = 0.0
-    radiance[~hit] = np.asarray(scene.render.background)
+    # the nearest surface gives ids, depth and normal; transparent ones let the ray go on
+    # and are composited front to back by the seed's rule I = (1 - kt) I_refl + kt I_trans
+    first_hit = mesh_of >= 0
+    prim = _flat(si.prim_index).astype(np.int64)
+    ids = np.where(first_hit, (mesh_of.astype(np.int64) << 32) | prim, -1)
+    depth = np.where(first_hit, _soa(si.p) @ forward, np.inf)
+    layer_radiance, first_normal = context.shade(si, ray, mesh_of)
+    kt = context.per_hit("kt", mesh_of) if "transparency" in effects else np.zeros((len(mesh_of), 3))
+    total = np.zeros((len(mesh_of), 3))
+    through = np.ones((len(mesh_of), 3))
+    alive = first_hit.copy()
+    layers = 0
+    while alive.any():
+        layers += 1
+        total += np.where(alive[:, None], through * (1.0 - kt) * layer_radiance, 0.0)
+        through = np.where(alive[:, None], through * kt, through)
+        alive &= np.any(kt > 0.0, axis=1)
+        if not alive.any() or layers >= 4096:
+            break
+        ray = dr.select(mi.Bool(alive), _continue_ray(mi, dr, si, ray.d), ray)
+        si_next, mesh_next = context.first_counting_hit(ray, mi.Bool(alive))
+        si = dr.select(mi.Bool(alive), si_next, si)
+        dr.eval(ray, si)
+        mesh_of = np.where(alive, mesh_next, -1)
+        ended = alive & (mesh_of < 0)
+        alive &= mesh_of >= 0
+        total += np.where(ended[:, None], through * np.asarray(scene.render.background), 0.0)
+        through = np.where(ended[:, None], 0.0, through)
+        layer_radiance, _ = context.shade(si, ray, mesh_of)
+        kt = context.per_hit("kt", mesh_of) if "transparency" in effects else np.zeros((len(mesh_of), 3))
+    background = np.asarray(scene.render.background)
+    total = np.where(first_hit[:, None], total + through * background * (np.any(through > 0, axis=1) & ~alive)[:, None] * 0.0, background)
+    # light that passes every transparent layer reaches the background
+    passed = first_hit & np.any(through > 0, axis=1)
+    total += np.where(passed[:, None], through * background, 0.0)
+    alpha = np.where(first_hit, 1.0 - through.mean(axis=1), 0.0)
     timings["shading"] = (time.perf_counter_ns() - clock) * 1e-9
     timings["total"] = sum(timings.values())
-
-    prim = _flat(si.prim_index).astype(np.int64)
-    ids = np.where(hit, (mesh_of.astype(np.int64) << 32) | prim, -1)
-    depth = np.where(hit, p @ forward, np.inf)
     shape = (height, width)
     checked = {
         "visibility": "Mitsuba ray_intersect (back faces of culled meshes skipped by the estimator)",
@@ -203,13 +151,14 @@ def render_center(scene, effects: set) -> Frame:
         "specular": "estimator (Phong / Blinn-Phong, Schlick W)",
         "attenuation": "estimator (classic f(d) with its clamp) on Mitsuba point emitters",
         "spotlights": "estimator (Warn factor) on Mitsuba point emitters",
-        "shadows": "Mitsuba ray_test shadow rays",
+        "shadows": "Mitsuba shadow rays (ray_intersect, re-cast past transparent surfaces, kt multiplied)",
+        "transparency": "estimator (camera rays continued through transparent surfaces, the seed's rule)",
     }
     frame = Frame(
-        ids=ids.reshape(shape), depth=depth.reshape(shape), radiance=radiance.reshape(shape + (3,)).astype(np.float32),
-        normal=np.where(hit[:, None], normal, 0.0).reshape(shape + (3,)).astype(np.float32),
-        alpha=hit.reshape(shape).astype(np.float32), timings=timings,
-        counters={"rays": int(len(p)), "hits": int(hit.sum())},
+        ids=ids.reshape(shape), depth=depth.reshape(shape), radiance=total.reshape(shape + (3,)).astype(np.float32),
+        normal=np.where(first_hit[:, None], first_normal, 0.0).reshape(shape + (3,)).astype(np.float32),
+        alpha=alpha.reshape(shape).astype(np.float32), timings=timings,
+        counters={"rays": int(len(ids)), "hits": int(first_hit.sum()), "layers": int(layers)},
         effects={"simulated": sorted(effects), "skipped": {}, "mode": "center"},
         source={
             "renderer": "mitsuba", "method": "pixel-centre estimator", "variant": choice.variant,
@@ -220,6 +169,145 @@ def render_center(scene, effects: set) -> Frame:
         },
     )
     return frame.check()
+
+
+class _Context:
+    """The translated scene and what shading a batch of hits needs."""
+
+    def __init__(self, scene, tr, mi, dr, effects):
+        self.scene, self.tr, self.mi, self.dr, self.effects = scene, tr, mi, dr, effects
+        self.pointers = [mi.ShapePtr(m) for m in tr.meshes]
+        self.materials = [scene.materials[m.material] for m in scene.meshes]
+        transparency = "transparency" in effects
+        self.cullable = [bool(m.closed and (scene.materials[m.material].opaque or not transparency))
+                         for m in scene.meshes]
+        self.transparent = np.array([transparency and not m.opaque for m in self.materials] + [False])
+
+    def per_hit(self, attribute, mesh_of):
+        table = [np.broadcast_to(np.asarray(getattr(m, attribute), dtype=np.float64), 3) for m in self.materials]
+        return np.array(table + [np.zeros(3)], dtype=np.float64)[mesh_of]
+
+    def first_counting_hit(self, ray, active=None):
+        """The first hit that counts: past back faces of closed opaque meshes."""
+        mi, dr = self.mi, self.dr
+        active = mi.Bool(True) if active is None else active
+        si = self.tr.mi_scene.ray_intersect(ray, active)
+        for _ in range(64):
+            mesh_of = _mesh_index(si, self.pointers)
+            back = _flat(dr.dot(si.n, ray.d)) >= 0.0
+            culled = back & np.isin(mesh_of, np.flatnonzero(self.cullable)) & (mesh_of >= 0)
+            if not culled.any():
+                return si, mesh_of
+            mask = mi.Bool(culled)
+            ray = dr.select(mask, _continue_ray(mi, dr, si, ray.d), ray)
+            si = dr.select(mask, self.tr.mi_scene.ray_intersect(ray, mask), si)
+            dr.eval(ray, si)  # keep Dr.Jit's traced graph from growing with every pass
+        return si, _mesh_index(si, self.pointers)
+
+    def transmittance(self, si, ds, light, valid):
+        """S_i along the shadow ray: 0 behind anything opaque, the product of kt otherwise."""
+        mi, dr = self.mi, self.dr
+        n = len(_flat(si.t))
+        s = np.ones((n, 3))
+        ray = si.spawn_ray(ds.d) if light.type == "directional" else si.spawn_ray_to(ds.p)
+        alive = _flat(valid).astype(bool)
+        for _ in range(256):
+            if not alive.any():
+                break
+            hit = self.tr.mi_scene.ray_intersect(ray, mi.Bool(alive))
+            mesh_of = np.where(alive, _mesh_index(hit, self.pointers), -1)
+            blocked = mesh_of >= 0
+            clear = blocked & self.transparent[mesh_of]
+            s[blocked & ~clear] = 0.0
+            s[clear] *= self.per_hit("kt", mesh_of)[clear]
+            alive = clear & np.any(s > 0, axis=1)
+            if not alive.any():
+                break
+            # continue past the transparent surface toward the light, on the same line
+            if light.type == "directional":
+                next_ray = _continue_ray(mi, dr, hit, ray.d)
+            else:
+                next_ray = _continue_ray(mi, dr, hit, ray.d, dr.norm(ds.p - hit.p))
+            ray = dr.select(mi.Bool(alive), next_ray, ray)
+            dr.eval(ray)
+        return s
+
+    def shade(self, si, ray, mesh_of):
+        """Reflected radiance I_refl of each hit (all lights summed) and the normal used."""
+        mi, dr, scene, effects = self.mi, self.dr, self.scene, self.effects
+        hit = mesh_of >= 0
+        d = _soa(ray.d)
+        geometric = _soa(si.n)
+        shading = _soa(si.sh_frame.n)
+        has_normals = np.array([m.normals is not None for m in scene.meshes] + [False])[mesh_of]
+        normal = np.where(has_normals[:, None], shading, geometric)
+        view = -d / np.linalg.norm(d, axis=1, keepdims=True)
+        from_back = np.einsum("ij,ij->i", geometric, view) < 0.0
+        two_sided = np.array([m.two_sided for m in self.materials] + [True])[mesh_of]
+        normal = np.where(from_back[:, None], -normal, normal)
+        black = hit & from_back & ~two_sided
+        ka, kd, ks = self.per_hit("ka", mesh_of), self.per_hit("kd", mesh_of), self.per_hit("ks", mesh_of)
+        shininess = np.array([m.shininess for m in self.materials] + [1.0])[mesh_of]
+        f0 = np.array([-1.0 if m.fresnel is None else m.fresnel for m in self.materials] + [-1.0])[mesh_of]
+        builtin = np.array(self.tr.builtin_diffuse + [False])[mesh_of]
+        radiance = np.zeros((len(mesh_of), 3))
+        if "ambient" in effects:
+            radiance += ka * np.asarray(scene.ambient)
+        ctx = mi.BSDFContext()
+        bsdf = si.bsdf(ray)
+        valid = mi.Bool(hit)
+        for light, emitter in zip(scene.lights, self.tr.emitters):
+            if not np.any(light.intensity > 0):
+                continue
+            ds, value = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), valid)
+            to_light = _soa(ds.d)
+            distance = _flat(ds.dist)
+            intensity = _soa(value) / np.pi  # the translation carries pi * I_l
+            if light.type != "directional":
+                intensity = intensity * distance[:, None] ** 2  # undo the built-in 1/d^2 ...
+                if "attenuation" in effects:
+                    intensity = intensity * attenuation(light, distance)[:, None]  # ... for the classic f(d)
+                if light.type == "spot" and "spotlights" in effects:
+                    intensity = intensity * warn_factor(light, -to_light * distance[:, None])[:, None]
+            visible = hit & (distance > 0)
+            n_dot_l = np.einsum("ij,ij->i", normal, to_light)
+            lit = visible & (n_dot_l > 0.0) & ~black
+            if "shadows" in effects and light.casts_shadows:
+                intensity = intensity * self.transmittance(si, ds, light, mi.Bool(lit))
+            if "diffuse" in effects:
+                builtin_value = _soa(bsdf.eval(ctx, si, si.to_local(ds.d), valid)) * np.pi  # kd (N.L)
+                diffuse = np.where(builtin[:, None], builtin_value, kd * n_dot_l[:, None])
+                radiance += np.where(lit[:, None], intensity * diffuse, 0.0)
+            if "specular" in effects:
+                if scene.render.specular == "phong":
+                    reflected = 2.0 * n_dot_l[:, None] * normal - to_light
+                    cos_phi = np.einsum("ij,ij->i", view, reflected)
+                else:
+                    half = to_light + view
+                    length = np.linalg.norm(half, axis=1)
+                    cos_phi = np.divide(np.einsum("ij,ij->i", normal, half), length, out=np.zeros_like(length),
+                                        where=length > 0)
+                spec = np.where(cos_phi > 0, np.maximum(cos_phi, 0.0) ** shininess, 0.0)
+                w = np.where(f0 >= 0, f0 + (1 - f0) * (1 - np.clip(n_dot_l, 0, 1)) ** 5, 1.0)
+                radiance += np.where(lit[:, None], intensity * ks * (w * spec)[:, None], 0.0)
+        radiance[black] = 0.0
+        radiance[~hit] = 0.0
+        return radiance, normal
+
+
+def _continue_ray(mi, dr, si, d, maxt=None):
+    """A ray that goes on along d from just past the hit `si`.
+
+    Mitsuba's `spawn_ray` offsets the origin along the surface normal (by about 1e-4 of
+    the coordinates' magnitude): at oblique incidence that moves the ray's *line* sideways
+    on every layer it passes, enough for a ray through 100 panes to gain or lose one. Here
+    the offset is along the ray itself, so the line stays the line.
+    """
+    magnitude = (dr.max(dr.abs(si.p)) + 1.0) * 2.0**-16
+    origin = si.p + d * magnitude
+    if maxt is None:
+        return mi.Ray3f(origin, d)
+    return mi.Ray3f(origin, d, dr.maximum(maxt - magnitude, 0.0), 0.0, mi.Color0f())
 
 
 def _mesh_index(si, pointers) -> np.ndarray:

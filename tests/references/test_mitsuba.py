@@ -138,7 +138,35 @@ def test_the_renderer_and_mitsuba_agree_on_radiance_without_shadows(path):
     assert rel.max() < 2e-3, rel.max()
 
 
-def test_transparency_is_refused_rather_than_guessed():
-    scene = scenes.load(scenes.library_dir() / "abuffer-panes.toml")
-    with pytest.raises(MitsubaUnsupported, match="transparency"):
-        render(scene)
+@pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane"])
+def test_transparent_layers_agree_with_the_one_sample_abuffer(name):
+    import renderer
+
+    scene = scenes.load(scenes.library_dir() / f"{name}.toml")
+    scene = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
+    ours = renderer.render(scene, "abuffer", samples=1)
+    assert "transparency" in ours.effects["simulated"]
+    reference = render(scene, effects=ours.effects["simulated"])
+    same = (ours.ids == reference.ids) & (ours.ids >= 0)
+    assert (ours.ids != reference.ids).sum() <= 0.001 * ours.ids.size
+    eps = 1e-3 * np.percentile(np.abs(reference.radiance), 99)
+    rel = np.abs(ours.radiance - reference.radiance)[same] / np.maximum(np.abs(reference.radiance)[same], eps)
+    # behind a pane, a layer further back may have an edge at the pixel centre that the
+    # first layer's id does not show: allow those few pixels, nothing else
+    assert np.mean(rel.max(axis=1) > 2e-3) <= 1e-3, np.sort(rel.max(axis=1))[-10:]
+    assert np.percentile(rel, 99.9) < 2e-3
+
+
+def test_shadow_rays_through_two_panes_tint_by_each_pane_in_front():
+    from tests.renderer.test_shadows import panes_toml
+
+    text = panes_toml(0.5, [0.2, 0.6, 0.9]).replace('method = "abuffer"\n    samples = 1', "")
+    scene = scenes.loads('name = "panes"\n[camera]\neye = [0.0, 0.0, 5.0]\ntarget = [0.0, 0.0, 4.0]\n'
+                         'projection = "perspective"\nfov_y = 60.0\nwidth = 16\nheight = 16\n' + text.replace("\n    ", "\n"))
+    frame = render(scene)
+    kt_a, kt_b = np.full(3, 0.5), np.array([0.2, 0.6, 0.9])
+    a = np.array([0.6, 0.5, 0.4]) * 2.0
+    b = np.array([0.3, 0.6, 0.2]) * 2.0 * kt_a
+    floor = np.array([0.9, 0.8, 0.7]) * 2.0 * kt_a * kt_b
+    both = (1 - kt_a) * a + kt_a * ((1 - kt_b) * b + kt_b * floor)
+    np.testing.assert_allclose(frame.radiance[8, 8], both, rtol=1e-5)
