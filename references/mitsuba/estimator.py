@@ -135,11 +135,11 @@ def render_center(scene, effects: set) -> Frame:
         through = np.where(ended[:, None], 0.0, through)
         layer_radiance, _ = context.shade(si, ray, mesh_of)
         kt = context.per_hit("kt", mesh_of) if "transparency" in effects else np.zeros((len(mesh_of), 3))
+    # rays that missed at once see the background; those cut off after the last layer
+    # allowed (4096) see it through what they passed
     background = np.asarray(scene.render.background)
-    total = np.where(first_hit[:, None], total + through * background * (np.any(through > 0, axis=1) & ~alive)[:, None] * 0.0, background)
-    # light that passes every transparent layer reaches the background
-    passed = first_hit & np.any(through > 0, axis=1)
-    total += np.where(passed[:, None], through * background, 0.0)
+    total += np.where((first_hit & np.any(through > 0, axis=1))[:, None], through * background, 0.0)
+    total = np.where(first_hit[:, None], total, background)
     alpha = np.where(first_hit, 1.0 - through.mean(axis=1), 0.0)
     timings["shading"] = (time.perf_counter_ns() - clock) * 1e-9
     timings["total"] = sum(timings.values())
