@@ -28,7 +28,7 @@ _PROBE = """
 import drjit as dr
 from drjit.llvm import Float
 x = Float([1.0, 2.0, 3.0])
-print("probe-result", dr.sum(dr.minimum(x, 2.0))[0] if hasattr(dr.sum(x), "__len__") else dr.sum(dr.minimum(x, 2.0)))
+print("probe-result", float(dr.sum(dr.minimum(x, 2.0))[0]))
 """
 
 
