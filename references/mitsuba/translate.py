@@ -4,21 +4,30 @@ Conventions (DESIGN.md, "The Mitsuba mapping"): everything float32 is camera-rel
 (the eye subtracted in float64 first); one `mi.Mesh` per scene mesh in scene order,
 vertex normals passed only where the scene has them; the camera a `perspective` sensor
 with `fov_axis = "y"`, the scene's near and far clips and a look-at `to_world` without
-scale; the film `hdrfilm` with a `box` filter (Mitsuba's default is Gaussian); emitters
-carry pi * I_l, BSDFs return (kd (N.L) + ...)/pi, so a built-in `diffuse` of reflectance
-kd lit by a built-in `point` of intensity pi * I_l gives kd I_l (N.L) / d^2. Spot lights
-become `point` emitters at the spot's position: the Warn factor is applied by the
-estimator (estimator.py), as is the classic attenuation and its clamp.
+scale (an `orthographic` one scaled by half the view's width in x and y: Mitsuba's spans
+[-1, 1] in x and [-1/aspect, 1/aspect] in y, measured); the film `hdrfilm` with a
+`box` filter (Mitsuba's default is Gaussian).
 
-Only the subset the estimator can render exactly is translated; the rest raises
-`MitsubaUnsupported` naming what is missing (orthographic cameras, for now).
+Emitters carry pi * I_l and BSDFs return (kd (N.L) + ...)/pi. Built-ins are used where
+they are exact for the effects simulated, Python plugins (plugins.py) elsewhere:
+
+- material: built-in `diffuse` (in `twosided` where the surface is two-sided) when it is
+  pure Lambert for these effects on a mesh without vertex normals (the built-in tests
+  V.N, the classic model does not); the `classic` plugin otherwise;
+- light: built-in `directional` always; built-in `point` for the default attenuation
+  (0, 0, 1) when no mesh comes nearer than 1 to it (Mitsuba's 1/d^2 has no clamp);
+  the `classic_point` plugin otherwise, with Warn's spot factor for spot lights.
+
+`Translation.checked` says which, term by term, for the report.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from . import plugins
 
 
 class MitsubaUnsupported(NotImplementedError):
@@ -30,8 +39,43 @@ class Translation:
     mi_scene: object
     meshes: list  # the mi.Mesh of each scene mesh, in scene order
     origin: np.ndarray  # the eye: every Mitsuba coordinate is relative to it
-    builtin_diffuse: list[bool]  # per mesh: diffuse term from Mitsuba's built-in `diffuse`
+    material_plugins: list[str]  # per mesh: "diffuse" (built-in) or "classic" (plugin)
+    light_plugins: list[str]  # per light: "point", "directional" or "classic_point"
     emitters: list  # per scene light: its Mitsuba emitter
+    description: dict = field(default_factory=dict)  # what mi.load_dict was given
+
+    @property
+    def uses_plugins(self) -> bool:
+        return any(p == plugins.BSDF_NAME for p in self.material_plugins) or any(
+            p == plugins.EMITTER_NAME for p in self.light_plugins)
+
+    def checked(self) -> dict[str, str]:
+        """Term by term: what Mitsuba's built-ins computed and what the Python plugins did."""
+        builtin = [p for p in self.material_plugins if p == "diffuse"]
+        plugin = [p for p in self.material_plugins if p != "diffuse"]
+        spots = [p for p, kind in zip(self.light_plugins, self._light_types) if kind == "spot"]
+        points = [p for p, kind in zip(self.light_plugins, self._light_types) if kind == "point"]
+        return {
+            "visibility": "Mitsuba ray_intersect (back faces of culled meshes skipped by the estimator)",
+            "ambient": "estimator (ka * Ia per surface)",
+            "diffuse": _share(len(builtin), len(plugin), "meshes", "Mitsuba built-in diffuse BSDF",
+                              "classic Python BSDF plugin"),
+            "specular": "classic Python BSDF plugin (Phong / Blinn-Phong, Schlick W)",
+            "attenuation": _share(points.count("point"), points.count(plugins.EMITTER_NAME), "point lights",
+                                  "Mitsuba built-in point emitter (1/d^2, exact: no surface nearer than 1)",
+                                  "classic_point Python emitter plugin (f(d) with its clamp)"),
+            "spotlights": f"classic_point Python emitter plugin (Warn factor) on {len(spots)} spot lights",
+            "shadows": "Mitsuba shadow rays (ray_intersect, re-cast past transparent surfaces, kt multiplied)",
+            "transparency": "estimator (camera rays continued through transparent surfaces, the seed's rule)",
+        }
+
+    _light_types: list = field(default_factory=list)
+
+
+def _share(a, b, what, name_a, name_b):
+    if a and b:
+        return f"{name_a} on {a} {what}, {name_b} on {b}"
+    return name_a if a or not b else name_b
 
 
 def _mesh(mi, dr, name, vertices, triangles, normals):
@@ -46,46 +90,99 @@ def _mesh(mi, dr, name, vertices, triangles, normals):
     return mesh
 
 
-def translate(scene, mi, dr) -> Translation:
+def _vector(v) -> list[float]:
+    return [float(c) for c in np.broadcast_to(np.asarray(v, dtype=np.float64), 3)]
+
+
+def material_description(mi, material, has_normals: bool, effects, specular_model: str) -> dict:
+    """The BSDF of one material for these effects: built-in where exact, else the plugin."""
+    kd = material.kd if "diffuse" in effects else np.zeros(3)
+    ks = material.ks if "specular" in effects else np.zeros(3)
+    if not np.any(ks > 0.0) and not has_normals:
+        lambert = {"type": "diffuse", "reflectance": {"type": "rgb", "value": _vector(kd)}}
+        return {"type": "twosided", "material": lambert} if material.two_sided else lambert
+    return {
+        "type": plugins.BSDF_NAME, "kd": mi.ScalarColor3f(*_vector(kd)), "ks": mi.ScalarColor3f(*_vector(ks)),
+        "shininess": float(material.shininess),
+        "fresnel": -1.0 if material.fresnel is None else float(material.fresnel),
+        "specular": specular_model, "two_sided": bool(material.two_sided),
+    }
+
+
+def _distance_to_box(point, lo, hi) -> float:
+    return float(np.linalg.norm(np.maximum(np.maximum(lo - point, 0.0), point - hi)))
+
+
+def light_description(mi, light, origin, effects, boxes) -> dict:
+    value = mi.ScalarColor3f(*_vector(np.pi * np.asarray(light.intensity)))
+    if light.type == "directional":
+        return {"type": "directional", "direction": _vector(light.direction),
+                "irradiance": {"type": "rgb", "value": _vector(np.pi * np.asarray(light.intensity))}}
+    position = np.asarray(light.position, dtype=np.float64) - origin
+    attenuates = "attenuation" in effects
+    attenuation = tuple(light.attenuation) if attenuates else (1.0, 0.0, 0.0)  # f = 1
+    nearest = min((_distance_to_box(position, lo, hi) for lo, hi in boxes), default=np.inf)
+    spot = light.type == "spot" and "spotlights" in effects
+    if not spot and attenuation == (0.0, 0.0, 1.0) and nearest >= 1.0:
+        return {"type": "point", "position": _vector(position),
+                "intensity": {"type": "rgb", "value": _vector(np.pi * np.asarray(light.intensity))}}
+    description = {"type": plugins.EMITTER_NAME, "position": mi.ScalarPoint3f(*_vector(position)),
+                   "intensity": value, "attenuation": mi.ScalarColor3f(*attenuation), "spot": spot}
+    if spot:
+        description.update(direction=mi.ScalarVector3f(*_vector(light.direction)),
+                           exponent=float(light.exponent), cutoff=float(light.cutoff))
+        for axis in "xyz":
+            slab = getattr(light.flaps, axis) if light.flaps is not None else None
+            if slab is not None:
+                description[f"flap_{axis}"] = mi.ScalarColor3f(float(slab[0]), float(slab[1]), 0.0)
+    return description
+
+
+def sensor_description(mi, camera, origin, sampler=None) -> dict:
+    target = np.asarray(camera.target, dtype=np.float64) - origin
+    look_at = mi.ScalarTransform4f().look_at(origin=[0.0, 0.0, 0.0], target=_vector(target), up=_vector(camera.up))
+    film = {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
+            "rfilter": {"type": "box"}, "pixel_format": "rgba"}
+    if camera.projection == "perspective":
+        sensor = {"type": "perspective", "fov": float(camera.fov_y), "fov_axis": "y", "to_world": look_at}
+    else:
+        half_width = float(camera.ortho_height) * camera.aspect / 2.0
+        sensor = {"type": "orthographic", "to_world": look_at @ mi.ScalarTransform4f().scale([half_width, half_width, 1.0])}
+    sensor.update(near_clip=float(camera.near), far_clip=float(camera.far), film=film)
+    if sampler is not None:
+        sensor["sampler"] = sampler
+    return sensor
+
+
+def translate(scene, mi, dr, effects=None, sampler=None) -> Translation:
+    """`scene` as a Mitsuba scene in the active variant, exact for `effects` (default: all it calls for)."""
+    plugins.register(mi)
+    effects = set(scene.effects().enabled) if effects is None else set(effects)
     camera = scene.camera
-    if camera.projection != "perspective":
-        raise MitsubaUnsupported("orthographic cameras are not translated to Mitsuba yet")
     origin = np.asarray(camera.eye, dtype=np.float64)
-    meshes, builtin = [], []
+    meshes, material_plugins, boxes = [], [], []
     description = {"type": "scene"}
     for index, mesh in enumerate(scene.meshes):
         material = scene.materials[mesh.material]
-        triangles = mesh.triangles if len(mesh.triangles) else np.zeros((1, 3), dtype=np.int64)
-        vertices = mesh.vertices - origin if len(mesh.triangles) else np.zeros((3, 3))
-        m = _mesh(mi, dr, f"mesh{index}", vertices, triangles, mesh.normals if len(mesh.triangles) else None)
-        # the built-in diffuse tests V.N (the classic model does not): exact only on
-        # meshes without vertex normals, where the shading normal is the face's own
-        lambert = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [float(v) for v in material.kd]}}
-        bsdf = {"type": "twosided", "material": lambert} if material.two_sided else lambert
+        empty = not len(mesh.triangles)
+        triangles = np.zeros((1, 3), dtype=np.int64) if empty else mesh.triangles
+        vertices = np.zeros((3, 3)) if empty else mesh.vertices - origin
+        m = _mesh(mi, dr, f"mesh{index}", vertices, triangles, None if empty else mesh.normals)
+        bsdf = material_description(mi, material, mesh.normals is not None, effects, scene.render.specular)
         m.set_bsdf(mi.load_dict(bsdf))
         meshes.append(m)
-        builtin.append(mesh.normals is None)
+        material_plugins.append(bsdf["material"]["type"] if bsdf["type"] == "twosided" else bsdf["type"])
+        if not empty:
+            boxes.append((vertices.min(axis=0), vertices.max(axis=0)))
         description[f"mesh{index:05d}"] = m
-    emitters = []
+    light_plugins = []
     for index, light in enumerate(scene.lights):
-        value = [float(np.pi * v) for v in light.intensity]
-        if light.type == "directional":
-            emitter = {"type": "directional", "direction": [float(v) for v in light.direction],
-                       "irradiance": {"type": "rgb", "value": value}}
-        else:
-            emitter = {"type": "point", "position": [float(v) for v in np.asarray(light.position) - origin],
-                       "intensity": {"type": "rgb", "value": value}}
+        emitter = light_description(mi, light, origin, effects, boxes)
+        light_plugins.append(emitter["type"])
         description[f"light{index:05d}"] = emitter
-    target = np.asarray(camera.target, dtype=np.float64) - origin
-    description["sensor"] = {
-        "type": "perspective", "fov": float(camera.fov_y), "fov_axis": "y",
-        "near_clip": float(camera.near), "far_clip": float(camera.far),
-        "to_world": mi.ScalarTransform4f().look_at(origin=[0.0, 0.0, 0.0], target=[float(v) for v in target],
-                                                   up=[float(v) for v in camera.up]),
-        "film": {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
-                 "rfilter": {"type": "box"}, "pixel_format": "rgba"},
-    }
+    description["sensor"] = sensor_description(mi, camera, origin, sampler)
     mi_scene = mi.load_dict(description)
     # Mitsuba keeps emitters in the order of the dictionary keys, which are zero-padded
     emitters = list(mi_scene.emitters())
-    return Translation(mi_scene, meshes, origin, builtin, emitters)
+    return Translation(mi_scene, meshes, origin, material_plugins, light_plugins, emitters, description,
+                       _light_types=[light.type for light in scene.lights])

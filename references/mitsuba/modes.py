@@ -1,0 +1,200 @@
+"""The two answers the Mitsuba reference gives: pixel-centre radiance and the pixel-area average.
+
+- Pixel-centre mode: one ray through each pixel centre, from Mitsuba's sensor at
+  ((i + 0.5)/W, (j + 0.5)/H), traced by the classic estimator (estimator.py). To compare
+  with the depth buffer and the scan-line method.
+- Area mode: the pixel's area average, to compare with the antialiased A-buffer. Each
+  pixel gets `repeats` independent renders of k x k jittered stratified samples (box
+  filter: a sample counts for the pixel it falls in only); the value is their mean and
+  `Frame.variance` is the variance of that mean, estimated from the spread of the
+  repeats (stratified samples are not independent, so their own spread would
+  overstate it). Where Mitsuba's built-in `direct` integrator computes exactly what the
+  classic model asks for (no ambient, no transparency, every light casting shadows, no
+  culled back face in view), the renders are `mi.render` with Mitsuba's `stratified`
+  sampler and `direct`; otherwise the same sampling drives the classic estimator.
+  Ids, depth and normals come from a pixel-centre pass.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+
+import numpy as np
+
+from scenes.frame import Frame
+
+from .backends import ScalarBackend, WideBackend
+from .estimator import Estimator
+from .translate import translate
+from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
+
+DEFAULT_AREA_SPP = 64
+AREA_REPEATS = 4
+RAYS_PER_BATCH = 1 << 20
+
+
+def _mitsuba(choice):
+    import drjit as dr
+    import mitsuba as mi
+
+    mi.set_variant(choice.variant)
+    return mi, dr
+
+
+def _backend(choice, mi, dr, tr):
+    return WideBackend(mi, dr, tr) if choice.variant == LLVM_VARIANT else ScalarBackend(mi, dr, tr)
+
+
+def pixel_centres(width: int, height: int) -> np.ndarray:
+    jj, ii = np.mgrid[0:height, 0:width]
+    return np.stack([(ii.ravel() + 0.5) / width, (jj.ravel() + 0.5) / height], axis=1)
+
+
+def _trace_all(estimator, backend, film_xy):
+    """Trace camera rays through film positions in batches (memory stays bounded)."""
+    parts = [estimator.trace(backend.camera_rays(film_xy[start:start + RAYS_PER_BATCH]))
+             for start in range(0, len(film_xy), RAYS_PER_BATCH)]
+    return parts
+
+
+def _centre_pass(scene, estimator, backend):
+    camera = scene.camera
+    parts = _trace_all(estimator, backend, pixel_centres(camera.width, camera.height))
+    joined = {name: np.concatenate([getattr(p, name) for p in parts])
+              for name in ("radiance", "alpha", "ids", "depth", "normal")}
+    joined["layers"] = max(p.layers for p in parts)
+    return joined
+
+
+def builtin_integrator_applies(scene, tr, effects) -> tuple[bool, str]:
+    """Whether Mitsuba's `direct` integrator computes exactly the classic sum, and why not."""
+    lit = [light for light in scene.lights if np.any(light.intensity > 0)]
+    if "ambient" in effects:
+        return False, "ambient light (no Mitsuba emitter is ka * Ia)"
+    if "transparency" in effects:
+        return False, "transparency (the classic rule is not a BSDF)"
+    if any(not light.casts_shadows for light in lit) or ("shadows" not in effects and scene.triangle_count >= 2):
+        return False, "unshadowed lights (direct always tests visibility)"
+    eye = np.asarray(scene.camera.eye, dtype=np.float64)
+    for mesh in scene.meshes:
+        material = scene.materials[mesh.material]
+        if mesh.closed and material.opaque and len(mesh.triangles):
+            lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+            if np.all(eye >= lo) and np.all(eye <= hi):
+                return False, f"the camera may see back faces of culled mesh {mesh.name!r}"
+    return True, "direct integrator computes the classic sum for these effects"
+
+
+def _stratified(width, height, k, rng):
+    """Film positions of k x k jittered strata in every pixel, (W H k^2, 2)."""
+    jj, ii = np.mgrid[0:height, 0:width]
+    sy, sx = np.mgrid[0:k, 0:k]
+    u = rng.random((height, width, k, k, 2))
+    x = ii[:, :, None, None] + (sx[None, None] + u[..., 0]) / k
+    y = jj[:, :, None, None] + (sy[None, None] + u[..., 1]) / k
+    return np.stack([x.ravel() / width, y.ravel() / height], axis=1)
+
+
+def _area_estimator(scene, estimator, backend, k, repeats, seed):
+    camera = scene.camera
+    pixels = camera.width * camera.height
+    means, alphas = [], []
+    rng = np.random.default_rng(seed)
+    for _ in range(repeats):
+        parts = _trace_all(estimator, backend, _stratified(camera.width, camera.height, k, rng))
+        means.append(np.concatenate([p.radiance for p in parts]).reshape(pixels, k * k, 3).mean(axis=1))
+        alphas.append(np.concatenate([p.alpha for p in parts]).reshape(pixels, k * k).mean(axis=1))
+    return np.stack(means), np.mean(alphas, axis=0)
+
+
+def _area_builtin(scene, mi, dr, effects, k, repeats, seed):
+    camera = scene.camera
+    means, alphas = [], []
+    background = np.asarray(scene.render.background, dtype=np.float64)
+    for r in range(repeats):
+        sampler = {"type": "stratified", "sample_count": k * k, "jitter": True, "seed": seed + r}
+        tr = translate(scene, mi, dr, effects, sampler=sampler)
+        integrator = mi.load_dict({"type": "direct", "emitter_samples": 1, "bsdf_samples": 0})
+        image = np.asarray(mi.render(tr.mi_scene, integrator=integrator, spp=k * k, seed=seed + r), dtype=np.float64)
+        # a non-black background is composited from the film's alpha, never by an emitter
+        rgb = image[..., :3] + (1.0 - image[..., 3:4]) * background
+        means.append(rgb.reshape(camera.width * camera.height, 3))
+        alphas.append(image[..., 3].reshape(-1))
+    return np.stack(means), np.mean(alphas, axis=0)
+
+
+def split_spp(spp: int) -> tuple[int, int]:
+    """spp = repeats * k^2 with AREA_REPEATS repeats of k x k strata."""
+    per_repeat = spp // AREA_REPEATS
+    k = math.isqrt(max(per_repeat, 0))
+    if spp <= 0 or per_repeat * AREA_REPEATS != spp or k * k != per_repeat:
+        squares = ", ".join(str(AREA_REPEATS * j * j) for j in range(1, 9))
+        raise ValueError(f"area mode spp must be {AREA_REPEATS} x a square ({squares}, ...), got {spp}")
+    return k, AREA_REPEATS
+
+
+def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integrator: str = "auto",
+           variant: str | None = None) -> Frame:
+    choice = select_variant()
+    if variant is not None and variant != choice.variant:
+        if variant != SCALAR_VARIANT:
+            raise ValueError(f"variant {variant!r} is not available here: {choice.reason}")
+        choice = VariantChoice(SCALAR_VARIANT, None, "asked for by the caller")
+    timings = {}
+    clock = time.perf_counter_ns()
+    mi, dr = _mitsuba(choice)
+    tr = translate(scene, mi, dr, effects)
+    timings["translation"] = (time.perf_counter_ns() - clock) * 1e-9
+    clock = time.perf_counter_ns()
+    backend = _backend(choice, mi, dr, tr)
+    estimator = Estimator(scene, tr, backend, effects)
+    centre = _centre_pass(scene, estimator, backend)
+    timings["pixel_centres"] = (time.perf_counter_ns() - clock) * 1e-9
+    camera = scene.camera
+    shape = (camera.height, camera.width)
+    settings = {"mode": mode, "variant": choice.variant}
+    radiance, alpha, variance = centre["radiance"], centre["alpha"], None
+    counters = {"rays": int(len(centre["ids"])), "hits": int((centre["ids"] >= 0).sum()), "layers": centre["layers"]}
+    method = "pixel-centre estimator"
+    if mode == "area":
+        spp = DEFAULT_AREA_SPP if spp is None else int(spp)
+        k, repeats = split_spp(spp)
+        applies, why = builtin_integrator_applies(scene, tr, effects)
+        if integrator == "direct" and not applies:
+            raise ValueError(f"Mitsuba's direct integrator cannot render this scene exactly: {why}")
+        use_builtin = integrator == "direct" or (integrator == "auto" and applies)
+        clock = time.perf_counter_ns()
+        if use_builtin:
+            means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed)
+            method = "mi.render: direct integrator, stratified sampler"
+        else:
+            means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed)
+            method = "classic estimator at stratified jittered samples"
+        timings["area_samples"] = (time.perf_counter_ns() - clock) * 1e-9
+        radiance = means.mean(axis=0)
+        variance = means.var(axis=0, ddof=1) / repeats
+        settings.update(spp=spp, strata=f"{k}x{k}", repeats=repeats, seed=seed, integrator=method,
+                        integrator_reason=why)
+        counters["samples_per_pixel"] = spp
+    timings["total"] = sum(timings.values())
+    frame = Frame(
+        ids=centre["ids"].reshape(shape), depth=centre["depth"].reshape(shape),
+        radiance=radiance.reshape(shape + (3,)).astype(np.float32),
+        normal=centre["normal"].reshape(shape + (3,)).astype(np.float32),
+        alpha=alpha.reshape(shape).astype(np.float32),
+        variance=None if variance is None else variance.reshape(shape + (3,)).astype(np.float32),
+        timings=timings, counters=counters,
+        effects={"simulated": sorted(effects), "skipped": {}, "mode": mode},
+        source={
+            "renderer": "mitsuba", "method": method, "variant": choice.variant,
+            "variant_reason": choice.reason, "libllvm": choice.library, "checked": tr.checked(),
+            "plugins": {"materials": tr.material_plugins, "lights": tr.light_plugins},
+            "settings": settings,
+            "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "numpy": np.__version__},
+            "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        },
+    )
+    return frame.check()
