@@ -54,13 +54,17 @@ def continue_past(hits: Hits, d: np.ndarray, maxt: np.ndarray | None = None) -> 
     return Rays(origin, d, maxt)
 
 
-def _soa(value) -> np.ndarray:
+def _soa(value, n: int) -> np.ndarray:
+    """A Dr.Jit 3-vector array as numpy (n, 3); Dr.Jit keeps a value that is the same
+    for every lane (an orthographic ray's direction, a directional light's) as one."""
     array = np.asarray(value.numpy() if hasattr(value, "numpy") else value, dtype=np.float64)
-    return array.T if array.ndim == 2 and array.shape[0] == 3 else array.reshape(-1, 3)
+    array = array.T if array.ndim == 2 and array.shape[0] == 3 else array.reshape(-1, 3)
+    return np.ascontiguousarray(np.broadcast_to(array, (n, 3)))
 
 
-def _flat(value) -> np.ndarray:
-    return np.asarray(value.numpy() if hasattr(value, "numpy") else value).reshape(-1)
+def _flat(value, n: int) -> np.ndarray:
+    array = np.asarray(value.numpy() if hasattr(value, "numpy") else value).reshape(-1)
+    return np.ascontiguousarray(np.broadcast_to(array, (n,)))
 
 
 class WideBackend:
@@ -85,18 +89,23 @@ class WideBackend:
         sensor = self.scene.sensors()[0]
         xy = np.asarray(film_xy, dtype=np.float32)
         ray, _ = sensor.sample_ray(0.0, 0.0, mi.Point2f(xy[:, 0], xy[:, 1]), mi.Point2f(0.5, 0.5))
-        maxt = _flat(ray.maxt).astype(np.float64)
-        return Rays(_soa(ray.o), _soa(ray.d), np.where(maxt >= np.finfo(np.float32).max, np.inf, maxt))
+        return self._rays(ray, len(xy))
+
+    def _rays(self, ray, n) -> Rays:
+        maxt = _flat(ray.maxt, n).astype(np.float64)
+        return Rays(_soa(ray.o, n), _soa(ray.d, n), np.where(maxt >= np.finfo(np.float32).max, np.inf, maxt))
 
     def intersect(self, rays: Rays, active: np.ndarray) -> Hits:
         mi, dr = self.mi, self.dr
         si = self.scene.ray_intersect(self._ray(rays), mi.Bool(np.asarray(active, dtype=bool)))
         dr.eval(si)
-        valid = _flat(si.is_valid()).astype(bool) & active
-        mesh = np.full(len(valid), -1, dtype=np.int64)
+        n = len(active)
+        valid = _flat(si.is_valid(), n).astype(bool) & active
+        mesh = np.full(n, -1, dtype=np.int64)
         for k, pointer in enumerate(self.pointers):
-            mesh[_flat(si.shape == pointer).astype(bool) & valid] = k
-        return Hits(mesh, _flat(si.prim_index).astype(np.int64), _soa(si.p), _soa(si.n), _soa(si.sh_frame.n), si)
+            mesh[_flat(si.shape == pointer, n).astype(bool) & valid] = k
+        return Hits(mesh, _flat(si.prim_index, n).astype(np.int64), _soa(si.p, n), _soa(si.n, n),
+                    _soa(si.sh_frame.n, n), si)
 
     def merge(self, mask: np.ndarray, new: Hits, old: Hits) -> Hits:
         m = mask[:, None]
@@ -111,13 +120,14 @@ class WideBackend:
         mi = self.mi
         si = hits.raw
         value = si.bsdf().eval(self.context, si, si.to_local(self._vector(mi.Vector3f, wo)), mi.Bool(active))
-        return _soa(value) * np.pi
+        return _soa(value, len(wo)) * np.pi
 
     def emitter(self, k: int, hits: Hits, active: np.ndarray):
         """Direction to light k, its distance, and I_l f sp (the emitter's value over pi)."""
         mi = self.mi
+        n = len(active)
         ds, value = self.tr.emitters[k].sample_direction(hits.raw, mi.Point2f(0.5, 0.5), mi.Bool(active))
-        return _soa(ds.d), _flat(ds.dist).astype(np.float64), _soa(value) / np.pi
+        return _soa(ds.d, n), _flat(ds.dist, n).astype(np.float64), _soa(value, n) / np.pi
 
     def spawn_toward(self, hits: Hits, directional: bool, d: np.ndarray, target: np.ndarray) -> Rays:
         """Mitsuba's own shadow ray from each hit: toward `target`, or along d for directional lights."""
@@ -127,8 +137,7 @@ class WideBackend:
             ray = si.spawn_ray(self._vector(mi.Vector3f, d))
         else:
             ray = si.spawn_ray_to(self._vector(mi.Point3f, target))
-        maxt = _flat(ray.maxt).astype(np.float64)
-        return Rays(_soa(ray.o), _soa(ray.d), np.where(maxt >= np.finfo(np.float32).max, np.inf, maxt))
+        return self._rays(ray, len(d))
 
 
 class ScalarBackend:

@@ -152,4 +152,10 @@ def test_the_scalar_and_llvm_variants_agree(name):
     # relative, with DESIGN.md's floor: float32 arithmetic in different orders
     floor = 1e-3 * float(np.percentile(np.abs(wide.radiance), 99))
     rel = np.abs(wide.radiance - scalar.radiance) / np.maximum(np.abs(wide.radiance), floor)
-    assert rel[same].max() <= 1e-4, rel[same].max()
+    # (V.R)^ns turns a relative change of V.R into ns times that, and V.R moves by about
+    # 1e-6 where the two variants' float32 hit points differ in their last bit: for
+    # shininess above 50 the bound grows with ns, as the conditioning of the power does
+    mesh = np.where(wide.ids >= 0, wide.ids >> 32, 0)
+    shininess = np.array([scene.materials[m.material].shininess for m in scene.meshes])[mesh]
+    bound = np.maximum(1e-4, 2e-6 * shininess)
+    assert np.all(rel.max(axis=2)[same] <= bound[same]), (rel.max(axis=2) / bound)[same].max()
