@@ -1,7 +1,8 @@
 """The `crossrender` command line.
 
 Commands: `render` (one scene through the renderer, images on disk, a one-screen
-summary) and `scenes` (the bundled library). Exit codes, shared by every command
+summary), `scenes` (the bundled library), `doctor` (versions and back ends) and
+`export mitsuba` (the Mitsuba translation as XML). Exit codes, shared by every command
 (DESIGN.md): 0 pass, 1 an accuracy check failed, 2 bad input, 3 a renderer or
 reference crashed. Bad input prints exactly one line, the SceneError, and writes
 nothing.
@@ -38,7 +39,7 @@ def resolve_scene_path(scene: str) -> Path:
     import scenes
 
     path = Path(scene)
-    if path.exists() or path.suffix == ".toml":
+    if path.exists() or path.suffix in (".toml", ".xml"):
         return path
     for bundled in scenes.bundled_scenes():
         if Path(bundled).stem == scene:
@@ -176,6 +177,36 @@ def doctor() -> None:
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
     for probe in choice.probes:
         say(f"  probe {probe.library}: {'passed' if probe.passed else 'failed'}: {probe.detail}")
+
+
+export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("mitsuba")
+def export_mitsuba(
+    scene: str = typer.Argument(..., help="A scene file (.toml or Mitsuba .xml), or the name of a bundled scene."),
+    out: Path = typer.Option(..., "-o", "--out", help="The XML file to write; meshes go in <stem>_meshes/ beside it."),
+    spp: int = typer.Option(16, "--spp", help="Samples per pixel of the file's stratified sampler."),
+) -> None:
+    """Write the scene as Mitsuba translates it, so the reference can be reproduced with Mitsuba alone."""
+    from references.mitsuba import MitsubaUnsupported
+    from references.mitsuba.export import export_xml
+
+    loaded = _load(scene)
+    if spp < 1:
+        _bad_input(f"--spp: must be at least 1, got {spp}")
+    try:
+        written = export_xml(loaded, out, spp=spp)
+    except MitsubaUnsupported as err:
+        _bad_input(f"{loaded.path}: {err}")
+    except OSError as err:
+        _bad_input(f"{out}: cannot write: {err}")
+    console.print(f"wrote {written}", markup=False, soft_wrap=True)
+    text = written.read_text(encoding="utf-8")
+    if "needs crossrender's Python plugins" in text:
+        console.print("the file uses crossrender's Python plugins: register them first "
+                      "(references.mitsuba.plugins.register(mi) after mi.set_variant)", markup=False, soft_wrap=True)
 
 
 def main(argv: list[str] | None = None) -> int:
