@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from . import geometry, meshfile, schema
+from . import geometry, meshfile, mitsuba_xml, schema
 from .errors import SceneError
 from .model import (
     Camera,
@@ -42,8 +42,13 @@ from .model import (
 )
 
 def load(path: str | os.PathLike) -> Scene:
-    """Load and validate a scene file; mesh files are relative to its folder."""
+    """Load and validate a scene file; mesh files are relative to its folder.
+
+    A `.xml` file is a Mitsuba 3 scene, imported by `scenes.mitsuba_xml`.
+    """
     name = os.fspath(path)
+    if Path(name).suffix.lower() == ".xml":
+        return mitsuba_xml.load_mitsuba_xml(name)
     try:
         text = Path(name).read_text(encoding="utf-8")
     except FileNotFoundError:
