@@ -25,17 +25,12 @@ def read_exr(path: Path) -> np.ndarray:
         return np.asarray(exr.channels()["RGB"].pixels, dtype=np.float64)
 
 
-def mitsuba_criterion(mean, ref, var, spp, alpha=0.01, pixel_fraction=0.9975):
-    """Mitsuba's render-test criterion (its tests/README in ../shared/data): per pixel and
-    channel z = |mean - ref| sqrt(spp / max(var, 1e-4)), p = 2 (1 - Phi(z)); a pixel passes
-    where every channel's p is above the Sidak level 1 - (1 - alpha)^(1/pixels)."""
-    from scipy.stats import norm
+def mitsuba_criterion(mean, ref, var, spp):
+    """Mitsuba's render-test criterion (comparisons.metrics.z_test, after Mitsuba's own test suite)."""
+    from comparisons.metrics import z_test
 
-    z = np.abs(mean - ref) * np.sqrt(spp / np.maximum(var, 1e-4))
-    p = 2.0 * norm.sf(z)
-    level = 1.0 - (1.0 - alpha) ** (1.0 / (mean.shape[0] * mean.shape[1]))
-    passing = np.all(p > level, axis=-1).mean()
-    return passing >= pixel_fraction, passing
+    test = z_test(mean, ref, var, spp)
+    return test["passed"], test["fraction_passing"]
 
 
 @pytest.fixture(scope="module")
