@@ -420,8 +420,8 @@ def z_scores(mean, ref, variance, spp) -> tuple[np.ndarray, np.ndarray]:
     variance = _image(variance, "variance", channels=None)
     _same_shape(mean, ref, "mean and ref")
     _same_shape(mean, variance, "mean and variance")
-    if np.any(variance < 0.0):
-        raise ValueError("variance: negative values")
+    # variance images hold slightly negative values where E[x^2] - E[x]^2 cancelled
+    # (Mitsuba's own shipped references do); the floor max(var, 1e-4) covers them
     spp = int(spp)
     if spp < 1:
         raise ValueError(f"spp must be >= 1, got {spp}")
@@ -459,7 +459,7 @@ def z_test(mean, ref, variance, spp, alpha=Z_TEST_ALPHA, pixel_fraction=Z_TEST_P
     "sidak_level": alpha_sidak, "spp": spp, "pixel_fraction": pixel_fraction,
     "z_max": the largest z, "map": (H, W) bool, True where every channel of the pixel
     passes} (strip "map" before writing JSON; its mean can be below fraction_passing).
-    Raises ValueError for NaN/Inf, unequal shapes, negative variance, spp < 1, alpha not
+    Raises ValueError for NaN/Inf, unequal shapes, spp < 1, alpha not
     in (0, 1) or pixel_fraction not in [0, 1].
     """
     if not 0.0 <= pixel_fraction <= 1.0:

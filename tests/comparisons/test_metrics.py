@@ -409,8 +409,8 @@ def test_z_test_pixel_fraction_is_99_75_percent_of_pixels():
 
 def test_z_test_refuses_bad_input():
     image = np.zeros((4, 4, 3))
-    with pytest.raises(ValueError):
-        metrics.z_test(image, image, -np.ones((4, 4, 3)), 4)
+    # slightly negative variances (cancellation in E[x^2] - E[x]^2) are floored, not refused
+    assert metrics.z_test(image, image, np.full((4, 4, 3), -1e-9), 4)["passed"]
     with pytest.raises(ValueError):
         metrics.z_test(image, image, image, 0)
     with pytest.raises(ValueError):
