@@ -2,7 +2,9 @@
 
 Commands: `render` (one scene through the renderer, images on disk, a one-screen
 summary), `scenes` (the bundled library), `doctor` (versions and back ends) and
-`export mitsuba` (the Mitsuba translation as XML). Exit codes, shared by every command
+`export mitsuba` (the Mitsuba translation as XML), `compare` (the renderer's methods
+against the references, pixel by pixel, with verdicts) and `inspect` (one pixel, every
+renderer side by side). Exit codes, shared by every command
 (DESIGN.md): 0 pass, 1 an accuracy check failed, 2 bad input, 3 a renderer or
 reference crashed. Bad input prints exactly one line, the SceneError, and writes
 nothing.
@@ -177,6 +179,184 @@ def doctor() -> None:
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
     for probe in choice.probes:
         say(f"  probe {probe.library}: {'passed' if probe.passed else 'failed'}: {probe.detail}")
+
+
+def _csv(text: str, allowed, option: str) -> list[str]:
+    items = [item.strip() for item in text.split(",") if item.strip()]
+    for item in items:
+        if item not in allowed:
+            _bad_input(f"{option}: unknown {item!r} (choose from {', '.join(allowed)})")
+    if not items:
+        _bad_input(f"{option}: empty list")
+    return items
+
+
+def _fmt(value, digits=3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and (value == 0 or 1e-3 <= abs(value) < 1e4):
+        return f"{value:.{digits}g}" if abs(value) < 1 else f"{value:.{digits + 1}g}"
+    return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
+
+
+@app.command()
+def compare(
+    scene: str = typer.Argument(..., help="A scene file (.toml or Mitsuba .xml), or the name of a bundled scene."),
+    methods: str = typer.Option("zbuffer,scanline,abuffer", "--methods", help="Comma-separated methods."),
+    against: str = typer.Option("embree,mitsuba", "--against", help="Comma-separated references."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default: out/<scene>/compare)."),
+    repeats: int = typer.Option(1, "--repeats", help="Timed renders per renderer (after one warm-up when > 1)."),
+    mitsuba_spp: int = typer.Option(16, "--mitsuba-spp", help="Samples per pixel of Mitsuba's area mode."),
+    samples: Optional[int] = typer.Option(None, "--samples", help="A-buffer mask size (overrides render.samples)."),
+    shading: Optional[str] = typer.Option(None, "--shading", help="flat | faceted | gouraud | phong."),
+    reference_image: Optional[Path] = typer.Option(None, "--reference-image", help="A reference radiance EXR."),
+    reference_variance: Optional[Path] = typer.Option(
+        None, "--reference-variance", help="Its per-sample variance EXR (enables Mitsuba's z-test)."),
+) -> None:
+    """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    import renderer
+    from comparisons.harness import DEFAULT_REFERENCES, ImageReference
+    from comparisons.harness import compare as run_compare
+    from reports.images import read_exr, slug
+    from reports.json_result import write_result
+
+    loaded = _load(scene)
+    method_list = _csv(methods, renderer.METHODS, "--methods")
+    reference_list = _csv(against, DEFAULT_REFERENCES, "--against")
+    if repeats < 1:
+        _bad_input(f"--repeats: must be at least 1, got {repeats}")
+    image = None
+    if reference_variance is not None and reference_image is None:
+        _bad_input("--reference-variance: needs --reference-image")
+    if reference_image is not None:
+        try:
+            radiance = read_exr(reference_image)
+            variance = read_exr(reference_variance) if reference_variance is not None else None
+        except Exception as err:  # noqa: BLE001 - an unreadable image is bad input
+            _bad_input(f"{reference_variance if reference_image.exists() else reference_image}: cannot read: {err}")
+        image = ImageReference(radiance, variance, name=reference_image.stem)
+    settings = {k: v for k, v in dict(samples=samples, shading=shading).items() if v is not None}
+    out_dir = out if out is not None else Path("out") / slug(loaded.name) / "compare"
+    steps = len(method_list) * (1 + len(reference_list))
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      console=error_console, transient=True) as bar:
+            task = bar.add_task("starting", total=steps)
+            result = run_compare(loaded, method_list, reference_list, repeats=repeats, mitsuba_spp=mitsuba_spp,
+                                 reference_image=image, out=out_dir, render_settings=settings,
+                                 progress=lambda text: bar.update(task, description=text, advance=1))
+    except ValueError as err:
+        _bad_input(f"{loaded.path}: {err}")
+    written = write_result(result, out_dir / "result.json")
+    _print_result(result)
+    console.print(f"wrote {written} and the images beside it", markup=False, soft_wrap=True)
+    if result.verdict == "fail":
+        raise typer.Exit(EXIT_ACCURACY)
+
+
+def _print_result(result) -> None:
+    table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    for column in ("method", "reference", "mode", "ids up to ties", "strict", "depth rel max",
+                   "radiance rel p99.9", "CIEDE2000 max", "z-test", "verdict"):
+        table.add_column(column)
+    for pairing in result.pairings:
+        values = {m.name: m for m in pairing.metrics}
+
+        def cell(name):
+            metric = values.get(name)
+            if metric is None:
+                return "-"
+            text = _fmt(metric.value)
+            return f"[red]{text}[/red]" if metric.passed is False else text
+
+        verdict = {"pass": "[green]pass[/green]", "fail": "[red]FAIL[/red]"}.get(pairing.verdict, pairing.verdict)
+        table.add_row(pairing.method, pairing.reference, pairing.reference_mode, cell("visibility_agreement"),
+                      cell("visibility_strict"), cell("depth_rel_max"), cell("radiance_rel_p999"),
+                      cell("radiance_ciede2000_max"), cell("ztest_fraction"), verdict)
+    console.print(f"[bold]{result.scene['name']}[/bold]: {result.scene['width']} x {result.scene['height']}, "
+                  f"{result.scene['triangles']:,} triangles; verdict "
+                  + ("[green]pass[/green]" if result.verdict == "pass" else "[red]FAIL[/red]"), soft_wrap=True)
+    console.print(table)
+    for pairing in result.pairings:
+        for metric in pairing.failures():
+            console.print(f"[red]failed[/red] {pairing.method} vs {pairing.reference}: {metric.name} = "
+                          f"{_fmt(metric.value, 4)} (must be {metric.passes_when} {metric.tolerance:g})", soft_wrap=True)
+        if pairing.visibility is not None:
+            counts = {k: v for k, v in pairing.visibility["counts"].items() if v and k != "agree"}
+            if counts:
+                console.print(f"{pairing.method} vs {pairing.reference}: disagreements "
+                              + ", ".join(f"{k} {v}" for k, v in counts.items()), soft_wrap=True, markup=False)
+        for effect, why in pairing.not_simulated.items():
+            console.print(f"{pairing.method} vs {pairing.reference}: {effect} not simulated ({why})",
+                          soft_wrap=True, markup=False)
+        notes = sorted({m.note for m in pairing.metrics if m.note})
+        for note in notes:
+            console.print(f"{pairing.method} vs {pairing.reference}: {note}", soft_wrap=True, markup=False)
+    timing = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    for column in ("renderer", "total", "warm-up", "repeats", "stages"):
+        timing.add_column(column)
+    for run in result.runs:
+        stages = ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in run.timings.items() if k != "total")
+        timing.add_row(run.name, f"{run.timings.get('total', 0.0) * 1e3:.1f} ms",
+                       "-" if run.warmup is None else f"{run.warmup * 1e3:.0f} ms", str(run.repeats), stages)
+    console.print(timing)
+    console.print(f"harness (metrics and images): {result.harness_seconds * 1e3:.0f} ms", soft_wrap=True)
+    console.print("tolerances: " + ", ".join(
+        f"{k} {t['passes_when']} {t['value']:g}" for k, t in result.settings["tolerances"]["mitsuba"].items())
+        + "; visibility: " + ", ".join(f"{k} {v:g}" for k, v in result.settings["visibility_tolerances"].items()),
+        soft_wrap=True, markup=False)
+
+
+@app.command()
+def inspect(
+    scene: str = typer.Argument(..., help="A scene file (.toml or Mitsuba .xml), or the name of a bundled scene."),
+    pixel: str = typer.Option(..., "--pixel", help="X,Y: column and row (row 0 at the top)."),
+    methods: str = typer.Option("zbuffer,scanline", "--methods", help="Comma-separated methods."),
+    against: str = typer.Option("embree,mitsuba", "--against", help="Comma-separated references."),
+) -> None:
+    """Print one pixel as every renderer sees it: id, depth, normal, radiance and our per-term values."""
+    import numpy as np
+
+    import renderer
+    from comparisons.harness import DEFAULT_REFERENCES
+    from references import embree
+    from references import mitsuba as mitsuba_reference
+
+    loaded = _load(scene)
+    try:
+        x, y = (int(v) for v in pixel.split(","))
+    except ValueError:
+        _bad_input(f"--pixel: expected X,Y as two integers, got {pixel!r}")
+    if not (0 <= x < loaded.camera.width and 0 <= y < loaded.camera.height):
+        _bad_input(f"--pixel: {x},{y} is outside the {loaded.camera.width} x {loaded.camera.height} image")
+    rows = []
+    for method in _csv(methods, renderer.METHODS, "--methods"):
+        frame = renderer.render(loaded, method, terms=method != "abuffer")
+        rows.append((method, frame))
+    for reference in _csv(against, DEFAULT_REFERENCES, "--against"):
+        if reference == "embree":
+            rows.append(("embree", embree.render(loaded)))
+        else:
+            effects = set(rows[0][1].effects["simulated"]) if rows else None
+            rows.append(("mitsuba center", mitsuba_reference.render(loaded, effects=effects)))
+    say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
+    say(f"{loaded.name}: pixel ({x}, {y}), centre at ({x + 0.5}, {y + 0.5})")
+    for name, frame in rows:
+        surface = int(frame.ids[y, x])
+        where = "background" if surface < 0 else f"mesh {surface >> 32} ({loaded.meshes[surface >> 32].name}) triangle {surface & 0xFFFFFFFF}"
+        line = f"{name:>16}: id {surface} = {where}; depth {frame.depth[y, x]:.9g}"
+        if frame.normal is not None:
+            line += f"; normal ({', '.join(f'{v:.6f}' for v in frame.normal[y, x])})"
+        if frame.radiance is not None:
+            line += f"; radiance ({', '.join(f'{v:.7g}' for v in frame.radiance[y, x])})"
+        say(line)
+        for term, image in (frame.terms or {}).items():
+            value = np.asarray(image[y, x])
+            if np.any(value != 0):
+                say(f"{'':>18}{term}: ({', '.join(f'{v:.7g}' for v in value)})")
+    say("Mitsuba's radiance is one sum; per-term images come from the renderer only (not yet from the estimator).")
 
 
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")

@@ -126,3 +126,22 @@ def slug(name: str) -> str:
     out = "".join(c.lower() if c.isalnum() else "-" for c in name)
     out = "-".join(part for part in out.split("-") if part)
     return out or "scene"
+
+
+def heatmap(values: np.ndarray, vmax: float | None = None, log_floor: float | None = None) -> np.ndarray:
+    """An (H, W) error map as 8-bit colour (matplotlib's perceptually uniform 'magma').
+
+    Linear from 0 to `vmax` (default: the map's largest value), or, with `log_floor`,
+    logarithmic from the floor to vmax, so that relative errors from 1e-6 to 1 all show.
+    """
+    from matplotlib import colormaps
+
+    values = np.nan_to_num(np.asarray(values, dtype=np.float64), nan=0.0, posinf=0.0)
+    top = float(values.max()) if vmax is None else float(vmax)
+    if log_floor is not None:
+        top = max(top, log_floor * 10.0)
+        scaled = (np.log10(np.maximum(values, log_floor)) - np.log10(log_floor)) / (np.log10(top) - np.log10(log_floor))
+    else:
+        scaled = values / top if top > 0 else np.zeros_like(values)
+    rgba = colormaps["magma"](np.clip(scaled, 0.0, 1.0))
+    return np.round(rgba[..., :3] * 255.0).astype(np.uint8)

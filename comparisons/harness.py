@@ -1,0 +1,429 @@
+"""The comparison harness: the renderer's methods and the references on one scene, pixel by pixel.
+
+Pairing (issue 8, DESIGN.md): a method without antialiasing (zbuffer, scanline, an
+A-buffer with a 1-sample mask) is compared with Embree's ids and depth at pixel
+centres and with Mitsuba's pixel-centre mode; the antialiased A-buffer with Embree's
+subsample mode (the subsample the A-buffer reports ids for) and with Mitsuba's area
+mode. Every reference simulates exactly the effects of the Frame it is compared with,
+and renders the scene as that Frame's shading sees it: faceted shading means face
+normals, so the reference gets the meshes without their vertex normals. Flat and
+Gouraud shading differ from any reference by design: their radiance is reported, not
+judged.
+
+A reference given as an image (and optionally a variance image, such as Mitsuba's own
+test references) is a third kind: radiance metrics and, with a variance, Mitsuba's
+z-test.
+
+References are rendered once per distinct (effects, mode, normals) and reused across
+methods. Metrics and images are timed apart as the harness's own work.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib.metadata as metadata
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import renderer
+import scenes
+from references import embree, mitsuba
+
+from . import metrics, visibility
+from .result import Metric, Pairing, Result, Run
+from .tolerances import judge, resolve
+
+DEFAULT_METHODS = ("zbuffer", "scanline", "abuffer")
+DEFAULT_REFERENCES = ("embree", "mitsuba")
+DEFAULT_AREA_SPP = 16
+JUDGED_SHADING = ("phong", "faceted")
+
+
+@dataclasses.dataclass
+class ImageReference:
+    """A reference given as a linear radiance image, with an optional per-sample variance image."""
+
+    radiance: np.ndarray  # (H, W, 3)
+    variance: np.ndarray | None = None  # (H, W, 3), per sample, as Mitsuba's test references store it
+    name: str = "image"
+
+
+def _median_timings(frames) -> dict[str, float]:
+    keys = [k for k in frames[0].timings if k != "warmup"]
+    return {k: float(np.median([f.timings.get(k, 0.0) for f in frames])) for k in keys}
+
+
+def _timed(name: str, render: Callable, repeats: int):
+    """Render `repeats` times (after one warm-up run when repeats > 1); the last Frame and its Run."""
+    warmup = None
+    if repeats > 1:
+        start = time.perf_counter()
+        render()
+        warmup = time.perf_counter() - start
+    frames = [render() for _ in range(max(1, repeats))]
+    frame = frames[-1]
+    if warmup is None and "warmup" in frame.timings:
+        warmup = frame.timings["warmup"]
+    run = Run(name=name, timings=_median_timings(frames), warmup=warmup, repeats=len(frames),
+              counters={k: int(v) for k, v in frame.counters.items() if isinstance(v, (int, np.integer))},
+              source=_plain(frame.source))
+    return frame, run
+
+
+def _plain(value):
+    """JSON-able copy of a Frame's source (no arrays: Embree's subsample ids live there)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items() if not isinstance(v, np.ndarray)}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    return value
+
+
+def reference_scene(scene, shading: str):
+    """The scene as a Frame of this shading mode sees it: faceted shading uses face normals.
+
+    The face normals are handed over as float64-exact vertex normals of unshared
+    vertices: a float32 reference computing them itself from camera-relative vertices
+    of small triangles loses digits in the cross product (measured: p99.9 relative
+    radiance error 1.6e-4 on spheres-kd, against 1e-5 this way).
+    """
+    if shading != "faceted":
+        return scene
+    meshes = []
+    for mesh in scene.meshes:
+        if mesh.normals is None or not len(mesh.triangles):
+            meshes.append(dataclasses.replace(mesh, normals=None))
+            continue
+        corners = mesh.vertices[mesh.triangles]  # (T, 3, 3)
+        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        length = np.linalg.norm(normal, axis=1, keepdims=True)
+        normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+        meshes.append(dataclasses.replace(
+            mesh, vertices=corners.reshape(-1, 3), triangles=np.arange(3 * len(corners)).reshape(-1, 3),
+            normals=np.repeat(normal, 3, axis=0)))
+    return dataclasses.replace(scene, meshes=meshes)
+
+
+def provenance() -> dict:
+    versions = {}
+    for package in ("crossrender", "numpy", "numba", "mitsuba", "drjit", "embreex", "colour-science", "flip-evaluator"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    choice = mitsuba.select_variant()
+    try:
+        import numba
+
+        numba_threads = int(numba.get_num_threads())
+    except Exception:  # noqa: BLE001 - provenance must not fail a comparison
+        numba_threads = None
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "versions": versions, "python": platform.python_version(), "platform": platform.platform(),
+        "mitsuba_variant": choice.variant, "libllvm": choice.library, "variant_reason": choice.reason,
+        "cpu": cpu, "cpus": os.cpu_count(), "numba_threads": numba_threads,
+        "embree_threads": "all cores (embreex default)",
+    }
+
+
+def _scene_record(scene) -> dict:
+    text = scene.text or ""
+    return {
+        "name": scene.name, "description": scene.description, "path": scene.path,
+        "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest() if text else None,
+        "triangles": scene.triangle_count, "width": scene.camera.width, "height": scene.camera.height,
+    }
+
+
+def _metric(name, value, tolerances, note="", judged=True) -> Metric:
+    tolerance = tolerances.get(name) if judged else None
+    return Metric(name=name, value=None if value is None else float(value),
+                  tolerance=None if tolerance is None else tolerance.value,
+                  passes_when=None if tolerance is None else tolerance.passes_when,
+                  passed=judge(value, tolerance), note=note)
+
+
+def _visibility(scene, pairing, ours, ref, tolerances, sample_offsets=None):
+    result = visibility.classify(scene, ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets=sample_offsets)
+    agree = ours.ids == ref.ids
+    pairing.visibility = {
+        "counts": result.counts, "strict": result.strict_agreement, "up_to_ties": result.agreement_up_to_ties,
+        "covered": result.covered, "tolerances": result.tolerances,
+    }
+    pairing.metrics.append(_metric("visibility_agreement", result.agreement_up_to_ties, tolerances))
+    pairing.metrics.append(_metric("visibility_strict", result.strict_agreement, tolerances))
+    depth = visibility.depth_error(ours.depth, ref.depth, agree & (ours.ids >= 0))
+    pairing.depth = depth
+    pairing.metrics.append(_metric("depth_rel_max", depth.get("max"), tolerances))
+    return result, agree & (ours.ids >= 0)
+
+
+OUTLIER_REL = 1e-2
+
+
+def _radiance(pairing, ours_radiance, ref_radiance, agreeing, tolerances, judged, note, shadowed=False):
+    eps = metrics.radiance_floor(ref_radiance)
+    _, flip_map = metrics.flip(ours_radiance, ref_radiance)  # once: the slowest metric
+    on_agreeing = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=agreeing, eps=eps, flip_map=flip_map)
+    on_all = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=None, eps=eps, flip_map=flip_map)
+    pairing.radiance = {"agreeing": on_agreeing, "all": on_all, "eps": eps, "relmse_epsilon": metrics.RELMSE_EPSILON}
+    for key in ("rel_p50", "rel_p99", "rel_p999", "rel_max", "abs_mean", "abs_max", "rmse", "relmse", "psnr",
+                "ciede2000_mean", "ciede2000_max", "flip_mean"):
+        source = on_agreeing if key.startswith("rel_") else on_all
+        judged_here = judged and not (shadowed and key.startswith("rel_"))
+        pairing.metrics.append(_metric(f"radiance_{key}", source.get(key), tolerances, judged=judged_here,
+                                       note=note if judged_here or not shadowed else SHADOW_NOTE))
+    rel = metrics.relative_error(np.asarray(ours_radiance, np.float64), np.asarray(ref_radiance, np.float64), eps)
+    outliers = float((rel.max(axis=2) > OUTLIER_REL)[agreeing].mean()) if agreeing.any() else None
+    pairing.radiance["outlier_rel"] = OUTLIER_REL
+    pairing.metrics.append(_metric("radiance_outlier_fraction", outliers, tolerances, judged=False))
+    if shadowed:
+        pairing.metrics.append(_metric("shadow_outlier_fraction", outliers, tolerances, judged=judged, note=SHADOW_NOTE))
+    return flip_map
+
+
+SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by the share of pixels off by more "
+               "than 1e-2; the illumination is judged at 1e-4 in the pairing without shadows")
+
+
+def _ztest(pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note):
+    test = metrics.z_test(ours_radiance, ref_radiance, per_sample_variance, spp)
+    pairing.ztest = {k: v for k, v in test.items() if k != "map"}
+    pairing.ztest["note"] = note
+    pairing.metrics.append(_metric("ztest_fraction", test["fraction_passing"], tolerances, note=note))
+    return test
+
+
+def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
+            mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
+            progress: Callable[[str], None] | None = None, render_settings: dict | None = None) -> Result:
+    """Render `scene` with each method and each reference, and measure where they agree.
+
+    `out` (a folder) receives the images; `progress` is called with a short description
+    before each step. `render_settings` are passed to `renderer.render` (e.g. samples,
+    shading). Raises ValueError for bad arguments (unknown method or reference, bad
+    tolerances).
+    """
+    render_settings = dict(render_settings or {})
+    for method in methods:
+        if method not in renderer.METHODS:
+            raise ValueError(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
+    for reference in references:
+        if reference not in DEFAULT_REFERENCES:
+            raise ValueError(f"unknown reference {reference!r} (available: {', '.join(DEFAULT_REFERENCES)})")
+    tolerance_tables = {r: resolve(scene.tolerances, r) for r in ("embree", "mitsuba", "image")}
+    say = progress or (lambda text: None)
+    harness_seconds = 0.0
+    runs, pairings, cache = [], [], {}
+    out_dir = Path(out) if out is not None else None
+    images = _Images(out_dir)
+    all_effects = scene.effects()
+
+    def reference_frame(key, name, render):
+        if key not in cache:
+            say(f"rendering {name}")
+            frame, run = _timed(name, render, repeats)
+            runs.append(run)
+            cache[key] = frame
+            images.frame(frame, name)
+        return cache[key]
+
+    for method in methods:
+        say(f"rendering {method}")
+        frame, run = _timed(method, lambda: renderer.render(scene, method, **render_settings), repeats)
+        settings = frame.source.get("settings", {})
+        samples = int(frame.counters.get("samples", 1) or 1)
+        antialiased = method == "abuffer" and samples > 1
+        label = f"{method} {samples} samples" if method == "abuffer" else method
+        run.name = label
+        runs.append(run)
+        images.frame(frame, label)
+        shading = settings.get("shading", scene.render.shading)
+        ref_scene = reference_scene(scene, shading)
+        simulated = list(frame.effects["simulated"])
+        not_simulated = {e: frame.effects["skipped"].get(e, f"not simulated by {method}")
+                         for e in all_effects.enabled if e not in simulated}
+        judged = shading in JUDGED_SHADING
+        shading_note = "" if judged else f"{shading} shading differs from the reference by design: reported, not judged"
+        if "embree" in references:
+            embree_samples = samples if antialiased else 1
+            ref = reference_frame(("embree", embree_samples, shading == "faceted"),
+                                  "embree" + (f" {embree_samples} subsamples" if antialiased else ""),
+                                  lambda: embree.render(ref_scene, samples=embree_samples))
+            clock = time.perf_counter()
+            pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
+            offsets = None
+            if antialiased:
+                from scenes.sampling import centre_subsample, subsample_offsets
+
+                offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
+            result, _ = _visibility(scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
+            pairing.images.update(images.classes(result, f"{label} vs embree"))
+            pairings.append(_verdict(pairing))
+            harness_seconds += time.perf_counter() - clock
+        if "mitsuba" in references:
+            mode = "area" if antialiased else "center"
+            effects = set(simulated)
+            key = ("mitsuba", mode, tuple(sorted(effects)), shading == "faceted", mitsuba_spp if antialiased else None)
+            name = f"mitsuba {mode}" + (f" {mitsuba_spp} spp" if antialiased else "")
+            try:
+                ref = reference_frame(key, name, lambda: mitsuba.render(
+                    ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects))
+            except mitsuba.MitsubaUnsupported as err:
+                pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated, verdict="skipped")
+                pairing.metrics.append(Metric("skipped", None, note=str(err)))
+                pairings.append(pairing)
+                continue
+            clock = time.perf_counter()
+            pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
+            tolerances = tolerance_tables["mitsuba"]
+            if mode == "center":
+                result, agreeing = _visibility(scene, pairing, frame, ref, tolerances)
+                pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
+                flip_map = _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
+                                     shadowed="shadows" in effects)
+            else:
+                agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
+                # the area average is judged by Mitsuba's z-test; its relative errors are
+                # reported beside it (noise in the reference makes them no verdict)
+                flip_map = _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
+                          f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test")
+                pixels = frame.ids.size
+                spp = metrics.deterministic_spp(pixels)
+                per_sample = ref.variance.astype(np.float64) * mitsuba_spp
+                _ztest(pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
+                       f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
+                       f"per-sample variance from the reference's {mitsuba_spp}-spp repeats")
+            pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
+            pairings.append(_verdict(pairing))
+            harness_seconds += time.perf_counter() - clock
+            if mode == "center" and "shadows" in effects:
+                pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
+                                                 judged, shading_note, not_simulated, reference_frame, runs, repeats))
+        if reference_image is not None:
+            clock = time.perf_counter()
+            ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
+            if ref_radiance.shape != frame.radiance.shape:
+                raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
+                                 f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
+            pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
+            tolerances = tolerance_tables["image"]
+            flip_map = _radiance(pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
+                                 reference_image.variance is None and judged, shading_note)
+            if reference_image.variance is not None:
+                spp = metrics.deterministic_spp(frame.ids.size)
+                _ztest(pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
+                       f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
+            pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
+                                                flip_map))
+            pairings.append(_verdict(pairing))
+            harness_seconds += time.perf_counter() - clock
+    verdict = "fail" if any(p.verdict == "fail" for p in pairings) else "pass"
+    return Result(
+        scene=_scene_record(scene), effects=all_effects.as_dict(), pairings=pairings, runs=runs,
+        provenance=provenance(),
+        settings={"methods": list(methods), "references": list(references), "repeats": repeats,
+                  "mitsuba_area_spp": mitsuba_spp, "render": {k: str(v) for k, v in render_settings.items()},
+                  "tolerances": {r: {k: dataclasses.asdict(t) for k, t in table.items()}
+                                 for r, table in tolerance_tables.items()},
+                  "visibility_tolerances": dataclasses.asdict(visibility.VISIBILITY_TOLERANCES)},
+        harness_seconds=harness_seconds + images.seconds, verdict=verdict,
+    )
+
+
+def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
+                     not_simulated, reference_frame, runs, repeats) -> Pairing:
+    """The same method and reference with shadows switched off on both sides: the
+    illumination without the shadow maps' approximation, judged at the strict tolerance."""
+    def unshadowed(s):
+        return dataclasses.replace(s, effect_switches=dataclasses.replace(s.effect_switches, shadows=False))
+
+    name = f"{label} without shadows"
+    frame, run = _timed(name, lambda: renderer.render(unshadowed(scene), method, **render_settings), repeats)
+    runs.append(run)
+    lit = effects - {"shadows"}
+    ref = reference_frame(("mitsuba", "center", tuple(sorted(lit)), ref_scene is not scene, None),
+                          "mitsuba center without shadows",
+                          lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit))
+    pairing = Pairing(name, "mitsuba", "center", sorted(lit),
+                      {**not_simulated, "shadows": "switched off in this pairing on both sides"})
+    _, agreeing = _visibility(scene, pairing, frame, ref, tolerances)
+    _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note)
+    return _verdict(pairing)
+
+
+def _verdict(pairing: Pairing) -> Pairing:
+    pairing.verdict = "fail" if pairing.failures() else "pass"
+    return pairing
+
+
+class _Images:
+    """The images a comparison writes, if it has a folder; timed as harness work."""
+
+    def __init__(self, out_dir: Path | None):
+        self.out_dir, self.seconds = out_dir, 0.0
+
+    def _write(self, name: str, rgb8: np.ndarray) -> dict[str, str]:
+        from reports.images import slug, write_png
+
+        path = self.out_dir / f"{slug(name)}.png"
+        write_png(path, rgb8)
+        return {name: path.name}
+
+    def frame(self, frame, name: str) -> None:
+        if self.out_dir is None:
+            return
+        from reports.images import slug, write_frame_images
+
+        clock = time.perf_counter()
+        if frame.radiance is not None:
+            write_frame_images(frame, self.out_dir, slug(name))
+        else:
+            from reports.images import id_colours
+
+            self._write(f"{name} ids", id_colours(frame.ids))
+        self.seconds += time.perf_counter() - clock
+
+    def classes(self, result, name: str) -> dict[str, str]:
+        if self.out_dir is None:
+            return {}
+        clock = time.perf_counter()
+        written = self._write(f"{name} visibility classes", visibility.class_image(result))
+        self.seconds += time.perf_counter() - clock
+        return written
+
+    def errors(self, ours, ref, name: str, flip_map: np.ndarray) -> dict[str, str]:
+        if self.out_dir is None:
+            return {}
+        from reports.images import heatmap
+
+        clock = time.perf_counter()
+        ours, ref = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
+        absolute = np.abs(ours - ref).max(axis=2)
+        relative = metrics.relative_error(ours, ref, metrics.radiance_floor(ref)).max(axis=2)
+        written = {}
+        written.update(self._write(f"{name} abs error", heatmap(absolute)))
+        written.update(self._write(f"{name} rel error", heatmap(relative, log_floor=1e-6)))
+        written.update(self._write(f"{name} flip", heatmap(flip_map, vmax=1.0)))
+        self.seconds += time.perf_counter() - clock
+        return written
+
+
+def load_scene(path) -> "scenes.model.Scene":
+    return scenes.load(path)

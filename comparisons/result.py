@@ -1,0 +1,104 @@
+"""The Result of a comparison: a dataclass tree with a stable, schema-versioned JSON form.
+
+Reports and later runs read these files, so field names are API. Numbers are plain
+floats or None; +inf (a PSNR of identical images) is written as the string "inf".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class Metric:
+    name: str
+    value: float | None
+    tolerance: float | None = None
+    passes_when: str | None = None  # "<=" or ">="
+    passed: bool | None = None  # None: reported, not judged
+    note: str = ""
+
+
+@dataclass
+class Pairing:
+    method: str  # the renderer's method and mode, e.g. "zbuffer", "abuffer 4x4"
+    reference: str  # "embree", "mitsuba" or "image"
+    reference_mode: str  # "center", "area", "subsample", "image"
+    simulated: list[str]  # effects both sides simulated
+    not_simulated: dict[str, str]  # effect the scene calls for -> why this pairing left it out
+    metrics: list[Metric] = field(default_factory=list)
+    visibility: dict | None = None  # class counts, strict and up-to-ties agreement, tolerances
+    depth: dict | None = None
+    radiance: dict | None = None  # {"agreeing": {...}, "all": {...}}
+    ztest: dict | None = None
+    images: dict[str, str] = field(default_factory=dict)  # name -> path, relative to the out folder
+    verdict: str = "pass"  # "pass", "fail"
+
+    def failures(self) -> list[Metric]:
+        return [m for m in self.metrics if m.passed is False]
+
+
+@dataclass
+class Run:
+    name: str  # "zbuffer", "embree", "mitsuba area", ...
+    timings: dict[str, float]  # stage -> median seconds over the repeats, warm-up apart
+    warmup: float | None
+    repeats: int
+    counters: dict[str, int]
+    source: dict
+
+
+@dataclass
+class Result:
+    scene: dict  # name, path, description, sha256 of its text, triangles, resolution
+    effects: dict  # what the scene calls for, and why the rest is absent
+    pairings: list[Pairing]
+    runs: list[Run]
+    provenance: dict
+    settings: dict
+    harness_seconds: float = 0.0
+    verdict: str = "pass"
+    error: str | None = None
+    schema_version: int = SCHEMA_VERSION
+
+    def to_json(self) -> str:
+        return json.dumps(_finite(asdict(self)), indent=2, sort_keys=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> "Result":
+        data = _restore(json.loads(text))
+        if data.get("schema_version") != SCHEMA_VERSION:
+            raise ValueError(f"result schema version {data.get('schema_version')}, this crossrender reads {SCHEMA_VERSION}")
+        pairings = [Pairing(**{**p, "metrics": [Metric(**m) for m in p["metrics"]]}) for p in data["pairings"]]
+        runs = [Run(**r) for r in data["runs"]]
+        return cls(**{**data, "pairings": pairings, "runs": runs})
+
+
+def _finite(value):
+    if isinstance(value, float):
+        if math.isnan(value):
+            raise ValueError("a NaN reached a Result")
+        return value if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy scalars
+        return _finite(value.item())
+    return value
+
+
+def _restore(value):
+    if value == "inf":
+        return math.inf
+    if value == "-inf":
+        return -math.inf
+    if isinstance(value, dict):
+        return {k: _restore(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_restore(v) for v in value]
+    return value

@@ -1,0 +1,171 @@
+"""The comparison harness: verdicts that hold on good renders and catch broken ones."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import renderer
+import scenes
+from comparisons import harness
+from comparisons.harness import ImageReference, compare
+from comparisons.result import Result
+from references.mitsuba import select_variant
+
+pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+
+
+def small(name: str, width=64, height=48):
+    scene = scenes.load(scenes.library_dir() / f"{name}.toml")
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=height))
+
+
+def metric(result, method, reference, name):
+    """The metric of the first pairing whose method is `method`, or starts with it and a space."""
+    for pairing in result.pairings:
+        exact = pairing.method == method or (pairing.method.startswith(method + " ") and "without" not in pairing.method)
+        if exact and pairing.reference == reference:
+            return next(m for m in pairing.metrics if m.name == name)
+    raise KeyError((method, reference, name))
+
+
+def test_a_bundled_scene_passes_and_its_result_survives_json(tmp_path):
+    result = compare(small("spheres-kd"), methods=("zbuffer", "scanline"), out=tmp_path)
+    assert result.verdict == "pass", [(p.method, p.reference, [m.name for m in p.failures()]) for p in result.pairings]
+    assert {(p.method, p.reference, p.reference_mode) for p in result.pairings} == {
+        ("zbuffer", "embree", "center"), ("zbuffer", "mitsuba", "center"),
+        ("scanline", "embree", "center"), ("scanline", "mitsuba", "center")}
+    assert metric(result, "zbuffer", "embree", "visibility_agreement").value == 1.0
+    again = Result.from_json(result.to_json())
+    assert again.to_json() == result.to_json()
+    assert again.provenance["mitsuba_variant"] == "llvm_ad_rgb" and again.provenance["versions"]["numba"]
+    assert any(p.images for p in result.pairings)
+    for pairing in result.pairings:
+        for file in pairing.images.values():
+            assert (tmp_path / file).exists()
+
+
+def _shifted(render):
+    def broken(scene, method=None, **settings):
+        frame = render(scene, method, **settings)
+        for name in ("ids", "depth", "radiance", "normal", "alpha"):
+            setattr(frame, name, np.roll(getattr(frame, name), 1, axis=1))
+        return frame
+    return broken
+
+
+def _one_light_less(render):
+    def broken(scene, method=None, **settings):
+        return render(dataclasses.replace(scene, lights=scene.lights[:-1]), method, **settings)
+    return broken
+
+
+def test_an_image_shifted_by_one_pixel_fails_on_visibility(monkeypatch):
+    monkeypatch.setattr(harness.renderer, "render", _shifted(renderer.render))
+    result = compare(small("spheres-kd"), methods=("zbuffer",), references=("embree",))
+    assert result.verdict == "fail"
+    failed = metric(result, "zbuffer", "embree", "visibility_agreement")
+    assert failed.passed is False and failed.value < 0.99
+    counts = result.pairings[0].visibility["counts"]
+    assert counts["wrong_surface"] + counts["missing"] + counts["unexpected"] > 0
+
+
+def test_a_dropped_light_fails_on_radiance_not_visibility(monkeypatch):
+    monkeypatch.setattr(harness.renderer, "render", _one_light_less(renderer.render))
+    scene = small("coloured-lights")
+    assert len(scene.lights) > 1
+    result = compare(scene, methods=("zbuffer",), references=("mitsuba",))
+    assert result.verdict == "fail"
+    assert metric(result, "zbuffer", "mitsuba", "visibility_agreement").passed is True
+    # with shadow maps, the share of pixels off by more than 1%; without, the strict 1e-4
+    assert metric(result, "zbuffer", "mitsuba", "shadow_outlier_fraction").passed is False
+    assert metric(result, "zbuffer without shadows", "mitsuba", "radiance_rel_p999").passed is False
+
+
+def test_flat_shading_is_reported_not_judged_and_faceted_is_judged():
+    scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
+    flat = compare(scene, methods=("zbuffer",), references=("mitsuba",), render_settings={"shading": "flat"})
+    rel = metric(flat, "zbuffer", "mitsuba", "radiance_rel_p999")
+    assert rel.passed is None and "flat shading differs" in rel.note and rel.value > 1e-3
+    faceted = compare(scene, methods=("zbuffer",), references=("mitsuba",), render_settings={"shading": "faceted"})
+    assert metric(faceted, "zbuffer", "mitsuba", "radiance_rel_p999").passed is True
+
+
+def test_scene_tolerances_override_the_defaults_and_unknown_names_are_refused():
+    scene = small("spheres-kd")
+    strict = dataclasses.replace(scene, tolerances={"mitsuba": {"radiance_rel_p999": 1e-12}})
+    result = compare(strict, methods=("zbuffer",), references=("mitsuba",))
+    m = metric(result, "zbuffer", "mitsuba", "radiance_rel_p999")
+    assert m.tolerance == 1e-12 and m.passed is False and result.verdict == "fail"
+    with pytest.raises(ValueError, match="tolerances.radiance_typo"):
+        compare(dataclasses.replace(scene, tolerances={"radiance_typo": 1.0}), methods=("zbuffer",))
+
+
+def test_the_antialiased_abuffer_is_paired_with_subsamples_and_the_area_mode():
+    result = compare(small("abuffer-panes", 48, 36), methods=("abuffer",))
+    modes = {(p.reference, p.reference_mode) for p in result.pairings}
+    assert modes == {("embree", "subsample"), ("mitsuba", "area")}
+    assert metric(result, "abuffer", "embree", "visibility_agreement").value == 1.0
+    z = metric(result, "abuffer", "mitsuba", "ztest_fraction")
+    assert z.value is not None and 0.0 < z.value <= 1.0
+    assert "transparency" in next(p for p in result.pairings if p.reference == "mitsuba").simulated
+
+
+def test_a_depth_buffer_frame_of_panes_is_compared_with_opaque_panes():
+    result = compare(small("abuffer-panes", 48, 36), methods=("zbuffer",), references=("mitsuba",))
+    pairing = result.pairings[0]
+    assert "transparency" not in pairing.simulated and "transparency" in pairing.not_simulated
+    assert pairing.verdict == "pass", [m.name for m in pairing.failures()]
+
+
+FLOATING = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mitsuba-data" / "tests" / "scenes" / \
+    "floating_sphere"
+
+
+def test_the_abuffer_with_8x8_per_sample_shading_passes_mitsubas_test_on_its_own_scene():
+    xml = FLOATING / "test_directional_direct.xml"
+    if not xml.exists():
+        pytest.skip(f"shared test data not present: {xml}")
+    from reports.images import read_exr
+
+    reference = ImageReference(read_exr(FLOATING / "refs" / "test_directional_ref_rgb.exr"),
+                               read_exr(FLOATING / "refs" / "test_directional_ref_rgb_var.exr"), name="mitsuba-ref")
+    scene = scenes.load(xml)
+    result = compare(scene, methods=("abuffer",), references=(), reference_image=reference,
+                     render_settings={"samples": 64, "shading_rate": "sample"})
+    z = metric(result, "abuffer", "mitsuba-ref", "ztest_fraction")
+    assert z.passed is True, z.value
+    coarse = compare(scene, methods=("abuffer",), references=(), reference_image=reference,
+                     render_settings={"samples": 4, "shading_rate": "sample"})
+    assert metric(coarse, "abuffer", "mitsuba-ref", "ztest_fraction").value < z.value
+
+
+def test_the_compare_command_prints_the_table_writes_the_result_and_exits_by_verdict(tmp_path, capsys):
+    from comparisons.cli import main
+
+    out = tmp_path / "c"
+    assert main(["compare", "spheres-kd", "--methods", "zbuffer", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "verdict" in text and "harness (metrics and images)" in text and "tolerances:" in text
+    result = Result.from_json((out / "result.json").read_text())
+    assert result.verdict == "pass" and len(result.pairings) == 2
+    strict = tmp_path / "strict.toml"
+    strict.write_text((scenes.library_dir() / "spheres-kd.toml").read_text()
+                      + "\n[tolerances.mitsuba]\nradiance_rel_max = 1e-12\n")
+    assert main(["compare", str(strict), "--methods", "zbuffer", "--out", str(tmp_path / "s")]) == 1
+    assert "failed zbuffer vs mitsuba: radiance_rel_max" in capsys.readouterr().out
+    assert main(["compare", "spheres-kd", "--methods", "zbufer"]) == 2
+    assert "--methods" in capsys.readouterr().err
+
+
+def test_inspect_prints_every_renderer_for_one_pixel(capsys):
+    from comparisons.cli import main
+
+    assert main(["inspect", "coloured-lights", "--pixel", "160,150"]) == 0
+    text = capsys.readouterr().out
+    for name in ("zbuffer:", "scanline:", "embree:", "mitsuba center:", "light1.diffuse"):
+        assert name in text
+    assert main(["inspect", "coloured-lights", "--pixel", "9999,1"]) == 2
