@@ -17,14 +17,18 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
+    from renderer import _warm  # the warm-up line shows only for kernels not yet warm in this process
+
     path = scenes.library_dir() / "backface-polyhedron.toml"
+    cold = ("zbuffer", scenes.load(path).render.shading, False) not in _warm
     code = main(["render", str(path), "-o", str(tmp_path / "out")])
     assert code == EXIT_OK
     printed = capsys.readouterr().out
     scene = scenes.load(path)
     for expected in (scene.name, f"{scene.camera.width} x {scene.camera.height}", f"{scene.triangle_count:,} in",
-                     "culled", "fragments", "visibility", "total", "triangles/s", "warm-up"):
+                     "culled", "fragments", "visibility", "total", "triangles/s"):
         assert expected in printed, expected
+    assert ("warm-up" in printed) == cold
     written = sorted(p.name for p in (tmp_path / "out").iterdir())
     stem = written[0].split(".")[0]
     assert written == sorted([f"{stem}.exr", f"{stem}.png", f"{stem}.ids.png", f"{stem}.depth.png"])
