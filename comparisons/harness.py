@@ -32,7 +32,6 @@ from typing import Callable
 import numpy as np
 
 import renderer
-import scenes
 from references import embree, mitsuba
 
 from . import metrics, visibility
@@ -424,6 +423,3 @@ class _Images:
         self.seconds += time.perf_counter() - clock
         return written
 
-
-def load_scene(path) -> "scenes.model.Scene":
-    return scenes.load(path)

@@ -114,10 +114,11 @@ def _area_builtin(scene, mi, dr, effects, k, repeats, seed):
     camera = scene.camera
     means, alphas = [], []
     background = np.asarray(scene.render.background, dtype=np.float64)
+    # translated once: mi.render's seed re-seeds the sampler for every repeat
+    sampler = {"type": "stratified", "sample_count": k * k, "jitter": True}
+    tr = translate(scene, mi, dr, effects, sampler=sampler)
+    integrator = mi.load_dict({"type": "direct", "emitter_samples": 1, "bsdf_samples": 0})
     for r in range(repeats):
-        sampler = {"type": "stratified", "sample_count": k * k, "jitter": True, "seed": seed + r}
-        tr = translate(scene, mi, dr, effects, sampler=sampler)
-        integrator = mi.load_dict({"type": "direct", "emitter_samples": 1, "bsdf_samples": 0})
         image = np.asarray(mi.render(tr.mi_scene, integrator=integrator, spp=k * k, seed=seed + r), dtype=np.float64)
         # a non-black background is composited from the film's alpha, never by an emitter
         rgb = image[..., :3] + (1.0 - image[..., 3:4]) * background
