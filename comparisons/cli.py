@@ -212,6 +212,9 @@ def compare(
     reference_image: Optional[Path] = typer.Option(None, "--reference-image", help="A reference radiance EXR."),
     reference_variance: Optional[Path] = typer.Option(
         None, "--reference-variance", help="Its per-sample variance EXR (enables Mitsuba's z-test)."),
+    trace_terms: str = typer.Option(
+        "on-failure", "--trace-terms",
+        help="on-failure | always | never: render per-term images to find the term and light an error is in."),
 ) -> None:
     """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -227,6 +230,8 @@ def compare(
     reference_list = _csv(against, DEFAULT_REFERENCES, "--against")
     if repeats < 1:
         _bad_input(f"--repeats: must be at least 1, got {repeats}")
+    if trace_terms not in ("on-failure", "always", "never"):
+        _bad_input(f"--trace-terms: choose on-failure, always or never, got {trace_terms!r}")
     image = None
     if reference_variance is not None and reference_image is None:
         _bad_input("--reference-variance: needs --reference-image")
@@ -246,6 +251,7 @@ def compare(
             task = bar.add_task("starting", total=steps)
             result = run_compare(loaded, method_list, reference_list, repeats=repeats, mitsuba_spp=mitsuba_spp,
                                  reference_image=image, out=out_dir, render_settings=settings,
+                                 trace_terms=trace_terms,
                                  progress=lambda text: bar.update(task, description=text, advance=1))
     except ValueError as err:
         _bad_input(f"{loaded.path}: {err}")
@@ -290,6 +296,9 @@ def _print_result(result) -> None:
                               + ", ".join(f"{k} {v}" for k, v in counts.items()), soft_wrap=True, markup=False)
         for effect, why in pairing.not_simulated.items():
             console.print(f"{pairing.method} vs {pairing.reference}: {effect} not simulated ({why})",
+                          soft_wrap=True, markup=False)
+        if pairing.terms and pairing.terms.get("note"):
+            console.print(f"{pairing.method} vs {pairing.reference}: {pairing.terms['note']}",
                           soft_wrap=True, markup=False)
         notes = sorted({m.note for m in pairing.metrics if m.note})
         for note in notes:
@@ -340,7 +349,7 @@ def inspect(
             rows.append(("embree", embree.render(loaded)))
         else:
             effects = set(rows[0][1].effects["simulated"]) if rows else None
-            rows.append(("mitsuba center", mitsuba_reference.render(loaded, effects=effects)))
+            rows.append(("mitsuba center", mitsuba_reference.render(loaded, effects=effects, terms=True)))
     say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
     say(f"{loaded.name}: pixel ({x}, {y}), centre at ({x + 0.5}, {y + 0.5})")
     for name, frame in rows:
@@ -352,11 +361,23 @@ def inspect(
         if frame.radiance is not None:
             line += f"; radiance ({', '.join(f'{v:.7g}' for v in frame.radiance[y, x])})"
         say(line)
-        for term, image in (frame.terms or {}).items():
-            value = np.asarray(image[y, x])
-            if np.any(value != 0):
-                say(f"{'':>18}{term}: ({', '.join(f'{v:.7g}' for v in value)})")
-    say("Mitsuba's radiance is one sum; per-term images come from the renderer only (not yet from the estimator).")
+    with_terms = [(name, frame) for name, frame in rows if frame.terms]
+    if not with_terms:
+        return
+    table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
+    table.add_column("term")
+    for name, _ in with_terms:
+        table.add_column(name)
+    names = list(dict.fromkeys(term for _, frame in with_terms for term in frame.terms))
+    for term in names:
+        cells = []
+        for _, frame in with_terms:
+            image = frame.terms.get(term)
+            cells.append("-" if image is None else "(" + ", ".join(f"{v:.7g}" for v in np.asarray(image[y, x])) + ")")
+        if any(cell not in ("-", "(0, 0, 0)") for cell in cells):
+            table.add_row(term, *cells)
+    console.print(table)
+    say("terms that are zero for every renderer at this pixel are left out")
 
 
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")

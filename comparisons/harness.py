@@ -34,7 +34,7 @@ import numpy as np
 import renderer
 from references import embree, mitsuba
 
-from . import metrics, visibility
+from . import metrics, terms, visibility
 from .result import Metric, Pairing, Result, Run
 from .tolerances import judge, resolve
 
@@ -42,6 +42,7 @@ DEFAULT_METHODS = ("zbuffer", "scanline", "abuffer")
 DEFAULT_REFERENCES = ("embree", "mitsuba")
 DEFAULT_AREA_SPP = 16
 JUDGED_SHADING = ("phong", "faceted")
+TRACE_TERMS = ("on-failure", "always", "never")
 
 
 @dataclasses.dataclass
@@ -211,15 +212,20 @@ def _ztest(pairing, ours_radiance, ref_radiance, per_sample_variance, spp, toler
 
 def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
             mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
-            progress: Callable[[str], None] | None = None, render_settings: dict | None = None) -> Result:
+            progress: Callable[[str], None] | None = None, render_settings: dict | None = None,
+            trace_terms: str = "on-failure") -> Result:
     """Render `scene` with each method and each reference, and measure where they agree.
 
     `out` (a folder) receives the images; `progress` is called with a short description
     before each step. `render_settings` are passed to `renderer.render` (e.g. samples,
-    shading). Raises ValueError for bad arguments (unknown method or reference, bad
-    tolerances).
+    shading). `trace_terms` ("on-failure", "always", "never"): when to render the
+    per-term images of a pixel-centre pairing with Mitsuba and find the term and light
+    its radiance error is in (terms.py). Raises ValueError for bad arguments (unknown
+    method or reference, bad tolerances).
     """
     render_settings = dict(render_settings or {})
+    if trace_terms not in TRACE_TERMS:
+        raise ValueError(f"trace_terms must be one of {', '.join(TRACE_TERMS)}, got {trace_terms!r}")
     for method in methods:
         if method not in renderer.METHODS:
             raise ValueError(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
@@ -233,6 +239,22 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     out_dir = Path(out) if out is not None else None
     images = _Images(out_dir)
     all_effects = scene.effects()
+
+    def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
+        failed = any(m.name.startswith(("radiance_", "shadow_")) for m in pairing.failures())
+        if trace_terms == "never" or (trace_terms == "on-failure" and not failed):
+            return
+        if method == "abuffer":
+            pairing.terms = {"worst": None, "note": "term tracing: the A-buffer returns no per-term images yet"}
+            return
+        say(f"tracing the terms of {pairing.method}")
+        ours, our_run = _timed(f"{pairing.method} terms",
+                               lambda: renderer.render(our_scene, method, terms=True, **render_settings), 1)
+        ref, ref_run = _timed(f"mitsuba center terms ({pairing.method})", lambda: mitsuba.render(
+            ref_scene, mode="center", effects=effects, terms=True), 1)
+        runs.extend([our_run, ref_run])
+        pairing.terms = terms.trace(ours.terms or {}, ref.terms, ref.radiance, agreeing)
+        pairing.terms["note"] = terms.summary(pairing.terms)
 
     def reference_frame(key, name, render):
         if key not in cache:
@@ -312,9 +334,12 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
             pairings.append(_verdict(pairing))
             harness_seconds += time.perf_counter() - clock
+            if mode == "center":
+                trace(pairing, method, scene, ref_scene, effects, agreeing)
             if mode == "center" and "shadows" in effects:
                 pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
-                                                 judged, shading_note, not_simulated, reference_frame, runs, repeats))
+                                                 judged, shading_note, not_simulated, reference_frame, runs, repeats,
+                                                 trace))
         if reference_image is not None:
             clock = time.perf_counter()
             ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
@@ -347,7 +372,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
 
 
 def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
-                     not_simulated, reference_frame, runs, repeats) -> Pairing:
+                     not_simulated, reference_frame, runs, repeats, trace) -> Pairing:
     """The same method and reference with shadows switched off on both sides: the
     illumination without the shadow maps' approximation, judged at the strict tolerance."""
     def unshadowed(s):
@@ -364,7 +389,9 @@ def _without_shadows(scene, method, label, render_settings, ref_scene, effects, 
                       {**not_simulated, "shadows": "switched off in this pairing on both sides"})
     _, agreeing = _visibility(scene, pairing, frame, ref, tolerances)
     _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note)
-    return _verdict(pairing)
+    _verdict(pairing)
+    trace(pairing, method, unshadowed(scene), unshadowed(ref_scene), lit, agreeing)
+    return pairing
 
 
 def _verdict(pairing: Pairing) -> Pairing:

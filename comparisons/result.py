@@ -35,6 +35,7 @@ class Pairing:
     depth: dict | None = None
     radiance: dict | None = None  # {"agreeing": {...}, "all": {...}}
     ztest: dict | None = None
+    terms: dict | None = None  # term tracing (terms.py): the worst term, its share, per-term errors
     images: dict[str, str] = field(default_factory=dict)  # name -> path, relative to the out folder
     verdict: str = "pass"  # "pass", "fail"
 

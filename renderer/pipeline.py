@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
-from scenes.frame import Frame
+from scenes.frame import Frame, term_names as frame_term_names
 
 from . import geometry, scanline, zbuffer
 from .camera import View, view_of
@@ -233,10 +233,7 @@ def term_count(scene) -> int:
 
 
 def term_names(scene) -> list[str]:
-    names = ["ambient"]
-    for k in range(len(scene.lights)):
-        names += [f"light{k}.diffuse", f"light{k}.specular"]
-    return names
+    return frame_term_names(len(scene.lights))
 
 
 def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alpha, terms, counters) -> Frame:

@@ -13,6 +13,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def term_names(light_count: int) -> list[str]:
+    """The names of `Frame.terms`, in the order every renderer fills them: the ambient
+    term, then the diffuse and the specular term of each light (its index in the scene)."""
+    names = ["ambient"]
+    for k in range(light_count):
+        names += [f"light{k}.diffuse", f"light{k}.specular"]
+    return names
+
+
 class FrameError(ValueError):
     """A renderer produced an invalid Frame (NaN, wrong shape, inconsistent background)."""
 

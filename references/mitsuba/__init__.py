@@ -23,7 +23,7 @@ MODES = ("center", "area")
 
 
 def render(scene, mode: str = "center", spp: int | None = None, effects=None, seed: int = 0,
-           integrator: str = "auto", variant: str | None = None):
+           integrator: str = "auto", variant: str | None = None, terms: bool = False):
     """Mitsuba's answer for `scene`, simulating exactly `effects` (default: all the scene calls for).
 
     `mode="center"`: one deterministic ray through each pixel centre. `mode="area"`: the
@@ -31,6 +31,8 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
     4 independent renders of 4 x 4), with `Frame.variance` the variance of that average.
     `integrator` ("auto", "direct", "estimator") picks, in area mode, Mitsuba's built-in
     `direct` integrator or the classic estimator; "auto" takes `direct` wherever it is exact.
+    `terms=True` (pixel-centre mode) also fills `Frame.terms`: ambient, and the diffuse
+    and specular term of each light, as the renderer names them.
     """
     from .modes import render as render_mode
 
@@ -40,4 +42,5 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
         raise ValueError(f"integrator must be auto, direct or estimator, got {integrator!r}")
     wanted = set(scene.effects().enabled) if effects is None else set(effects)
     wanted.discard("antialiasing")  # the area mode averages the pixel whatever the scene asks
-    return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant)
+    return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant,
+                       terms=terms)

@@ -67,12 +67,22 @@ def _flat(value, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(array, (n,)))
 
 
+def bsdf_contexts(mi) -> dict:
+    """BSDF contexts for the whole value and for each classic term alone: the diffuse
+    term is every BSDF's diffuse lobe (the built-in `diffuse`'s only one), the specular
+    term the `classic` plugin's glossy lobe."""
+    radiance = mi.TransportMode.Radiance
+    return {"all": mi.BSDFContext(),
+            "diffuse": mi.BSDFContext(radiance, mi.BSDFFlags.DiffuseReflection),
+            "specular": mi.BSDFContext(radiance, mi.BSDFFlags.GlossyReflection)}
+
+
 class WideBackend:
     def __init__(self, mi, dr, tr):
         self.mi, self.dr, self.tr = mi, dr, tr
         self.scene = tr.mi_scene
         self.pointers = [mi.ShapePtr(m) for m in tr.meshes]
-        self.context = mi.BSDFContext()
+        self.contexts = bsdf_contexts(mi)
 
     def _vector(self, kind, array):
         array = np.ascontiguousarray(np.asarray(array, dtype=np.float32).T)
@@ -115,11 +125,12 @@ class WideBackend:
                     np.where(m, new.p, old.p), np.where(m, new.n, old.n), np.where(m, new.shading_n, old.shading_n),
                     raw)
 
-    def bsdf(self, hits: Hits, wo: np.ndarray, active: np.ndarray) -> np.ndarray:
-        """pi times the BSDF value for light arriving from wo: kd (N.L) + ks W spec."""
+    def bsdf(self, hits: Hits, wo: np.ndarray, active: np.ndarray, part: str = "all") -> np.ndarray:
+        """pi times the BSDF value for light arriving from wo: kd (N.L) + ks W spec, or
+        one of the two terms (`part` "diffuse" or "specular")."""
         mi = self.mi
         si = hits.raw
-        value = si.bsdf().eval(self.context, si, si.to_local(self._vector(mi.Vector3f, wo)), mi.Bool(active))
+        value = si.bsdf().eval(self.contexts[part], si, si.to_local(self._vector(mi.Vector3f, wo)), mi.Bool(active))
         return _soa(value, len(wo)) * np.pi
 
     def emitter(self, k: int, hits: Hits, active: np.ndarray):
@@ -147,7 +158,7 @@ class ScalarBackend:
         self.mi, self.dr, self.tr = mi, dr, tr
         self.scene = tr.mi_scene
         self.mesh_of_id = {m.id(): k for k, m in enumerate(tr.meshes)}
-        self.context = mi.BSDFContext()
+        self.contexts = bsdf_contexts(mi)
 
     def _ray(self, o, d, maxt):
         mi = self.mi
@@ -191,14 +202,15 @@ class ScalarBackend:
                     np.where(m, new.p, old.p), np.where(m, new.n, old.n), np.where(m, new.shading_n, old.shading_n),
                     raw)
 
-    def bsdf(self, hits: Hits, wo: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def bsdf(self, hits: Hits, wo: np.ndarray, active: np.ndarray, part: str = "all") -> np.ndarray:
         mi = self.mi
         out = np.zeros((len(wo), 3))
+        context = self.contexts[part]
         for i in np.flatnonzero(active):
             si = hits.raw[i]
             if si is None:
                 continue
-            value = si.bsdf().eval(self.context, si, si.to_local(mi.Vector3f(*map(float, wo[i]))), True)
+            value = si.bsdf().eval(context, si, si.to_local(mi.Vector3f(*map(float, wo[i]))), True)
             out[i] = list(value)
         return out * np.pi
 

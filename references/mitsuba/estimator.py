@@ -16,6 +16,12 @@ multiplying their kt (the receiver itself excluded: Mitsuba's `spawn_ray_to` sta
 past the receiver and stops short of the light). No sampler, no randomness: the same
 rays give the same answer.
 
+With `with_terms`, the estimator also returns each term of the sum apart (ambient, and
+the diffuse and the specular term of every light, named as `scenes.frame.term_names`),
+composited through transparent layers with the same weights as the total: the BSDF is
+asked once per lobe (a BSDF context holding only its diffuse or only its glossy lobe),
+so each term is Mitsuba's own, not the total split by the estimator.
+
 Used by the pixel-centre mode (one ray through each pixel centre) and by the area mode
 (jittered stratified rays averaged per pixel), in either variant (backends.py).
 """
@@ -41,13 +47,15 @@ class Traced:
     depth: np.ndarray  # (N,) eye depth, +inf for background
     normal: np.ndarray  # (N, 3) shading normal as used, 0 for background
     layers: int
+    terms: np.ndarray | None = None  # (N, 1 + 2L, 3) when asked for
 
 
 class Estimator:
     """The translated scene and what tracing a batch of camera rays needs."""
 
-    def __init__(self, scene, tr, backend, effects):
+    def __init__(self, scene, tr, backend, effects, with_terms: bool = False):
         self.scene, self.tr, self.backend, self.effects = scene, tr, backend, set(effects)
+        self.with_terms = with_terms
         self.materials = [scene.materials[m.material] for m in scene.meshes]
         transparency = "transparency" in self.effects
         self.cullable = np.array([bool(m.closed and (scene.materials[m.material].opaque or not transparency))
@@ -82,15 +90,19 @@ class Estimator:
         first_hit = hits.mesh >= 0
         ids = np.where(first_hit, (hits.mesh << 32) | hits.prim, -1)
         depth = np.where(first_hit, hits.p @ self.forward, np.inf)
-        layer_radiance, first_normal = self.shade(hits, rays)
+        layer_radiance, first_normal, layer_terms = self.shade(hits, rays)
         kt = self.per_hit("kt", hits.mesh) if "transparency" in effects else np.zeros((n, 3))
         total = np.zeros((n, 3))
+        terms = np.zeros((n, 1 + 2 * len(self.scene.lights), 3)) if self.with_terms else None
         through = np.ones((n, 3))
         alive = first_hit.copy()
         layers = 0
         while alive.any():
             layers += 1
-            total += np.where(alive[:, None], through * (1.0 - kt) * layer_radiance, 0.0)
+            weight = np.where(alive[:, None], through * (1.0 - kt), 0.0)
+            total += weight * layer_radiance
+            if terms is not None:
+                terms += weight[:, None, :] * layer_terms
             through = np.where(alive[:, None], through * kt, through)
             alive &= np.any(kt > 0.0, axis=1)
             if not alive.any() or layers >= MAX_LAYERS:
@@ -103,14 +115,15 @@ class Estimator:
             through = np.where(ended[:, None], 0.0, through)
             alive &= ~ended
             mesh = np.where(alive, hits.mesh, -1)
-            layer_radiance, _ = self.shade(Hits(mesh, hits.prim, hits.p, hits.n, hits.shading_n, hits.raw), rays)
+            layer_radiance, _, layer_terms = self.shade(Hits(mesh, hits.prim, hits.p, hits.n, hits.shading_n, hits.raw),
+                                                        rays)
             kt = self.per_hit("kt", mesh) if "transparency" in effects else np.zeros((n, 3))
         # rays cut off after the last layer allowed see the background through what they passed
         total += np.where((first_hit & np.any(through > 0, axis=1))[:, None], through * background, 0.0)
         total = np.where(first_hit[:, None], total, background)
         alpha = np.where(first_hit, 1.0 - through.mean(axis=1), 0.0)
         normal = np.where(first_hit[:, None], first_normal, 0.0)
-        return Traced(total, alpha, ids, depth, normal, layers)
+        return Traced(total, alpha, ids, depth, normal, layers, terms)
 
     def transmittance(self, hits: Hits, k: int, to_light: np.ndarray, distance: np.ndarray,
                       lit: np.ndarray) -> np.ndarray:
@@ -139,7 +152,8 @@ class Estimator:
         return s
 
     def shade(self, hits: Hits, rays: Rays):
-        """Reflected radiance I_refl of each hit (all lights summed) and the normal used."""
+        """Reflected radiance I_refl of each hit (all lights summed), the normal used, and
+        (with_terms) the terms of that sum apart, (N, 1 + 2L, 3), else None."""
         scene, effects, mesh = self.scene, self.effects, hits.mesh
         hit = mesh >= 0
         view = -rays.d / np.linalg.norm(rays.d, axis=1, keepdims=True)
@@ -148,8 +162,11 @@ class Estimator:
         normal = np.where(from_back[:, None], -normal, normal)
         black = hit & from_back & ~self.two_sided[mesh]
         radiance = np.zeros((len(mesh), 3))
+        terms = np.zeros((len(mesh), 1 + 2 * len(scene.lights), 3)) if self.with_terms else None
         if "ambient" in effects:
             radiance += self.per_hit("ka", mesh) * np.asarray(scene.ambient)
+            if terms is not None:
+                terms[:, 0] = radiance
         reflects = ("diffuse" in effects) or ("specular" in effects)
         for k, light in enumerate(scene.lights):
             if not reflects or not np.any(light.intensity > 0):
@@ -163,9 +180,14 @@ class Estimator:
                 intensity = intensity * self.transmittance(hits, k, to_light, distance, lit)
             reflected = self.backend.bsdf(hits, to_light, lit)
             radiance += np.where(lit[:, None], intensity * reflected, 0.0)
-        radiance[black] = 0.0
-        radiance[~hit] = 0.0
-        return radiance, normal
+            if terms is not None:
+                for j, part in enumerate(("diffuse", "specular")):
+                    alone = self.backend.bsdf(hits, to_light, lit, part)
+                    terms[:, 1 + 2 * k + j] = np.where(lit[:, None], intensity * alone, 0.0)
+        radiance[black | ~hit] = 0.0
+        if terms is not None:
+            terms[black | ~hit] = 0.0
+        return radiance, normal, terms
 
 
 def _t(hits: Hits, rays: Rays) -> np.ndarray:

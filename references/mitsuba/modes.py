@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from scenes.frame import Frame
+from scenes.frame import Frame, term_names
 
 from .backends import ScalarBackend, WideBackend
 from .estimator import Estimator
@@ -65,6 +65,7 @@ def _centre_pass(scene, estimator, backend):
     parts = _trace_all(estimator, backend, pixel_centres(camera.width, camera.height))
     joined = {name: np.concatenate([getattr(p, name) for p in parts])
               for name in ("radiance", "alpha", "ids", "depth", "normal")}
+    joined["terms"] = np.concatenate([p.terms for p in parts]) if parts[0].terms is not None else None
     joined["layers"] = max(p.layers for p in parts)
     return joined
 
@@ -138,7 +139,9 @@ def split_spp(spp: int) -> tuple[int, int]:
 
 
 def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integrator: str = "auto",
-           variant: str | None = None) -> Frame:
+           variant: str | None = None, terms: bool = False) -> Frame:
+    if terms and mode != "center":
+        raise ValueError("per-term images are traced at pixel centres: terms=True needs mode='center'")
     choice = select_variant()
     if variant is not None and variant != choice.variant:
         if variant != SCALAR_VARIANT:
@@ -151,7 +154,7 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     timings["translation"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
     backend = _backend(choice, mi, dr, tr)
-    estimator = Estimator(scene, tr, backend, effects)
+    estimator = Estimator(scene, tr, backend, effects, with_terms=terms)
     centre = _centre_pass(scene, estimator, backend)
     timings["pixel_centres"] = (time.perf_counter_ns() - clock) * 1e-9
     camera = scene.camera
@@ -181,13 +184,17 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
                         integrator_reason=why)
         counters["samples_per_pixel"] = spp
     timings["total"] = sum(timings.values())
+    term_images = None
+    if centre["terms"] is not None:
+        term_images = {name: centre["terms"][:, k].reshape(shape + (3,)).astype(np.float32)
+                       for k, name in enumerate(term_names(len(scene.lights)))}
     frame = Frame(
         ids=centre["ids"].reshape(shape), depth=centre["depth"].reshape(shape),
         radiance=radiance.reshape(shape + (3,)).astype(np.float32),
         normal=centre["normal"].reshape(shape + (3,)).astype(np.float32),
         alpha=alpha.reshape(shape).astype(np.float32),
         variance=None if variance is None else variance.reshape(shape + (3,)).astype(np.float32),
-        timings=timings, counters=counters,
+        terms=term_images, timings=timings, counters=counters,
         effects={"simulated": sorted(effects), "skipped": {}, "mode": mode},
         source={
             "renderer": "mitsuba", "method": method, "variant": choice.variant,

@@ -76,13 +76,14 @@ def _bsdf_class(mi, dr):
             self.fresnel = float(props.get("fresnel", -1.0))  # < 0: constant ks
             self.blinn = str(props.get("specular", "blinn")) == "blinn"
             self.two_sided = bool(props.get("two_sided", False))
-            flags = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
-            if self.two_sided:
-                flags = flags | mi.BSDFFlags.BackSide
-            self.m_components = [flags]
-            self.m_flags = flags
+            # two components, so that a context can ask for the diffuse or the specular
+            # term alone (the per-term images), as it can of the built-in `diffuse`
+            sides = mi.BSDFFlags.FrontSide | (mi.BSDFFlags.BackSide if self.two_sided else mi.BSDFFlags.Empty)
+            diffuse, glossy = mi.BSDFFlags.DiffuseReflection | sides, mi.BSDFFlags.GlossyReflection | sides
+            self.m_components = [diffuse, glossy]
+            self.m_flags = diffuse | glossy
 
-        def classic(self, si, wo, active):
+        def classic(self, si, wo, active, ctx=None):
             # the viewer's side decides, by the geometric normal (DESIGN.md's back-face table)
             from_back = dr.dot(si.n, si.to_world(si.wi)) < 0.0
             sign = dr.select(from_back, -1.0, 1.0)
@@ -103,11 +104,17 @@ def _bsdf_class(mi, dr):
                 w = self.fresnel + (1.0 - self.fresnel) * dr.power(1.0 - dr.clip(n_dot_l, 0.0, 1.0), 5.0)
             else:
                 w = 1.0
-            value = (self.kd * n_dot_l + self.ks * (w * spec)) * (1.0 / math.pi)
-            return dr.select(lit, value, 0.0)
+            diffuse_on = ctx is None or ctx.is_enabled(mi.BSDFFlags.DiffuseReflection, 0)
+            specular_on = ctx is None or ctx.is_enabled(mi.BSDFFlags.GlossyReflection, 1)
+            value = mi.Color3f(0.0)
+            if diffuse_on:
+                value += self.kd * n_dot_l
+            if specular_on:
+                value += self.ks * (w * spec)
+            return dr.select(lit, value * (1.0 / math.pi), 0.0)
 
         def eval(self, ctx, si, wo, active=True):
-            return self.classic(si, wo, active)
+            return self.classic(si, wo, active, ctx)
 
         def pdf(self, ctx, si, wo, active=True):
             return dr.select(active & (mi.Frame3f.cos_theta(wo) * dr.sign(mi.Frame3f.cos_theta(si.wi)) > 0.0),

@@ -83,6 +83,22 @@ def test_a_dropped_light_fails_on_radiance_not_visibility(monkeypatch):
     # with shadow maps, the share of pixels off by more than 1%; without, the strict 1e-4
     assert metric(result, "zbuffer", "mitsuba", "shadow_outlier_fraction").passed is False
     assert metric(result, "zbuffer without shadows", "mitsuba", "radiance_rel_p999").passed is False
+    # term tracing names the light that is gone, in both pairings against Mitsuba
+    dropped = f"light{len(scene.lights) - 1}."
+    for pairing in (p for p in result.pairings if p.reference == "mitsuba"):
+        assert pairing.terms["worst"].startswith(dropped), pairing.terms
+        assert pairing.terms["terms"][pairing.terms["worst"]]["missing_in"] == "ours"
+        assert pairing.terms["worst_share"] > 0.5 and dropped in pairing.terms["note"]
+
+
+def test_term_tracing_on_a_scene_that_passes_finds_the_terms_agree():
+    result = compare(small("warn-studio"), methods=("zbuffer",), references=("mitsuba",), trace_terms="always")
+    unshadowed = next(p for p in result.pairings if p.method == "zbuffer without shadows")
+    assert unshadowed.verdict == "pass"
+    assert set(unshadowed.terms["terms"]) == {"ambient"} | {f"light{k}.{part}" for k in range(5)
+                                                           for part in ("diffuse", "specular")}
+    assert all(t["rel_p999"] <= 1e-4 and t["missing_in"] is None for t in unshadowed.terms["terms"].values())
+    assert Result.from_json(result.to_json()).pairings[-1].terms == unshadowed.terms
 
 
 def test_flat_shading_is_reported_not_judged_and_faceted_is_judged():
