@@ -212,6 +212,9 @@ def compare(
     reference_image: Optional[Path] = typer.Option(None, "--reference-image", help="A reference radiance EXR."),
     reference_variance: Optional[Path] = typer.Option(
         None, "--reference-variance", help="Its per-sample variance EXR (enables Mitsuba's z-test)."),
+    flip: str = typer.Option(
+        "primary", "--flip",
+        help="primary | all | off: which pairings get HDR-FLIP (primary: not the without-shadows companions)."),
     trace_terms: str = typer.Option(
         "on-failure", "--trace-terms",
         help="on-failure | always | never: render per-term images to find the term and light an error is in."),
@@ -230,6 +233,8 @@ def compare(
     reference_list = _csv(against, DEFAULT_REFERENCES, "--against")
     if repeats < 1:
         _bad_input(f"--repeats: must be at least 1, got {repeats}")
+    if flip not in ("primary", "all", "off"):
+        _bad_input(f"--flip: choose primary, all or off, got {flip!r}")
     if trace_terms not in ("on-failure", "always", "never"):
         _bad_input(f"--trace-terms: choose on-failure, always or never, got {trace_terms!r}")
     image = None
@@ -251,7 +256,7 @@ def compare(
             task = bar.add_task("starting", total=steps)
             result = run_compare(loaded, method_list, reference_list, repeats=repeats, mitsuba_spp=mitsuba_spp,
                                  reference_image=image, out=out_dir, render_settings=settings,
-                                 trace_terms=trace_terms,
+                                 trace_terms=trace_terms, flip=flip,
                                  progress=lambda text: bar.update(task, description=text, advance=1))
     except ValueError as err:
         _bad_input(f"{loaded.path}: {err}")
@@ -311,7 +316,10 @@ def _print_result(result) -> None:
         timing.add_row(run.name, f"{run.timings.get('total', 0.0) * 1e3:.1f} ms",
                        "-" if run.warmup is None else f"{run.warmup * 1e3:.0f} ms", str(run.repeats), stages)
     console.print(timing)
-    console.print(f"harness (metrics and images): {result.harness_seconds * 1e3:.0f} ms", soft_wrap=True)
+    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in result.harness_stages.items())
+    share = result.harness_seconds / result.wall_seconds if result.wall_seconds > 0 else 0.0
+    console.print(f"harness (metrics and images): {result.harness_seconds * 1e3:.0f} ms of "
+                  f"{result.wall_seconds:.2f} s in all ({share:.0%}): {stages}", soft_wrap=True, markup=False)
     console.print("tolerances: " + ", ".join(
         f"{k} {t['passes_when']} {t['value']:g}" for k, t in result.settings["tolerances"]["mitsuba"].items())
         + "; visibility: " + ", ".join(f"{k} {v:g}" for k, v in result.settings["visibility_tolerances"].items()),

@@ -20,6 +20,7 @@ methods. Metrics and images are timed apart as the harness's own work.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib.metadata as metadata
@@ -43,6 +44,43 @@ DEFAULT_REFERENCES = ("embree", "mitsuba")
 DEFAULT_AREA_SPP = 16
 JUDGED_SHADING = ("phong", "faceted")
 TRACE_TERMS = ("on-failure", "always", "never")
+FLIP_POLICIES = ("primary", "all", "off")
+
+
+class _Work:
+    """The harness's own work, timed by stage, and the radiance metrics already computed.
+
+    Metrics are pure functions of the two images and the mask, so a pairing whose
+    images are bit-identical to an earlier pairing's (the depth buffer and the scan-line
+    method usually produce the same image) reuses those numbers and files.
+    """
+
+    STAGES = ("visibility", "metrics", "flip", "images")
+
+    def __init__(self):
+        self.seconds = dict.fromkeys(self.STAGES, 0.0)
+        self.radiance: dict = {}
+
+    @contextlib.contextmanager
+    def stage(self, name: str):
+        clock = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - clock
+
+    @property
+    def total(self) -> float:
+        return sum(self.seconds.values())
+
+
+def _digest(*arrays) -> bytes:
+    h = hashlib.blake2b(digest_size=16)
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        h.update(f"{array.dtype}{array.shape}".encode())
+        h.update(array.view(np.uint8).reshape(-1))
+    return h.digest()
 
 
 @dataclasses.dataclass
@@ -159,7 +197,12 @@ def _metric(name, value, tolerances, note="", judged=True) -> Metric:
                   passed=judge(value, tolerance), note=note)
 
 
-def _visibility(scene, pairing, ours, ref, tolerances, sample_offsets=None):
+def _visibility(work, scene, pairing, ours, ref, tolerances, sample_offsets=None):
+    with work.stage("visibility"):
+        return _classified(scene, pairing, ours, ref, tolerances, sample_offsets)
+
+
+def _classified(scene, pairing, ours, ref, tolerances, sample_offsets):
     result = visibility.classify(scene, ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets=sample_offsets)
     agree = ours.ids == ref.ids
     pairing.visibility = {
@@ -177,21 +220,36 @@ def _visibility(scene, pairing, ours, ref, tolerances, sample_offsets=None):
 OUTLIER_REL = 1e-2
 
 
-def _radiance(pairing, ours_radiance, ref_radiance, agreeing, tolerances, judged, note, shadowed=False):
-    eps = metrics.radiance_floor(ref_radiance)
-    _, flip_map = metrics.flip(ours_radiance, ref_radiance)  # once: the slowest metric
-    on_agreeing = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=agreeing, eps=eps, flip_map=flip_map)
-    on_all = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=None, eps=eps, flip_map=flip_map)
-    pairing.radiance = {"agreeing": on_agreeing, "all": on_all, "eps": eps, "relmse_epsilon": metrics.RELMSE_EPSILON}
+def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, judged, note, shadowed=False,
+              with_flip=True):
+    key = (_digest(ours_radiance, ref_radiance, agreeing), with_flip)
+    if key not in work.radiance:
+        flip_map = None
+        if with_flip:
+            with work.stage("flip"):
+                _, flip_map = metrics.flip(ours_radiance, ref_radiance)  # once: the slowest metric
+        with work.stage("metrics"):
+            eps = metrics.radiance_floor(ref_radiance)
+            delta_e = metrics.ciede2000(ours_radiance, ref_radiance)  # once for both masks
+            common = dict(eps=eps, flip_map=flip_map, with_flip=with_flip, delta_e_map=delta_e)
+            on_agreeing = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=agreeing, **common)
+            on_all = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=None, **common)
+            rel = metrics.relative_error(np.asarray(ours_radiance, np.float64), np.asarray(ref_radiance, np.float64),
+                                         eps)
+            outliers = float((rel.max(axis=2) > OUTLIER_REL)[agreeing].mean()) if agreeing.any() else None
+        work.radiance[key] = (eps, on_agreeing, on_all, outliers, flip_map)
+    eps, on_agreeing, on_all, outliers, flip_map = work.radiance[key]
+    pairing.radiance = {"agreeing": on_agreeing, "all": on_all, "eps": eps, "relmse_epsilon": metrics.RELMSE_EPSILON,
+                        "outlier_rel": OUTLIER_REL}
     for key in ("rel_p50", "rel_p99", "rel_p999", "rel_max", "abs_mean", "abs_max", "rmse", "relmse", "psnr",
                 "ciede2000_mean", "ciede2000_max", "flip_mean"):
         source = on_agreeing if key.startswith("rel_") else on_all
         judged_here = judged and not (shadowed and key.startswith("rel_"))
+        metric_note = note if judged_here or not shadowed else SHADOW_NOTE
+        if key == "flip_mean" and not with_flip:
+            metric_note = "FLIP not computed for this pairing (the flip setting)"
         pairing.metrics.append(_metric(f"radiance_{key}", source.get(key), tolerances, judged=judged_here,
-                                       note=note if judged_here or not shadowed else SHADOW_NOTE))
-    rel = metrics.relative_error(np.asarray(ours_radiance, np.float64), np.asarray(ref_radiance, np.float64), eps)
-    outliers = float((rel.max(axis=2) > OUTLIER_REL)[agreeing].mean()) if agreeing.any() else None
-    pairing.radiance["outlier_rel"] = OUTLIER_REL
+                                       note=metric_note))
     pairing.metrics.append(_metric("radiance_outlier_fraction", outliers, tolerances, judged=False))
     if shadowed:
         pairing.metrics.append(_metric("shadow_outlier_fraction", outliers, tolerances, judged=judged, note=SHADOW_NOTE))
@@ -202,8 +260,9 @@ SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by th
                "than 1e-2; the illumination is judged at 1e-4 in the pairing without shadows")
 
 
-def _ztest(pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note):
-    test = metrics.z_test(ours_radiance, ref_radiance, per_sample_variance, spp)
+def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note):
+    with work.stage("metrics"):
+        test = metrics.z_test(ours_radiance, ref_radiance, per_sample_variance, spp)
     pairing.ztest = {k: v for k, v in test.items() if k != "map"}
     pairing.ztest["note"] = note
     pairing.metrics.append(_metric("ztest_fraction", test["fraction_passing"], tolerances, note=note))
@@ -213,19 +272,23 @@ def _ztest(pairing, ours_radiance, ref_radiance, per_sample_variance, spp, toler
 def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
             mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
             progress: Callable[[str], None] | None = None, render_settings: dict | None = None,
-            trace_terms: str = "on-failure") -> Result:
+            trace_terms: str = "on-failure", flip: str = "primary") -> Result:
     """Render `scene` with each method and each reference, and measure where they agree.
 
     `out` (a folder) receives the images; `progress` is called with a short description
     before each step. `render_settings` are passed to `renderer.render` (e.g. samples,
     shading). `trace_terms` ("on-failure", "always", "never"): when to render the
     per-term images of a pixel-centre pairing with Mitsuba and find the term and light
-    its radiance error is in (terms.py). Raises ValueError for bad arguments (unknown
-    method or reference, bad tolerances).
+    its radiance error is in (terms.py). `flip` ("primary", "all", "off"): which pairings
+    get HDR-FLIP, the costliest metric; "primary" leaves out the companion pairings
+    without shadows, whose purpose is the strict relative error. Raises ValueError for
+    bad arguments (unknown method or reference, bad tolerances).
     """
     render_settings = dict(render_settings or {})
     if trace_terms not in TRACE_TERMS:
         raise ValueError(f"trace_terms must be one of {', '.join(TRACE_TERMS)}, got {trace_terms!r}")
+    if flip not in FLIP_POLICIES:
+        raise ValueError(f"flip must be one of {', '.join(FLIP_POLICIES)}, got {flip!r}")
     for method in methods:
         if method not in renderer.METHODS:
             raise ValueError(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
@@ -234,10 +297,11 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             raise ValueError(f"unknown reference {reference!r} (available: {', '.join(DEFAULT_REFERENCES)})")
     tolerance_tables = {r: resolve(scene.tolerances, r) for r in ("embree", "mitsuba", "image")}
     say = progress or (lambda text: None)
-    harness_seconds = 0.0
+    started = time.perf_counter()
+    work = _Work()
     runs, pairings, cache = [], [], {}
     out_dir = Path(out) if out is not None else None
-    images = _Images(out_dir)
+    images = _Images(out_dir, work)
     all_effects = scene.effects()
 
     def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
@@ -287,17 +351,15 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             ref = reference_frame(("embree", embree_samples, shading == "faceted"),
                                   "embree" + (f" {embree_samples} subsamples" if antialiased else ""),
                                   lambda: embree.render(ref_scene, samples=embree_samples))
-            clock = time.perf_counter()
             pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
             offsets = None
             if antialiased:
                 from scenes.sampling import centre_subsample, subsample_offsets
 
                 offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
-            result, _ = _visibility(scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
+            result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
             pairing.images.update(images.classes(result, f"{label} vs embree"))
             pairings.append(_verdict(pairing))
-            harness_seconds += time.perf_counter() - clock
         if "mitsuba" in references:
             mode = "area" if antialiased else "center"
             effects = set(simulated)
@@ -311,53 +373,50 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 pairing.metrics.append(Metric("skipped", None, note=str(err)))
                 pairings.append(pairing)
                 continue
-            clock = time.perf_counter()
             pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
             tolerances = tolerance_tables["mitsuba"]
             if mode == "center":
-                result, agreeing = _visibility(scene, pairing, frame, ref, tolerances)
+                result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
                 pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
-                flip_map = _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
-                                     shadowed="shadows" in effects)
+                flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
+                                     shadowed="shadows" in effects, with_flip=flip != "off")
             else:
                 agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
                 # the area average is judged by Mitsuba's z-test; its relative errors are
                 # reported beside it (noise in the reference makes them no verdict)
-                flip_map = _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
-                          f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test")
+                flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
+                                     f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test",
+                                     with_flip=flip != "off")
                 pixels = frame.ids.size
                 spp = metrics.deterministic_spp(pixels)
                 per_sample = ref.variance.astype(np.float64) * mitsuba_spp
-                _ztest(pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
+                _ztest(work, pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
                        f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
                        f"per-sample variance from the reference's {mitsuba_spp}-spp repeats")
             pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
             pairings.append(_verdict(pairing))
-            harness_seconds += time.perf_counter() - clock
             if mode == "center":
                 trace(pairing, method, scene, ref_scene, effects, agreeing)
             if mode == "center" and "shadows" in effects:
                 pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
                                                  judged, shading_note, not_simulated, reference_frame, runs, repeats,
-                                                 trace))
+                                                 trace, work, flip == "all"))
         if reference_image is not None:
-            clock = time.perf_counter()
             ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
             if ref_radiance.shape != frame.radiance.shape:
                 raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
                                  f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
             pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
             tolerances = tolerance_tables["image"]
-            flip_map = _radiance(pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
-                                 reference_image.variance is None and judged, shading_note)
+            flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
+                                 reference_image.variance is None and judged, shading_note, with_flip=flip != "off")
             if reference_image.variance is not None:
                 spp = metrics.deterministic_spp(frame.ids.size)
-                _ztest(pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
+                _ztest(work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
                        f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
             pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
                                                 flip_map))
             pairings.append(_verdict(pairing))
-            harness_seconds += time.perf_counter() - clock
     verdict = "fail" if any(p.verdict == "fail" for p in pairings) else "pass"
     return Result(
         scene=_scene_record(scene), effects=all_effects.as_dict(), pairings=pairings, runs=runs,
@@ -366,13 +425,15 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                   "mitsuba_area_spp": mitsuba_spp, "render": {k: str(v) for k, v in render_settings.items()},
                   "tolerances": {r: {k: dataclasses.asdict(t) for k, t in table.items()}
                                  for r, table in tolerance_tables.items()},
-                  "visibility_tolerances": dataclasses.asdict(visibility.VISIBILITY_TOLERANCES)},
-        harness_seconds=harness_seconds + images.seconds, verdict=verdict,
+                  "visibility_tolerances": dataclasses.asdict(visibility.VISIBILITY_TOLERANCES),
+                  "trace_terms": trace_terms, "flip": flip},
+        harness_seconds=work.total, harness_stages=dict(work.seconds), verdict=verdict,
+        wall_seconds=time.perf_counter() - started,
     )
 
 
 def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
-                     not_simulated, reference_frame, runs, repeats, trace) -> Pairing:
+                     not_simulated, reference_frame, runs, repeats, trace, work, with_flip) -> Pairing:
     """The same method and reference with shadows switched off on both sides: the
     illumination without the shadow maps' approximation, judged at the strict tolerance."""
     def unshadowed(s):
@@ -387,8 +448,8 @@ def _without_shadows(scene, method, label, render_settings, ref_scene, effects, 
                           lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit))
     pairing = Pairing(name, "mitsuba", "center", sorted(lit),
                       {**not_simulated, "shadows": "switched off in this pairing on both sides"})
-    _, agreeing = _visibility(scene, pairing, frame, ref, tolerances)
-    _radiance(pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note)
+    _, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
+    _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note, with_flip=with_flip)
     _verdict(pairing)
     trace(pairing, method, unshadowed(scene), unshadowed(ref_scene), lit, agreeing)
     return pairing
@@ -402,8 +463,9 @@ def _verdict(pairing: Pairing) -> Pairing:
 class _Images:
     """The images a comparison writes, if it has a folder; timed as harness work."""
 
-    def __init__(self, out_dir: Path | None):
-        self.out_dir, self.seconds = out_dir, 0.0
+    def __init__(self, out_dir: Path | None, work: _Work):
+        self.out_dir, self.work = out_dir, work
+        self.written: dict[bytes, dict[str, str]] = {}  # error images by content of their inputs
 
     def _write(self, name: str, rgb8: np.ndarray) -> dict[str, str]:
         from reports.images import slug, write_png
@@ -417,36 +479,39 @@ class _Images:
             return
         from reports.images import slug, write_frame_images
 
-        clock = time.perf_counter()
-        if frame.radiance is not None:
-            write_frame_images(frame, self.out_dir, slug(name))
-        else:
-            from reports.images import id_colours
+        with self.work.stage("images"):
+            if frame.radiance is not None:
+                write_frame_images(frame, self.out_dir, slug(name))
+            else:
+                from reports.images import id_colours
 
-            self._write(f"{name} ids", id_colours(frame.ids))
-        self.seconds += time.perf_counter() - clock
+                self._write(f"{name} ids", id_colours(frame.ids))
 
     def classes(self, result, name: str) -> dict[str, str]:
         if self.out_dir is None:
             return {}
-        clock = time.perf_counter()
-        written = self._write(f"{name} visibility classes", visibility.class_image(result))
-        self.seconds += time.perf_counter() - clock
-        return written
+        with self.work.stage("images"):
+            return self._write(f"{name} visibility classes", visibility.class_image(result))
 
-    def errors(self, ours, ref, name: str, flip_map: np.ndarray) -> dict[str, str]:
+    def errors(self, ours, ref, name: str, flip_map: np.ndarray | None) -> dict[str, str]:
+        """Absolute and relative error heatmaps and the FLIP map; a pairing whose images
+        are bit-identical to an earlier one's points at that one's files."""
         if self.out_dir is None:
             return {}
         from reports.images import heatmap
 
-        clock = time.perf_counter()
-        ours, ref = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
-        absolute = np.abs(ours - ref).max(axis=2)
-        relative = metrics.relative_error(ours, ref, metrics.radiance_floor(ref)).max(axis=2)
-        written = {}
-        written.update(self._write(f"{name} abs error", heatmap(absolute)))
-        written.update(self._write(f"{name} rel error", heatmap(relative, log_floor=1e-6)))
-        written.update(self._write(f"{name} flip", heatmap(flip_map, vmax=1.0)))
-        self.seconds += time.perf_counter() - clock
-        return written
-
+        kinds = ("abs error", "rel error", "flip")
+        with self.work.stage("images"):
+            key = _digest(ours, ref, np.zeros(0) if flip_map is None else flip_map)
+            if key in self.written:
+                return {f"{name} {kind}": file for kind, file in zip(kinds, self.written[key].values())}
+            ours, ref = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
+            absolute = np.abs(ours - ref).max(axis=2)
+            relative = metrics.relative_error(ours, ref, metrics.radiance_floor(ref)).max(axis=2)
+            written = {}
+            written.update(self._write(f"{name} abs error", heatmap(absolute)))
+            written.update(self._write(f"{name} rel error", heatmap(relative, log_floor=1e-6)))
+            if flip_map is not None:
+                written.update(self._write(f"{name} flip", heatmap(flip_map, vmax=1.0)))
+            self.written[key] = written
+            return written

@@ -310,7 +310,8 @@ def flip(ours, ref) -> tuple[float, np.ndarray]:
 # --------------------------------------------------------------------------- all at once
 
 
-def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_map=None) -> dict[str, float | int | None]:
+def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_map=None, with_flip: bool = True,
+                     delta_e_map=None) -> dict[str, float | int | None]:
     """Every radiance metric of `ours` against the reference `ref` over the pixels `mask` selects.
 
     ours, ref: (H, W, 3) linear RGB, finite. mask: (H, W) bool, None for every pixel.
@@ -332,7 +333,11 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
     - "flip_mean": mean over the selected pixels of `flip(ours, ref)`'s error map,
       computed on the whole images (FLIP filters spatially, so pixels outside the mask
       still inform those inside). With mask None it is FLIP's own mean. `flip_map`, an
-      (H, W) map from an earlier `flip(ours, ref)`, is used instead of computing it again.
+      (H, W) map from an earlier `flip(ours, ref)`, is used instead of computing it again;
+      `with_flip=False` (and no map) leaves "flip_mean" None, for callers that skip the
+      slowest metric (about 0.2 s per exposure at 512x512 on two cores).
+    - `delta_e_map`, an (H, W) map from an earlier `ciede2000(ours, ref)`, is used the same
+      way (a caller asking for several masks converts to Lab once).
 
     Values are Python floats (JSON-ready). With no pixel selected, "pixels" is 0 and every
     other value is None. Raises ValueError for NaN/Inf, unequal or non-(H, W, 3) shapes, a
@@ -352,10 +357,11 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
     peak = float(np.max(ref)) if (data_range is None and ref.size) else data_range
     if peak is not None and not math.isfinite(float(peak)):
         raise ValueError(f"data_range must be finite, got {peak}")
-    if flip_map is not None:
-        flip_map = np.asarray(flip_map, dtype=np.float64)
-        if flip_map.shape != (height, width) or not np.all(np.isfinite(flip_map)):
-            raise ValueError(f"flip_map: expected a finite ({height}, {width}) map, got {flip_map.shape}")
+    for name, given in (("flip_map", flip_map), ("delta_e_map", delta_e_map)):
+        if given is not None:
+            given = np.asarray(given, dtype=np.float64)
+            if given.shape != (height, width) or not np.all(np.isfinite(given)):
+                raise ValueError(f"{name}: expected a finite ({height}, {width}) map, got {given.shape}")
 
     pixels = int(np.count_nonzero(selected))
     keys = ("rel_p50", "rel_p99", "rel_p999", "rel_max", "abs_mean", "abs_max", "rmse", "relmse", "psnr",
@@ -371,8 +377,8 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
     relative = absolute / np.maximum(np.abs(ref_sel), eps)
     p50, p99, p999 = np.percentile(relative, [50.0, 99.0, 99.9])
     mse = float(np.mean(diff * diff))
-    delta_e = ciede2000(ours_sel, ref_sel)
-    if flip_map is None:
+    delta_e = ciede2000(ours_sel, ref_sel) if delta_e_map is None else np.asarray(delta_e_map, np.float64)[selected]
+    if flip_map is None and with_flip:
         _, flip_map = flip(ours, ref)
     result.update({
         "rel_p50": float(p50), "rel_p99": float(p99), "rel_p999": float(p999), "rel_max": float(relative.max()),
@@ -381,7 +387,7 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
         "relmse": float(np.mean(diff * diff / (ref_sel * ref_sel + RELMSE_EPSILON))),
         "psnr": _psnr(mse, float(peak)),
         "ciede2000_mean": float(delta_e.mean()), "ciede2000_max": float(delta_e.max()),
-        "flip_mean": float(np.asarray(flip_map, dtype=np.float64)[selected].mean()),
+        "flip_mean": None if flip_map is None else float(np.asarray(flip_map, dtype=np.float64)[selected].mean()),
     })
     return result
 

@@ -62,6 +62,8 @@ class Result:
     provenance: dict
     settings: dict
     harness_seconds: float = 0.0
+    harness_stages: dict[str, float] = field(default_factory=dict)  # visibility, metrics, flip, images
+    wall_seconds: float = 0.0  # the whole comparison, renders, warm-ups and harness
     verdict: str = "pass"
     error: str | None = None
     schema_version: int = SCHEMA_VERSION

@@ -148,20 +148,28 @@ def camera_rays(camera, samples: int = 1):
     u, v, w = _camera_basis(camera)
     offsets = subsample_offsets(samples)
     jj, ii = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
-    sx = ii[..., None] + offsets[:, 0]
-    sy = jj[..., None] + offsets[:, 1]
-    x_ndc = sx / camera.width * 2.0 - 1.0
-    y_ndc = 1.0 - sy / camera.height * 2.0
+    x_ndc = (ii[..., None] + offsets[:, 0]) * (2.0 / camera.width) - 1.0
+    y_ndc = 1.0 - (jj[..., None] + offsets[:, 1]) * (2.0 / camera.height)
+    # one (H, W, S) plane per coordinate: four times fewer temporaries than broadcasting
+    # (H, W, S, 1) against (3,), which dominated the subsample mode's time
+    origins = np.empty(x_ndc.shape + (3,))
+    directions = np.empty(x_ndc.shape + (3,))
     if camera.projection == "perspective":
         f = 1.0 / np.tan(np.radians(camera.fov_y) / 2.0)
-        xv, yv = x_ndc * camera.aspect / f, y_ndc / f
-        directions = xv[..., None] * u + yv[..., None] * v - w
-        origins = camera.near * directions
+        xv, yv = x_ndc * (camera.aspect / f), y_ndc * (1.0 / f)
+        for k in range(3):
+            np.multiply(xv, u[k], out=directions[..., k])
+            directions[..., k] += yv * v[k]
+            directions[..., k] -= w[k]
+        np.multiply(directions, camera.near, out=origins)
     else:
         half_h = camera.ortho_height / 2.0
-        xv, yv = x_ndc * half_h * camera.aspect, y_ndc * half_h
-        origins = xv[..., None] * u + yv[..., None] * v - camera.near * w
-        directions = np.broadcast_to(-w, origins.shape).copy()
+        xv, yv = x_ndc * (half_h * camera.aspect), y_ndc * half_h
+        for k in range(3):
+            np.multiply(xv, u[k], out=origins[..., k])
+            origins[..., k] += yv * v[k]
+            origins[..., k] -= camera.near * w[k]
+        directions[...] = -w
     return origins, directions
 
 
@@ -191,17 +199,10 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None) ->
     clock = time.perf_counter_ns()
     geom, prim, t, ng, recasts = _first_visible(embree, o, d, tfar, camera, threads)
     timings["tracing"] = (time.perf_counter_ns() - clock) * 1e-9
-
+    clock = time.perf_counter_ns()
     hit = geom >= 0
     ids = np.where(hit, (geom << 32) | prim, -1).reshape(shape)
     depth = np.where(hit, t + camera.near, np.inf).reshape(shape)
-    normal = ng.astype(np.float64)
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-    # the normal as a renderer would use it: flipped toward the viewer
-    toward = np.einsum("ij,ij->i", normal, d) > 0
-    normal[toward] *= -1.0
-    normal = normal.reshape(shape + (3,)).astype(np.float32)
     source = {
         "renderer": "embree",
         "method": "ray casting",
@@ -213,7 +214,17 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None) ->
     if samples > 1:
         source["subsample_ids"] = ids
         source["subsample_depth"] = depth
-    ids, depth, normal = ids[..., centre], depth[..., centre], normal[..., centre, :]
+    ids, depth = ids[..., centre], depth[..., centre]
+    # normals only for the rays the Frame reports (the centre subsample)
+    rows = np.arange(len(o)).reshape(shape)[..., centre].reshape(-1)
+    normal = ng[rows].astype(np.float64)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    # the normal as a renderer would use it: flipped toward the viewer
+    toward = np.einsum("ij,ij->i", normal, d[rows]) > 0
+    normal[toward] *= -1.0
+    normal = normal.reshape(ids.shape + (3,)).astype(np.float32)
+    timings["assembly"] = (time.perf_counter_ns() - clock) * 1e-9
     timings["total"] = sum(timings.values())
     frame = Frame(
         ids=np.ascontiguousarray(ids, dtype=np.int64), depth=np.ascontiguousarray(depth), normal=np.ascontiguousarray(normal),

@@ -185,3 +185,24 @@ def test_inspect_prints_every_renderer_for_one_pixel(capsys):
     for name in ("zbuffer:", "scanline:", "embree:", "mitsuba center:", "light1.diffuse"):
         assert name in text
     assert main(["inspect", "coloured-lights", "--pixel", "9999,1"]) == 2
+
+
+def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
+    scene = small("shadows-several-lights")
+    result = compare(scene, methods=("zbuffer", "scanline"), references=("mitsuba",), out=tmp_path)
+    by_method = {p.method: p for p in result.pairings}
+    assert metric(result, "zbuffer", "mitsuba", "radiance_flip_mean").value is not None
+    companion = next(m for m in by_method["zbuffer without shadows"].metrics if m.name == "radiance_flip_mean")
+    assert companion.value is None and "FLIP not computed" in companion.note
+    # the two methods render the same image here: the second pairing reuses the first's numbers and files
+    zbuffer, scanline = by_method["zbuffer"], by_method["scanline"]
+    assert [m.value for m in zbuffer.metrics] == [m.value for m in scanline.metrics]
+    assert zbuffer.images["zbuffer vs mitsuba center flip"] == scanline.images["scanline vs mitsuba center flip"]
+    assert set(result.harness_stages) == {"visibility", "metrics", "flip", "images"}
+    assert abs(sum(result.harness_stages.values()) - result.harness_seconds) < 1e-9
+    assert 0 < result.harness_seconds < result.wall_seconds
+    off = compare(scene, methods=("zbuffer",), references=("mitsuba",), flip="off")
+    assert all(m.value is None for p in off.pairings for m in p.metrics if m.name == "radiance_flip_mean")
+    assert off.harness_stages["flip"] == 0.0
+    with pytest.raises(ValueError, match="flip must be one of"):
+        compare(scene, methods=("zbuffer",), flip="sometimes")
