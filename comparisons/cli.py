@@ -388,6 +388,92 @@ def inspect(
     say("terms that are zero for every renderer at this pixel are left out")
 
 
+@app.command()
+def suite(
+    source: Optional[str] = typer.Argument(
+        None, help="A folder of scene files, a suite file (.toml), or nothing for the bundled library."),
+    out: Path = typer.Option(Path("out/suite"), "--out", "-o", help="Output folder."),
+    junit: Optional[Path] = typer.Option(None, "--junit", help="Also write JUnit XML here (default OUT/junit.xml)."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Scenes compared at once, each in its own process."),
+    resume: bool = typer.Option(False, "--resume", help="Skip scenes whose stored result is still valid."),
+    baseline: Optional[Path] = typer.Option(None, "--baseline", help="An earlier suite.json: fail where accuracy got worse."),
+    margin: float = typer.Option(0.10, "--baseline-margin", help="Relative worsening a baseline comparison allows."),
+    timeout: Optional[float] = typer.Option(None, "--timeout", help="Seconds per scene (default 900, or the suite file's)."),
+    methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated methods (default: the suite's)."),
+    against: Optional[str] = typer.Option(None, "--against", help="Comma-separated references (default: the suite's)."),
+    flip: Optional[str] = typer.Option(None, "--flip", help="primary | all | off (default: the suite's, else primary)."),
+    exposure: float = typer.Option(0.0, "--exposure", help="Exposure (stops) of the HTML report's images."),
+) -> None:
+    """Compare every scene of a suite, each in its own process; write JSON, Markdown, JUnit and HTML reports."""
+    from comparisons.baseline import compare_to_baseline
+    from comparisons.suite import SuiteError, read_suite, run_suite, spec_from
+    from reports.write import write_reports
+
+    if jobs < 1:
+        _bad_input(f"--jobs: must be at least 1, got {jobs}")
+    if margin < 0:
+        _bad_input(f"--baseline-margin: must be at least 0, got {margin}")
+    try:
+        spec = spec_from(source, timeout=timeout, flip=flip,
+                         methods=None if methods is None else [m.strip() for m in methods.split(",") if m.strip()],
+                         references=None if against is None else [r.strip() for r in against.split(",") if r.strip()])
+    except SuiteError as err:
+        _bad_input(str(err))
+    old = None
+    if baseline is not None:
+        try:
+            old = read_suite(baseline)
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            _bad_input(f"{baseline}: cannot read as a suite result: {err}")
+    say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
+    say(f"suite {spec.name}: {len(spec.scene_paths)} scenes, {jobs} at a time, into {out}")
+    marks = {"pass": "pass", "fail": "FAIL", "error": "ERROR", "resumed": "resumed (stored result still valid)"}
+
+    def progress(scene, status):
+        if status != "running":
+            error_console.print(f"  {scene}: {marks.get(status, status)}", soft_wrap=True, markup=False)
+
+    result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress)
+    if old is not None:
+        result.regressions, _, result.slowdowns = compare_to_baseline(result, old, margin=margin)
+        result.baseline = str(baseline)
+    written = write_reports(result, out, junit=junit, exposure=exposure)
+    console.print(written["markdown"].read_text(encoding="utf-8"), markup=False, soft_wrap=True)
+    say("wrote " + ", ".join(str(p) for p in written.values()))
+    raise typer.Exit(result.exit_code())
+
+
+@app.command()
+def report(
+    result_file: Path = typer.Argument(..., help="A suite.json, or the result.json of one comparison."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder for the reports."),
+    junit: Optional[Path] = typer.Option(None, "--junit", help="Where to write JUnit XML (default OUT/junit.xml)."),
+    exposure: float = typer.Option(0.0, "--exposure", help="Exposure (stops) of the HTML report's images."),
+) -> None:
+    """Write the reports again from stored results, without rendering anything."""
+    import json
+
+    from comparisons.result import Result
+    from comparisons.suite import SuiteResult, count_results
+    from reports.write import write_reports
+
+    try:
+        data = json.loads(result_file.read_text(encoding="utf-8"))
+        if data.get("kind") == "crossrender-suite":
+            stored = SuiteResult.from_json(json.dumps(data))
+        else:
+            single = Result.from_json(json.dumps(data))
+            stored = SuiteResult(name=single.scene["name"], results=[single], settings=single.settings,
+                                 provenance=single.provenance, wall_seconds=single.wall_seconds,
+                                 counts=count_results([single]), scene_dirs=["."])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        _bad_input(f"{result_file}: cannot read as a crossrender result: {err}")
+    written = write_reports(stored, out, scene_root=result_file.parent, junit=junit, exposure=exposure,
+                            write_json=Path(out).resolve() != result_file.parent.resolve())
+    console.print("wrote " + ", ".join(str(p) for p in written.values()), markup=False, soft_wrap=True)
+    raise typer.Exit(stored.exit_code())
+
+
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")
 app.add_typer(export_app, name="export")
 

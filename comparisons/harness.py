@@ -45,6 +45,7 @@ DEFAULT_AREA_SPP = 16
 JUDGED_SHADING = ("phong", "faceted")
 TRACE_TERMS = ("on-failure", "always", "never")
 FLIP_POLICIES = ("primary", "all", "off")
+ZTEST_MIN_SAMPLES = 64
 
 
 class _Work:
@@ -260,12 +261,12 @@ SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by th
                "than 1e-2; the illumination is judged at 1e-4 in the pairing without shadows")
 
 
-def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note):
+def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note, judged=True):
     with work.stage("metrics"):
         test = metrics.z_test(ours_radiance, ref_radiance, per_sample_variance, spp)
     pairing.ztest = {k: v for k, v in test.items() if k != "map"}
     pairing.ztest["note"] = note
-    pairing.metrics.append(_metric("ztest_fraction", test["fraction_passing"], tolerances, note=note))
+    pairing.metrics.append(_metric("ztest_fraction", test["fraction_passing"], tolerances, note=note, judged=judged))
     return test
 
 
@@ -329,6 +330,12 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             images.frame(frame, name)
         return cache[key]
 
+    def link(pairing, ours_name, ref_name):
+        """The pairing's own images: both sides' radiance (PNG, EXR), ids and depth."""
+        for side, name in (("ours", ours_name), ("reference", ref_name)):
+            for kind, file in images.files.get(name, {}).items():
+                pairing.images[side if kind == "png" else f"{side} {kind}"] = file
+
     for method in methods:
         say(f"rendering {method}")
         frame, run = _timed(method, lambda: renderer.render(scene, method, **render_settings), repeats)
@@ -357,6 +364,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 from scenes.sampling import centre_subsample, subsample_offsets
 
                 offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
+            link(pairing, label, "embree" + (f" {embree_samples} subsamples" if antialiased else ""))
             result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
             pairing.images.update(images.classes(result, f"{label} vs embree"))
             pairings.append(_verdict(pairing))
@@ -374,6 +382,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 pairings.append(pairing)
                 continue
             pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
+            link(pairing, label, name)
             tolerances = tolerance_tables["mitsuba"]
             if mode == "center":
                 result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
@@ -390,9 +399,17 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 pixels = frame.ids.size
                 spp = metrics.deterministic_spp(pixels)
                 per_sample = ref.variance.astype(np.float64) * mitsuba_spp
+                # Mitsuba's criterion asks for the area average; a mask quantises coverage to
+                # 1/samples, and only from 8 x 8 does a regular grid pass it (Mitsuba itself:
+                # 100% of pixels at 8 x 8, 98% at 4 x 4 on test_directional_direct)
+                fine = samples >= ZTEST_MIN_SAMPLES or tolerances["ztest_fraction"].why == "set by the scene"
                 _ztest(work, pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
                        f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
-                       f"per-sample variance from the reference's {mitsuba_spp}-spp repeats")
+                       f"per-sample variance from the reference's {mitsuba_spp}-spp repeats"
+                       + ("" if fine else f"; reported, not judged: a {samples}-sample mask is coarser than the "
+                                          f"{ZTEST_MIN_SAMPLES} samples from which a grid passes this criterion "
+                                          "(a scene's [tolerances] ztest_fraction judges it anyway)"),
+                       judged=fine)
             pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
             pairings.append(_verdict(pairing))
             if mode == "center":
@@ -400,13 +417,15 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             if mode == "center" and "shadows" in effects:
                 pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
                                                  judged, shading_note, not_simulated, reference_frame, runs, repeats,
-                                                 trace, work, flip == "all"))
+                                                 trace, work, flip == "all", images, link))
         if reference_image is not None:
             ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
             if ref_radiance.shape != frame.radiance.shape:
                 raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
                                  f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
             pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
+            images.array(ref_radiance, f"reference image {reference_image.name}")
+            link(pairing, label, f"reference image {reference_image.name}")
             tolerances = tolerance_tables["image"]
             flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
                                  reference_image.variance is None and judged, shading_note, with_flip=flip != "off")
@@ -433,7 +452,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
 
 
 def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
-                     not_simulated, reference_frame, runs, repeats, trace, work, with_flip) -> Pairing:
+                     not_simulated, reference_frame, runs, repeats, trace, work, with_flip, images, link) -> Pairing:
     """The same method and reference with shadows switched off on both sides: the
     illumination without the shadow maps' approximation, judged at the strict tolerance."""
     def unshadowed(s):
@@ -442,12 +461,14 @@ def _without_shadows(scene, method, label, render_settings, ref_scene, effects, 
     name = f"{label} without shadows"
     frame, run = _timed(name, lambda: renderer.render(unshadowed(scene), method, **render_settings), repeats)
     runs.append(run)
+    images.frame(frame, name)
     lit = effects - {"shadows"}
     ref = reference_frame(("mitsuba", "center", tuple(sorted(lit)), ref_scene is not scene, None),
                           "mitsuba center without shadows",
                           lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit))
     pairing = Pairing(name, "mitsuba", "center", sorted(lit),
                       {**not_simulated, "shadows": "switched off in this pairing on both sides"})
+    link(pairing, name, "mitsuba center without shadows")
     _, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
     _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note, with_flip=with_flip)
     _verdict(pairing)
@@ -466,6 +487,7 @@ class _Images:
     def __init__(self, out_dir: Path | None, work: _Work):
         self.out_dir, self.work = out_dir, work
         self.written: dict[bytes, dict[str, str]] = {}  # error images by content of their inputs
+        self.files: dict[str, dict[str, str]] = {}  # renderer name -> {"png", "exr", "ids", "depth"} file names
 
     def _write(self, name: str, rgb8: np.ndarray) -> dict[str, str]:
         from reports.images import slug, write_png
@@ -481,11 +503,24 @@ class _Images:
 
         with self.work.stage("images"):
             if frame.radiance is not None:
-                write_frame_images(frame, self.out_dir, slug(name))
+                written = write_frame_images(frame, self.out_dir, slug(name))
+                self.files[name] = {kind: Path(path).name for kind, path in written.items()}
             else:
                 from reports.images import id_colours
 
-                self._write(f"{name} ids", id_colours(frame.ids))
+                self.files[name] = {"ids": next(iter(self._write(f"{name} ids", id_colours(frame.ids)).values()))}
+
+    def array(self, radiance: np.ndarray, name: str) -> None:
+        """A reference given as an image: its EXR and PNG, like a Frame's."""
+        if self.out_dir is None:
+            return
+        from reports.images import slug, srgb8, write_exr, write_png
+
+        with self.work.stage("images"):
+            stem = slug(name)
+            write_exr(self.out_dir / f"{stem}.exr", radiance)
+            write_png(self.out_dir / f"{stem}.png", srgb8(radiance))
+            self.files[name] = {"exr": f"{stem}.exr", "png": f"{stem}.png"}
 
     def classes(self, result, name: str) -> dict[str, str]:
         if self.out_dir is None:

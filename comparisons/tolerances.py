@@ -64,10 +64,18 @@ def resolve(scene_tolerances: dict | None, reference: str) -> dict[str, Toleranc
             if key not in KNOWN_METRICS:
                 where = f"tolerances.{reference}.{key}" if layer_index else f"tolerances.{key}"
                 raise ValueError(f"{where}: not a metric crossrender reports")
-            direction = DEFAULTS[key].passes_when if key in DEFAULTS else (
-                ">=" if key in ("visibility_strict", "radiance_psnr") else "<=")
+            direction = better_when(key)
             table[key] = Tolerance(float(value), direction, "set by the scene")
     return table
+
+
+HIGHER_IS_BETTER = ("visibility_agreement", "visibility_strict", "radiance_psnr", "ztest_fraction")
+
+
+def better_when(metric: str) -> str:
+    """The direction that passes, and in which a change is an improvement: "<=" where
+    lower is better (errors), ">=" where higher is (agreement, PSNR, z-test)."""
+    return ">=" if metric in HIGHER_IS_BETTER else "<="
 
 
 def judge(value, tolerance: Tolerance | None) -> bool | None:

@@ -8,9 +8,13 @@ from pathlib import Path
 
 
 def write_result(result, path) -> Path:
+    return write_text_atomic(path, result.to_json())
+
+
+def write_text_atomic(path, text: str) -> Path:
+    """Write `text` to a temporary file beside `path`, then rename it into place."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = result.to_json()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as out:

@@ -19,7 +19,7 @@ def test_readme_gives_exactly_two_set_up_commands_and_ci_runs_the_test_one_verba
     blocks = shell_blocks()
     assert len(blocks) == 2
     main_job, tests = blocks
-    assert "crossrender render" in main_job
+    assert "crossrender compare" in main_job
     assert "pytest" in tests
     ci = (ROOT / ".ci" / "run").read_text()
     assert tests in ci.splitlines(), ".ci/run must run exactly the README's test command"
@@ -31,7 +31,7 @@ def test_readme_example_scene_is_valid_and_uses_a_bundled_scene_name():
     assert scene.name == "lambert-plane"
     main_job = shell_blocks()[0]
     bundled = {p.stem for p in scenes.bundled_scenes()}
-    name = main_job.split("crossrender render ")[1].split()[0]
+    name = main_job.split("crossrender compare ")[1].split()[0]
     assert name in bundled
 
 

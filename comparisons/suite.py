@@ -1,0 +1,380 @@
+"""A suite: `compare` on every scene of a folder or a suite file, each in its own process.
+
+One worker process per scene, so that a crash in a native library (a segfault in
+Embree, Dr.Jit or a Numba kernel) or a scene that runs past its time limit is recorded
+as that scene's error while the others still run. A worker writes its Result (and its
+images) into `OUT/scenes/<slug>/` atomically (temporary file, then rename) as soon as it
+finishes, so an interrupted suite loses nothing that finished, and `resume` skips every
+scene whose stored result is still valid: the same scene content (the scene file's text
+and every mesh's vertex and index arrays, hashed), the same crossrender version and the
+same comparison settings.
+
+While a scene runs, `OUT/scenes/<slug>/.running` holds its worker's process id.
+
+A suite file (TOML) lists scenes and the comparison settings for all of them:
+
+    name = "nightly"
+    scenes = ["../scenes/library/cornell-box.toml", "extra/*.toml"]  # relative to the file; globs allowed
+    methods = ["zbuffer", "scanline"]   # default: zbuffer, scanline, abuffer
+    references = ["embree", "mitsuba"]  # default: both
+    timeout = 600                       # seconds per scene
+    mitsuba_spp = 16
+    flip = "primary"
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import hashlib
+import importlib.metadata as metadata
+import json
+import multiprocessing
+import os
+import signal
+import time
+import tomllib
+import traceback
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
+from .result import Result
+
+SUITE_SCHEMA_VERSION = 1
+DEFAULT_TIMEOUT = 900.0
+SUITE_KEYS = {"name", "scenes", "methods", "references", "timeout", "mitsuba_spp", "flip", "repeats"}
+
+
+class SuiteError(ValueError):
+    """A suite file or folder that cannot be run: names the file and the field."""
+
+
+@dataclasses.dataclass
+class SuiteSpec:
+    name: str
+    scene_paths: list[Path]
+    methods: tuple[str, ...] = DEFAULT_METHODS
+    references: tuple[str, ...] = DEFAULT_REFERENCES
+    timeout: float = DEFAULT_TIMEOUT
+    mitsuba_spp: int = DEFAULT_AREA_SPP
+    flip: str = "primary"
+    repeats: int = 1
+
+    def settings(self) -> dict:
+        return {"methods": list(self.methods), "references": list(self.references), "mitsuba_spp": self.mitsuba_spp,
+                "flip": self.flip, "repeats": self.repeats}
+
+
+def spec_from(source: str | os.PathLike | None, **overrides) -> SuiteSpec:
+    """The suite a folder (every *.toml and *.xml in it, sorted), a suite file, or None
+    (the bundled library) describes; `overrides` (non-None) replace its settings."""
+    import scenes
+
+    if source is None:
+        spec = SuiteSpec("bundled library", list(scenes.bundled_scenes()))
+    else:
+        path = Path(source)
+        if path.is_dir():
+            found = sorted(list(path.glob("*.toml")) + list(path.glob("*.xml")))
+            if not found:
+                raise SuiteError(f"{path}: no scene files (*.toml, *.xml) in this folder")
+            spec = SuiteSpec(path.name, found)
+        elif path.is_file():
+            spec = _read_suite_file(path)
+        else:
+            raise SuiteError(f"{path}: no such suite file or folder")
+    for key, value in overrides.items():
+        if value is not None:
+            setattr(spec, key, tuple(value) if key in ("methods", "references") else value)
+    _validate(spec, str(source) if source is not None else "bundled library")
+    return spec
+
+
+def _read_suite_file(path: Path) -> SuiteSpec:
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as err:
+        raise SuiteError(f"{path}: cannot read: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SuiteError(f"{path}: not valid TOML: {err}") from None
+    unknown = sorted(set(data) - SUITE_KEYS)
+    if unknown:
+        raise SuiteError(f"{path}: {unknown[0]}: unknown key (known: {', '.join(sorted(SUITE_KEYS))})")
+    entries = data.get("scenes")
+    if not isinstance(entries, list) or not entries or not all(isinstance(e, str) for e in entries):
+        raise SuiteError(f"{path}: scenes: expected a non-empty list of paths")
+    found: list[Path] = []
+    for entry in entries:
+        pattern = str((path.parent / entry)) if not Path(entry).is_absolute() else entry
+        matches = sorted(Path(p) for p in glob.glob(pattern))
+        if not matches:
+            raise SuiteError(f"{path}: scenes: {entry!r} matches no file")
+        found += [m for m in matches if m not in found]
+    spec = SuiteSpec(str(data.get("name", path.stem)), found)
+    for key in ("methods", "references"):
+        if key in data:
+            if not isinstance(data[key], list) or not all(isinstance(v, str) for v in data[key]):
+                raise SuiteError(f"{path}: {key}: expected a list of names")
+            setattr(spec, key, tuple(data[key]))
+    for key, kind in (("timeout", (int, float)), ("mitsuba_spp", int), ("repeats", int), ("flip", str)):
+        if key in data:
+            if not isinstance(data[key], kind) or isinstance(data[key], bool):
+                raise SuiteError(f"{path}: {key}: expected {'a number' if kind != str else 'a string'}")
+            setattr(spec, key, data[key])
+    _validate(spec, str(path))
+    return spec
+
+
+def _validate(spec: SuiteSpec, where: str) -> None:
+    import renderer
+
+    for method in spec.methods:
+        if method not in renderer.METHODS:
+            raise SuiteError(f"{where}: methods: unknown {method!r} (choose from {', '.join(renderer.METHODS)})")
+    for reference in spec.references:
+        if reference not in DEFAULT_REFERENCES:
+            raise SuiteError(f"{where}: references: unknown {reference!r} (choose from {', '.join(DEFAULT_REFERENCES)})")
+    if not (isinstance(spec.timeout, (int, float)) and spec.timeout > 0 and np.isfinite(spec.timeout)):
+        raise SuiteError(f"{where}: timeout: must be a positive number of seconds, got {spec.timeout!r}")
+    if spec.flip not in FLIP_POLICIES:
+        raise SuiteError(f"{where}: flip: choose from {', '.join(FLIP_POLICIES)}, got {spec.flip!r}")
+    if spec.repeats < 1:
+        raise SuiteError(f"{where}: repeats: must be at least 1, got {spec.repeats}")
+
+
+def scene_digest(scene) -> str:
+    """sha256 of what the scene renders: its file's text and every mesh's arrays."""
+    h = hashlib.sha256((scene.text or "").encode("utf-8"))
+    for mesh in scene.meshes:
+        for array in (mesh.vertices, mesh.triangles, mesh.normals):
+            if array is not None:
+                array = np.ascontiguousarray(array)
+                h.update(f"{array.dtype}{array.shape}".encode())
+                h.update(array.tobytes())
+    return h.hexdigest()
+
+
+def _version() -> str:
+    try:
+        return metadata.version("crossrender")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def suite_key(scene, spec: SuiteSpec) -> str:
+    """What a stored result must match to be reused by `resume`."""
+    text = json.dumps({"scene": scene_digest(scene), "crossrender": _version(), "settings": spec.settings()},
+                      sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _slug(path: Path, taken: set[str]) -> str:
+    from reports.images import slug
+
+    base = slug(path.stem)
+    name, k = base, 2
+    while name in taken:
+        name, k = f"{base}-{k}", k + 1
+    taken.add(name)
+    return name
+
+
+def _worker(scene_path: str, scene_dir: str, settings: dict, key: str) -> None:
+    """In the worker process: compare one scene, write its Result atomically."""
+    import scenes
+    from reports.json_result import write_result
+
+    from .harness import compare
+
+    out = Path(scene_dir)
+    started = time.perf_counter()
+    scene = scenes.load(scene_path)
+    try:
+        result = compare(scene, settings["methods"], settings["references"], repeats=settings["repeats"],
+                         mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out)
+    except Exception as err:  # noqa: BLE001 - any failure of a renderer is this scene's error
+        last = traceback.format_exception_only(err)[-1].strip()
+        result = _error_result(Path(scene_path), scene, "crash", f"{last} (in {_where(err)})", key,
+                               time.perf_counter() - started)
+        result.settings["traceback"] = traceback.format_exc()
+    result.settings["suite_key"] = key
+    write_result(result, out / "result.json")
+
+
+def _where(err: BaseException) -> str:
+    frames = traceback.extract_tb(err.__traceback__)
+    return f"{Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else "unknown"
+
+
+def _error_result(scene_path: Path, scene, kind: str, message: str, key: str | None, seconds: float) -> Result:
+    record = {"name": scene.name if scene is not None else scene_path.stem, "path": str(scene_path),
+              "description": scene.description if scene is not None else "",
+              "sha256": None, "triangles": scene.triangle_count if scene is not None else None,
+              "width": scene.camera.width if scene is not None else None,
+              "height": scene.camera.height if scene is not None else None}
+    effects = scene.effects().as_dict() if scene is not None else {}
+    return Result(scene=record, effects=effects, pairings=[], runs=[], provenance={},
+                  settings={"suite_key": key, "error_kind": kind}, verdict="error", error=message,
+                  wall_seconds=seconds)
+
+
+@dataclasses.dataclass
+class SuiteResult:
+    name: str
+    results: list[Result]
+    settings: dict
+    provenance: dict
+    wall_seconds: float
+    counts: dict  # scenes, passed, failed, errors, resumed
+    scene_dirs: list[str] = dataclasses.field(default_factory=list)  # results[i]'s folder, relative to the suite's
+    regressions: list[dict] = dataclasses.field(default_factory=list)  # from a baseline, if any
+    slowdowns: list[dict] = dataclasses.field(default_factory=list)
+    baseline: str | None = None
+    schema_version: int = SUITE_SCHEMA_VERSION
+
+    def to_json(self) -> str:
+        from .result import _finite
+
+        data = dataclasses.asdict(self)
+        data["kind"] = "crossrender-suite"
+        return json.dumps(_finite(data), indent=2)
+
+    @classmethod
+    def from_json(cls, text: str) -> "SuiteResult":
+        data = json.loads(text)
+        if data.get("kind") != "crossrender-suite":
+            raise ValueError("not a crossrender suite result (no kind = crossrender-suite)")
+        if data.get("schema_version") != SUITE_SCHEMA_VERSION:
+            raise ValueError(f"suite schema version {data.get('schema_version')}, "
+                             f"this crossrender reads {SUITE_SCHEMA_VERSION}")
+        data.pop("kind")
+        data["results"] = [Result.from_json(json.dumps(r)) for r in data["results"]]
+        return cls(**data)
+
+    def exit_code(self) -> int:
+        """DESIGN.md's exit codes: 1 when an accuracy check failed (a regression is one),
+        else 2 when a scene file is bad input, else 3 when a scene crashed or timed out,
+        else 0."""
+        if self.counts["failed"] or self.regressions:
+            return 1
+        errors = [r for r in self.results if r.verdict == "error"]
+        if any(r.settings.get("error_kind") == "bad input" for r in errors):
+            return 2
+        if errors:
+            return 3
+        return 0
+
+
+def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
+              progress: Callable[[str, str], None] | None = None) -> SuiteResult:
+    """Run every scene of `spec` in worker processes, `jobs` at a time; results land in
+    OUT/scenes/<slug>/result.json as they finish. `progress(scene, status)` is called
+    when a scene starts ("running"), is resumed, passes, fails or errs."""
+    import scenes
+
+    out = Path(out)
+    (out / "scenes").mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda scene, status: None)
+    started = time.perf_counter()
+    settings = spec.settings()
+    context = multiprocessing.get_context("spawn")  # no inherited JIT or thread state
+    taken: set[str] = set()
+    pending, results, resumed, dirs = [], {}, 0, {}
+    for index, path in enumerate(spec.scene_paths):
+        slug = _slug(path, taken)
+        scene_dir = out / "scenes" / slug
+        dirs[index] = f"scenes/{slug}"
+        try:
+            scene = scenes.load(path)
+        except scenes.SceneError as err:
+            results[index] = _error_result(path, None, "bad input", str(err), None, 0.0)
+            from reports.json_result import write_result
+
+            write_result(results[index], scene_dir / "result.json")
+            say(path.stem, "error")
+            continue
+        key = suite_key(scene, spec)
+        stored = scene_dir / "result.json"
+        if resume and stored.exists():
+            try:
+                old = Result.from_json(stored.read_text(encoding="utf-8"))
+            except (ValueError, KeyError, TypeError):
+                old = None
+            if old is not None and old.settings.get("suite_key") == key and old.verdict != "error":
+                results[index] = old
+                resumed += 1
+                say(scene.name, "resumed")
+                continue
+        pending.append((index, path, scene, scene_dir, key))
+
+    running: dict[int, tuple] = {}
+    while pending or running:
+        while pending and len(running) < max(1, jobs):
+            index, path, scene, scene_dir, key = pending.pop(0)
+            scene_dir.mkdir(parents=True, exist_ok=True)
+            (scene_dir / "result.json").unlink(missing_ok=True)
+            process = context.Process(target=_worker, args=(str(path), str(scene_dir), settings, key),
+                                      name=f"crossrender suite: {scene.name}")
+            process.start()
+            (scene_dir / ".running").write_text(str(process.pid))
+            running[index] = (process, path, scene, scene_dir, key, time.perf_counter())
+            say(scene.name, "running")
+        time.sleep(0.05)
+        for index in list(running):
+            process, path, scene, scene_dir, key, begun = running[index]
+            elapsed = time.perf_counter() - begun
+            if process.is_alive() and elapsed <= spec.timeout:
+                continue
+            if process.is_alive():
+                process.kill()
+                process.join()
+                result = _error_result(path, scene, "timeout", f"timed out after {spec.timeout:g} s", key, elapsed)
+            else:
+                process.join()
+                result = _collect(process.exitcode, path, scene, scene_dir, key, elapsed)
+            (scene_dir / ".running").unlink(missing_ok=True)
+            if result.verdict == "error":
+                from reports.json_result import write_result
+
+                write_result(result, scene_dir / "result.json")
+            results[index] = result
+            del running[index]
+            say(scene.name, result.verdict)
+    ordered = [results[i] for i in sorted(results)]
+    counts = count_results(ordered, resumed)
+    return SuiteResult(name=spec.name, results=ordered, settings={**settings, "timeout": spec.timeout, "jobs": jobs},
+                       provenance=provenance(), wall_seconds=time.perf_counter() - started, counts=counts,
+                       scene_dirs=[dirs[i] for i in sorted(results)])
+
+
+def count_results(results: list[Result], resumed: int = 0) -> dict:
+    return {"scenes": len(results), "passed": sum(r.verdict == "pass" for r in results),
+            "failed": sum(r.verdict == "fail" for r in results),
+            "errors": sum(r.verdict == "error" for r in results), "resumed": resumed}
+
+
+def _collect(exitcode: int, path: Path, scene, scene_dir: Path, key: str, elapsed: float) -> Result:
+    stored = scene_dir / "result.json"
+    if exitcode == 0 and stored.exists():
+        try:
+            return Result.from_json(stored.read_text(encoding="utf-8"))
+        except (ValueError, KeyError, TypeError) as err:
+            return _error_result(path, scene, "crash", f"unreadable result: {err}", key, elapsed)
+    if exitcode is not None and exitcode < 0:
+        name = signal.Signals(-exitcode).name if -exitcode in signal.valid_signals() else str(-exitcode)
+        return _error_result(path, scene, "crash", f"worker killed by signal {name}", key, elapsed)
+    return _error_result(path, scene, "crash", f"worker exited with status {exitcode}", key, elapsed)
+
+
+def write_suite(suite: SuiteResult, path) -> Path:
+    from reports.json_result import write_text_atomic
+
+    return write_text_atomic(path, suite.to_json())
+
+
+def read_suite(path) -> SuiteResult:
+    return SuiteResult.from_json(Path(path).read_text(encoding="utf-8"))
+

@@ -1,0 +1,64 @@
+"""The suite as Markdown: a summary table for CI logs (and a CI step summary), then a
+section per failing scene with the numbers that failed, and the deltas against a baseline."""
+
+from __future__ import annotations
+
+from .summary import checks, counts, failure_text, format_value, min_agreement, render_seconds, sorted_by_verdict, \
+    worst_metric
+
+
+def _cell(text) -> str:
+    # a scene name is user text: keep it from breaking the table
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def suite_markdown(suite) -> str:
+    n = counts(suite)
+    verdict = {0: "PASS", 1: "FAIL", 3: "ERROR"}.get(suite.exit_code(), "FAIL")
+    lines = [f"# crossrender suite: {_cell(suite.name)}", "",
+             f"**{verdict}**: {n['scenes']} scenes, {n['scenes_passed']} passed, {n['scenes_failed']} failed, "
+             f"{n['scenes_errors']} errors ({suite.counts.get('resumed', 0)} resumed); "
+             f"{n['checks']} checks, {n['failed']} failed, {n['errors']} errors; "
+             f"{suite.wall_seconds:.1f} s wall", ""]
+    lines += ["| scene | verdict | ids up to ties (min) | worst metric / tolerance | render time (s) |",
+              "|---|---|---|---|---|"]
+    for result in sorted_by_verdict(suite.results):
+        worst = worst_metric(result)
+        worst_text = "-" if worst is None else (
+            f"{_cell(worst[0].method)} vs {worst[0].reference}: {worst[1].name} {format_value(worst[1].value, 3)} "
+            f"{worst[1].passes_when} {worst[1].tolerance:g}")
+        agreement = min_agreement(result)
+        lines.append(f"| {_cell(result.scene['name'])} | {result.verdict} | "
+                     f"{'-' if agreement is None else f'{agreement:.6f}'} | {worst_text} | "
+                     f"{render_seconds(result):.2f} |")
+    failing = [r for r in sorted_by_verdict(suite.results) if r.verdict in ("fail", "error")]
+    for result in failing:
+        lines += ["", f"## {result.verdict}: {_cell(result.scene['name'])}", ""]
+        if result.verdict == "error":
+            lines.append(f"- {_cell(result.error)}")
+            continue
+        for pairing in result.pairings:
+            for metric in pairing.failures():
+                lines.append(f"- {_cell(pairing.method)} vs {pairing.reference} {pairing.reference_mode}: "
+                             f"{failure_text(metric)}")
+            if pairing.terms and pairing.terms.get("note") and pairing.failures():
+                lines.append(f"  - {_cell(pairing.terms['note'])}")
+    if suite.baseline:
+        lines += ["", f"## Against the baseline {_cell(suite.baseline)}", ""]
+        if suite.regressions:
+            lines += ["| scene | pairing | metric | old | new | change |", "|---|---|---|---|---|---|"]
+            for r in suite.regressions:
+                lines.append(f"| {_cell(r['scene'])} | {_cell(r['pairing'])} | {r['metric']} | "
+                             f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
+        else:
+            lines.append("No metric got worse beyond the margin.")
+        if suite.slowdowns:
+            lines += ["", "Slower (reported, not failing: machines differ):", "",
+                      "| scene | run | old s | new s | ratio |", "|---|---|---|---|---|"]
+            for s in suite.slowdowns:
+                lines.append(f"| {_cell(s['scene'])} | {_cell(s['run'])} | {s['old']:.3f} | {s['new']:.3f} | "
+                             f"{s['ratio']:.2f}x |")
+    failed = [c for c in checks(suite) if c.status != "pass"]
+    if not failed:
+        lines += ["", "Every check passed."]
+    return "\n".join(lines) + "\n"
