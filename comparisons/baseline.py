@@ -40,7 +40,8 @@ def _times(suite) -> dict:
 def compare_to_baseline(new, old, margin: float = DEFAULT_MARGIN, floor: float = DEFAULT_FLOOR,
                         time_margin: float = DEFAULT_TIME_MARGIN) -> tuple[list[dict], list[dict], list[dict]]:
     """(regressions, deltas, slowdowns). Each delta: scene, pairing, metric, old, new,
-    change (new - old) and worse (bool); regressions are the deltas worse beyond the margin."""
+    change (new - old), worse and better (beyond the margin, each way); regressions are
+    the deltas worse beyond the margin."""
     before, after = _metrics(old), _metrics(new)
     deltas, regressions = [], []
     for key, value in after.items():

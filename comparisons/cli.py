@@ -435,7 +435,8 @@ def suite(
 
     result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress)
     if old is not None:
-        result.regressions, _, result.slowdowns = compare_to_baseline(result, old, margin=margin)
+        result.regressions, deltas, result.slowdowns = compare_to_baseline(result, old, margin=margin)
+        result.improvements = [d for d in deltas if d["better"]]
         result.baseline = str(baseline)
     written = write_reports(result, out, junit=junit, exposure=exposure)
     console.print(written["markdown"].read_text(encoding="utf-8"), markup=False, soft_wrap=True)

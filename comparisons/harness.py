@@ -111,7 +111,7 @@ def _timed(name: str, render: Callable, repeats: int):
         warmup = frame.timings["warmup"]
     run = Run(name=name, timings=_median_timings(frames), warmup=warmup, repeats=len(frames),
               counters={k: int(v) for k, v in frame.counters.items() if isinstance(v, (int, np.integer))},
-              source=_plain(frame.source))
+              source=_plain(frame.source), effects=_plain(frame.effects))
     return frame, run
 
 

@@ -51,6 +51,7 @@ class Run:
     repeats: int
     counters: dict[str, int]
     source: dict
+    effects: dict = field(default_factory=dict)  # the Frame's: simulated, skipped (and why)
 
 
 @dataclass

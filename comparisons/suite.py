@@ -157,16 +157,24 @@ def scene_digest(scene) -> str:
     return h.hexdigest()
 
 
-def _version() -> str:
-    try:
-        return metadata.version("crossrender")
-    except metadata.PackageNotFoundError:
-        return "unknown"
+KEYED_PACKAGES = ("crossrender", "numpy", "numba", "mitsuba", "drjit", "embreex", "colour-science", "flip-evaluator")
+
+
+def _versions() -> dict:
+    versions = {}
+    for package in KEYED_PACKAGES:
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            versions[package] = None
+    return versions
 
 
 def suite_key(scene, spec: SuiteSpec) -> str:
-    """What a stored result must match to be reused by `resume`."""
-    text = json.dumps({"scene": scene_digest(scene), "crossrender": _version(), "settings": spec.settings()},
+    """What a stored result must match to be reused by `resume`: the scene's content,
+    the versions of crossrender and of the libraries that render and measure, and the
+    suite's settings."""
+    text = json.dumps({"scene": scene_digest(scene), "versions": _versions(), "settings": spec.settings()},
                       sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -231,6 +239,7 @@ class SuiteResult:
     counts: dict  # scenes, passed, failed, errors, resumed
     scene_dirs: list[str] = dataclasses.field(default_factory=list)  # results[i]'s folder, relative to the suite's
     regressions: list[dict] = dataclasses.field(default_factory=list)  # from a baseline, if any
+    improvements: list[dict] = dataclasses.field(default_factory=list)  # metrics better beyond the margin
     slowdowns: list[dict] = dataclasses.field(default_factory=list)
     baseline: str | None = None
     schema_version: int = SUITE_SCHEMA_VERSION

@@ -37,6 +37,12 @@ def suite_markdown(suite) -> str:
         if result.verdict == "error":
             lines.append(f"- {_cell(result.error)}")
             continue
+        lines.append(f"- effects the scene calls for: {', '.join(result.effects.get('enabled', [])) or 'none'}")
+        for run in result.runs:
+            skipped = (run.effects or {}).get("skipped") or {}
+            if skipped:
+                lines.append(f"- {_cell(run.name)} did not simulate: "
+                             + "; ".join(f"{k} ({_cell(v)})" for k, v in skipped.items()))
         for pairing in result.pairings:
             for metric in pairing.failures():
                 lines.append(f"- {_cell(pairing.method)} vs {pairing.reference} {pairing.reference_mode}: "
@@ -52,6 +58,12 @@ def suite_markdown(suite) -> str:
                              f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
         else:
             lines.append("No metric got worse beyond the margin.")
+        if suite.improvements:
+            lines += ["", "Better than the baseline:", "",
+                      "| scene | pairing | metric | old | new | change |", "|---|---|---|---|---|---|"]
+            for r in suite.improvements:
+                lines.append(f"| {_cell(r['scene'])} | {_cell(r['pairing'])} | {r['metric']} | "
+                             f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
         if suite.slowdowns:
             lines += ["", "Slower (reported, not failing: machines differ):", "",
                       "| scene | run | old s | new s | ratio |", "|---|---|---|---|---|"]

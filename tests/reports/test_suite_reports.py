@@ -108,6 +108,11 @@ def test_a_baseline_catches_a_metric_that_got_worse_inside_its_tolerance():
     new.regressions, new.baseline = regressions, "old.json"
     assert new.exit_code() == 1
     assert "| a | zbuffer vs mitsuba center | radiance_rel_p999 |" in suite_markdown(new)
+    assert 'id="regressions"' in suite_html(new, [Path(".")])
+    old.improvements = [d for d in compare_to_baseline(old, new)[1] if d["better"]]
+    old.baseline = "new.json"
+    assert [d["metric"] for d in old.improvements] == ["radiance_rel_p999"]
+    assert "Better than the baseline" in suite_markdown(old) and 'id="improvements"' in suite_html(old, [Path(".")])
     root = ET.fromstring(suite_junit(new))
     assert any("regression" in case.get("name") for case in root.iter("testcase"))
 
@@ -189,6 +194,29 @@ def test_resume_skips_valid_results_and_reruns_changed_scenes(tmp_path):
     first.write_text(first.read_text().replace("width = 32", "width = 30"))
     changed = run_suite(spec_from(folder, methods=["zbuffer"], references=["embree"]), tmp_path / "out", resume=True)
     assert changed.counts["resumed"] == 1 and changed.counts["passed"] == 2
+
+
+@needs_llvm
+def test_the_suite_command_fails_on_a_baseline_that_was_better(tmp_path):
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    small_scene(folder, "spheres-kd", 40, 30)
+    out = tmp_path / "out"
+    first = cli("suite", str(folder), "--out", str(out), "--methods", "zbuffer", "--against", "embree")
+    assert first.returncode == 0, first.stdout + first.stderr
+    stored = json.loads((out / "suite.json").read_text())
+    metrics = stored["results"][0]["pairings"][0]["metrics"]
+    depth = next(m for m in metrics if m["name"] == "depth_rel_max")
+    assert depth["value"] > 0
+    depth["value"] /= 4.0  # an earlier run that was better than this one, though both pass
+    (tmp_path / "old.json").write_text(json.dumps(stored))
+    second = cli("suite", str(folder), "--out", str(tmp_path / "again"), "--methods", "zbuffer", "--against", "embree",
+                 "--baseline", str(tmp_path / "old.json"))
+    assert second.returncode == 1, second.stdout + second.stderr
+    assert "| spheres-kd | zbuffer vs embree center | depth_rel_max |" in second.stdout
+    rerendered = cli("report", str(tmp_path / "again" / "suite.json"), "--out", str(tmp_path / "report"))
+    assert rerendered.returncode == 1 and (tmp_path / "report" / "report.html").exists()
+    assert (tmp_path / "report" / "summary.md").read_text() == (tmp_path / "again" / "summary.md").read_text()
 
 
 def _chromium() -> str | None:
