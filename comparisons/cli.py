@@ -475,6 +475,58 @@ def report(
     raise typer.Exit(stored.exit_code())
 
 
+@app.command()
+def sweep(
+    scene: Optional[str] = typer.Argument(None, help="A scene file or bundled scene name (not with --study)."),
+    vary: list[str] = typer.Option([], "--vary", help="KEY=V1,V2,...: a dotted scene setting, or mitsuba.spp."),
+    fixed: list[str] = typer.Option([], "--set", help="KEY=VALUE held fixed for every point (scene or reference)."),
+    against: str = typer.Option("mitsuba", "--against", help="embree | mitsuba."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (default out/<scene>/sweep)."),
+    repeats: int = typer.Option(3, "--repeats", help="Timed renders per point, after one warm-up."),
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Points rendered at once in worker processes."),
+    metric: Optional[str] = typer.Option(None, "--metric", help="The error metric of the Pareto plot."),
+    reference_spp: Optional[int] = typer.Option(None, "--reference-spp", help="Mitsuba area spp of the reference."),
+    study: Optional[str] = typer.Option(None, "--study", help="Run a bundled study instead: accuracy-cost."),
+) -> None:
+    """Time the renderer over a grid of settings against one reference; write the table, Pareto plot and report."""
+    from comparisons.sweep import SweepError, parse_vary
+    from comparisons.sweep import sweep as run_sweep
+    from reports.sweep_report import sweep_markdown, write_sweep
+
+    say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
+    progress = lambda text: error_console.print(f"  {text}", soft_wrap=True, markup=False)  # noqa: E731
+    if repeats < 1 or jobs < 1:
+        _bad_input("--repeats and --jobs: must be at least 1")
+    if study is not None:
+        from comparisons.study import STUDIES, run_study
+
+        if study not in STUDIES:
+            _bad_input(f"--study: unknown {study!r} (known: {', '.join(STUDIES)})")
+        if scene is not None or vary:
+            _bad_input("--study: runs its own scenes and settings; give no SCENE or --vary")
+        target = out or Path("out") / "study" / study
+        run_study(study, target, repeats=repeats, jobs=jobs, progress=progress)
+        say((target / "study.md").read_text(encoding="utf-8"))
+        say(f"wrote {target / 'study.md'}, {target / 'study.html'} and a folder per knob")
+        return
+    if scene is None:
+        _bad_input("SCENE: give a scene (or --study NAME)")
+    loaded = _load(scene)
+    try:
+        values = parse_vary(vary)
+        held = {k: v[0] for k, v in parse_vary(fixed).items()}
+        result = run_sweep(loaded.path, values, against, fixed=held, repeats=repeats, jobs=jobs, metric=metric,
+                           reference_spp=reference_spp, progress=progress)
+    except SweepError as err:
+        _bad_input(f"{loaded.path}: {err}")
+    from reports.images import slug
+
+    target = out or Path("out") / slug(loaded.name) / "sweep"
+    written = write_sweep(result, target)
+    say(sweep_markdown(result))
+    say("wrote " + ", ".join(str(p) for p in written.values()))
+
+
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")
 app.add_typer(export_app, name="export")
 

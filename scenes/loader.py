@@ -58,12 +58,14 @@ def load(path: str | os.PathLike) -> Scene:
     return loads(text, base_dir=Path(name).parent, path=name)
 
 
-def loads(text: str, base_dir: str | os.PathLike | None = None, path: str | os.PathLike | None = None) -> Scene:
+def loads(text: str, base_dir: str | os.PathLike | None = None, path: str | os.PathLike | None = None,
+          overrides: dict[str, Any] | None = None) -> Scene:
     """Load and validate a scene from TOML text.
 
     `base_dir` is where relative mesh files are looked up (default: the folder of
     `path`, else the current directory); `path` only names the scene in messages and
-    becomes `Scene.path`.
+    becomes `Scene.path`. `overrides` maps dotted setting names to values, applied to
+    the parsed file before validation (`set_dotted`): a sweep's settings.
     """
     file = os.fspath(path) if path is not None else None
     if base_dir is None:
@@ -72,6 +74,11 @@ def loads(text: str, base_dir: str | os.PathLike | None = None, path: str | os.P
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(file, None, f"invalid TOML: {err}") from None
+    for key, value in (overrides or {}).items():
+        set_dotted(data, key, value, file)
+    if overrides:
+        # the text a Result hashes must say what was rendered
+        text = text + "".join(f"\n# override {k} = {v!r}" for k, v in overrides.items())
     try:
         spec = schema.SceneSpec.model_validate(data)
     except ValidationError as err:
@@ -84,6 +91,39 @@ def loads(text: str, base_dir: str | os.PathLike | None = None, path: str | os.P
     except SceneError as err:
         # geometry and meshfile know the field but not the file
         raise SceneError(file, err.field or None, err.problem) from None
+
+
+def set_dotted(data: dict, key: str, value: Any, file: str | None = None) -> None:
+    """Set a dotted setting name in parsed scene data: `render.samples`,
+    `shadows.resolution`, `camera.near`, and inside an array of tables by the element's
+    name or index: `meshes.ball.sphere.subdivisions`, `materials.red.kd`, `lights.0.intensity`.
+    Missing tables on the way are created; an unknown array element is a SceneError."""
+    parts = key.split(".")
+    if not all(parts):
+        raise SceneError(file, key, "empty segment in a dotted setting name")
+    node: Any = data
+    for k, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            node = _element(node, part, ".".join(parts[:k]), file)
+            continue
+        if not isinstance(node, dict):
+            raise SceneError(file, ".".join(parts[: k + 1]), "is not a table")
+        node = node.setdefault(part, {})
+    if isinstance(node, list):
+        raise SceneError(file, key, "names an array element, not a setting")
+    if not isinstance(node, dict):
+        raise SceneError(file, key, "its parent is not a table")
+    node[parts[-1]] = value
+
+
+def _element(items: list, part: str, where: str, file: str | None):
+    if part.isdigit() and int(part) < len(items):
+        return items[int(part)]
+    for item in items:
+        if isinstance(item, dict) and item.get("name") == part:
+            return item
+    names = ", ".join(str(i.get("name")) for i in items if isinstance(i, dict))
+    raise SceneError(file, f"{where}.{part}", f"no element of that name or index (names: {names})")
 
 
 # -- pydantic errors -> (path, message) ---------------------------------------------

@@ -1,0 +1,367 @@
+"""What accuracy costs in time: the renderer over a grid of settings, each point timed and
+measured against one reference.
+
+`sweep(scene_path, vary={"render.samples": [1, 4, 16, 64]}, against="mitsuba")`: the
+cross product of the varied settings (the scene's own dotted names, scenes.loader's
+`set_dotted`; `mitsuba.spp`, `mitsuba.mode`, `embree.samples` for a reference's own), a
+render per point timed as the median of `repeats` after one warm-up render apart, and
+its error against a reference rendered once per distinct reference setting, from the
+scene *without* the varied scene settings (so every point is measured against the same
+truth). Where only reference settings vary, the sweep measures the reference's own
+cost: each point is a Mitsuba area render at that spp, against one at `reference_spp`
+(a different seed).
+
+Metrics, all pixels unless said:
+
+- against Mitsuba: `radiance_rmse`, `radiance_relmse`, `radiance_abs_mean`,
+  `radiance_rel_p999`, `radiance_psnr` (comparisons.metrics), and with an area
+  reference `ztest_fraction`;
+- against Embree: `visibility_mismatch` (1 - strict id agreement over covered pixels),
+  `visibility_agreement` (up to ties), `depth_rel_max` on agreeing pixels and, where
+  the scene has shadows, `shadow_misclassified`: over every (pixel, shadow-casting light)
+  that the light reaches unshadowed, the share where the renderer's shadow factor
+  (its light term with shadows over the term without) and Embree's exact shadow ray
+  from the same surface point differ by more than 0.5.
+
+Errors are deterministic (a fixed Mitsuba seed), so a sweep run twice gives identical
+error values; times are medians with their min and max, measured in one run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import os
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+REFERENCES = ("mitsuba", "embree")
+REFERENCE_KEYS = {"mitsuba": ("spp", "mode"), "embree": ("samples",)}
+DEFAULT_SPP = 256
+DEFAULT_METRIC = {"mitsuba": "radiance_rmse", "embree": "visibility_mismatch"}
+LOWER_IS_BETTER = {"radiance_rmse", "radiance_relmse", "radiance_abs_mean", "radiance_rel_p999", "visibility_mismatch",
+                   "depth_rel_max", "shadow_misclassified"}
+
+
+class SweepError(ValueError):
+    """A sweep that cannot run: an unknown key, a value the scene refuses."""
+
+
+@dataclasses.dataclass
+class Point:
+    settings: dict
+    seconds: float | None  # median of the repeats
+    seconds_min: float | None
+    seconds_max: float | None
+    metrics: dict
+    error: str | None = None
+
+
+@dataclasses.dataclass
+class SweepResult:
+    scene: str
+    scene_path: str
+    vary: dict
+    fixed: dict
+    against: str
+    metric: str
+    points: list[Point]
+    references: list[dict]  # each reference render: its settings and seconds
+    machine: dict
+    repeats: int
+    jobs: int
+    subject: str  # "renderer" or "reference"
+    notes: list[str] = dataclasses.field(default_factory=list)
+    schema_version: int = 1
+
+    def to_json(self) -> str:
+        from .result import _finite
+
+        return json.dumps(_finite(dataclasses.asdict(self)), indent=2)
+
+    @classmethod
+    def from_json(cls, text: str) -> "SweepResult":
+        from .result import _restore
+
+        data = _restore(json.loads(text))
+        data["points"] = [Point(**p) for p in data["points"]]
+        return cls(**data)
+
+
+def parse_vary(items: list[str]) -> dict[str, list]:
+    """`KEY=V1,V2,...` items to {key: [values]}; values are TOML scalars where they parse
+    (1, 1e-3, true, "x"), else strings."""
+    import tomllib
+
+    vary: dict[str, list] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise SweepError(f"--vary {item!r}: expected KEY=V1,V2,...")
+        parsed = []
+        for text in values.split(","):
+            text = text.strip()
+            try:
+                parsed.append(tomllib.loads(f"v = {text}")["v"])
+            except tomllib.TOMLDecodeError:
+                parsed.append(text)
+        vary[key.strip()] = parsed
+    return vary
+
+
+def _split(settings: dict, against: str) -> tuple[dict, dict]:
+    scene, reference = {}, {}
+    for key, value in settings.items():
+        head, _, rest = key.partition(".")
+        if head in REFERENCES:
+            if head != against:
+                raise SweepError(f"{key}: a setting of {head}, but the sweep is against {against}")
+            if rest not in REFERENCE_KEYS[head]:
+                raise SweepError(f"{key}: {head} has no setting {rest!r} (known: {', '.join(REFERENCE_KEYS[head])})")
+            reference[rest] = value
+        else:
+            scene[key] = value
+    return scene, reference
+
+
+def _load(path: str, overrides: dict):
+    import scenes
+    from scenes.loader import loads
+
+    text = Path(path).read_text(encoding="utf-8")
+    try:
+        return loads(text, base_dir=Path(path).parent, path=path, overrides=overrides)
+    except scenes.SceneError as err:
+        raise SweepError(str(err)) from None
+
+
+def _antialiased(scene) -> bool:
+    return scene.render.method == "abuffer" and int(scene.render.samples or 16) > 1
+
+
+def _render_point(job: dict) -> dict:
+    """In a worker (or in process): the point's renders, timed after a warm-up."""
+    import renderer
+
+    scene = _load(job["path"], job["overrides"])
+    if job["subject"] == "reference":
+        from references import mitsuba
+
+        def render():
+            return mitsuba.render(scene, mode="area", spp=job["reference"]["spp"], seed=1)
+    else:
+        def render():
+            return renderer.render(scene)
+    render()  # warm-up: JIT compilation and caches, never timed
+    frames = [render() for _ in range(job["repeats"])]
+    seconds = [f.timings["total"] for f in frames]
+    out = {"frame": frames[-1], "seconds": seconds, "terms": None}
+    if job["shadow_terms"]:
+        unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches,
+                                                                                      shadows=False))
+        out["terms"] = (renderer.render(scene, terms=True).terms, renderer.render(unshadowed, terms=True).terms)
+    return out
+
+
+def shadow_misclassified(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_frame) -> float | None:
+    """The share of lit (pixel, light) pairs whose shadow factor differs from Embree's
+    exact shadow ray by more than 0.5; None where no pixel is lit by a shadowing light."""
+    from references import embree
+
+    origins, directions = embree.camera_rays(scene.camera)
+    hit = reference_frame.ids >= 0
+    depth = np.where(hit, reference_frame.depth, scene.camera.near)
+    points = origins[..., 0, :] + (depth - scene.camera.near)[..., None] * directions[..., 0, :]
+    points = points + np.asarray(scene.camera.eye, dtype=np.float64)
+    wrong = lit_total = 0
+    for k, light in enumerate(scene.lights):
+        if not light.casts_shadows or not np.any(light.intensity > 0):
+            continue
+        unshadowed = sum(np.asarray(ours_unshadowed[f"light{k}.{part}"], np.float64) for part in ("diffuse", "specular"))
+        shadowed = sum(np.asarray(ours_shadowed[f"light{k}.{part}"], np.float64) for part in ("diffuse", "specular"))
+        level = unshadowed.mean(axis=2)
+        lit = hit & (level > 1e-12 * max(float(level.max()), 1e-30))
+        if not lit.any():
+            continue
+        ours = shadowed.mean(axis=2)[lit] / level[lit]
+        exact = embree.shadow_factor(scene, points[lit], light, normals=reference_frame.normal[lit]).mean(axis=1)
+        wrong += int((np.abs(ours - exact) > 0.5).sum())
+        lit_total += int(lit.sum())
+    return wrong / lit_total if lit_total else None
+
+
+def _metrics(scene, against: str, frame, reference, terms) -> dict:
+    from . import metrics, visibility
+
+    if against == "mitsuba":
+        values = metrics.radiance_metrics(frame.radiance, reference.radiance, with_flip=False)
+        out = {f"radiance_{k}": values[k] for k in ("rmse", "relmse", "abs_mean", "rel_p999", "psnr")}
+        if reference.variance is not None:
+            spp = reference.source["settings"]["spp"]
+            test = metrics.z_test(frame.radiance, reference.radiance, reference.variance.astype(np.float64) * spp,
+                                  metrics.deterministic_spp(frame.ids.size))
+            out["ztest_fraction"] = test["fraction_passing"]
+        return out
+    result = visibility.classify(scene, frame.ids, reference.ids, frame.depth, reference.depth)
+    agree = (frame.ids == reference.ids) & (frame.ids >= 0)
+    out = {"visibility_mismatch": 1.0 - result.strict_agreement, "visibility_agreement": result.agreement_up_to_ties,
+           "depth_rel_max": visibility.depth_error(frame.depth, reference.depth, agree).get("max")}
+    if terms is not None:
+        out["shadow_misclassified"] = shadow_misclassified(scene, terms[0], terms[1], reference)
+    return out
+
+
+def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None = None, repeats: int = 3,
+          jobs: int = 1, metric: str | None = None, reference_spp: int | None = None,
+          progress: Callable[[str], None] | None = None) -> SweepResult:
+    from references import embree, mitsuba
+
+    if against not in REFERENCES:
+        raise SweepError(f"--against: choose one of {', '.join(REFERENCES)}, got {against!r}")
+    if not vary:
+        raise SweepError("nothing to vary: give at least one --vary KEY=V1,V2")
+    if repeats < 1 or jobs < 1:
+        raise SweepError("repeats and jobs must be at least 1")
+    say = progress or (lambda text: None)
+    path = str(scene_path)
+    fixed = dict(fixed or {})
+    fixed_scene, fixed_reference = _split(fixed, against)
+    _split(dict.fromkeys(vary), against)  # every varied key names a setting of the scene or of this reference
+    varied_scene = {k for k in vary if k.partition(".")[0] not in REFERENCES}
+    subject = "renderer" if varied_scene else "reference"
+    if subject == "reference" and (against != "mitsuba" or set(vary) != {"mitsuba.spp"}):
+        raise SweepError("a sweep of only reference settings measures Mitsuba's own cost: vary mitsuba.spp")
+    base = _load(path, fixed_scene)
+    metric = metric or DEFAULT_METRIC[against]
+    points_settings = [dict(zip(vary, values)) for values in itertools.product(*vary.values())]
+    for settings in points_settings:  # every point's scene must load before anything renders
+        _load(path, {**fixed_scene, **_split(settings, against)[0]})
+    shadowed = "shadows" in base.effects().enabled
+    if against == "embree" and metric == DEFAULT_METRIC["embree"] and shadowed and \
+            any("shadow" in k for k in vary):
+        metric = "shadow_misclassified"
+    any_antialiased = any(_antialiased(_load(path, {**fixed_scene, **_split(s, against)[0]})) for s in points_settings)
+    notes = []
+    reference_cache: dict = {}
+    references_made: list[dict] = []
+
+    def reference_for(settings: dict):
+        _, point_reference = _split(settings, against)
+        wanted = {**fixed_reference, **point_reference}
+        if subject == "reference":
+            wanted = {"spp": reference_spp or 16 * max(vary["mitsuba.spp"]), "mode": "area"}
+        elif against == "mitsuba":
+            wanted.setdefault("mode", "area" if any_antialiased else "center")
+            if wanted["mode"] == "area":
+                wanted.setdefault("spp", reference_spp or DEFAULT_SPP)
+        else:
+            wanted.setdefault("samples", 1)
+        key = json.dumps(wanted, sort_keys=True)
+        if key not in reference_cache:
+            say(f"reference {against} {wanted}")
+            clock = time.perf_counter()
+            if against == "mitsuba":
+                frame = mitsuba.render(base, mode=wanted["mode"], spp=wanted.get("spp"), seed=0)
+            else:
+                frame = embree.render(base, samples=int(wanted["samples"]))
+            references_made.append({"settings": wanted, "seconds": time.perf_counter() - clock})
+            reference_cache[key] = frame
+        return reference_cache[key], wanted
+
+    jobs_list = []
+    for settings in points_settings:
+        scene_settings, point_reference = _split(settings, against)
+        jobs_list.append({"path": path, "overrides": {**fixed_scene, **scene_settings}, "repeats": repeats,
+                          "subject": subject, "reference": {"spp": point_reference.get("spp")},
+                          "shadow_terms": against == "embree" and shadowed and subject == "renderer"})
+    if jobs > 1:
+        notes.append(f"points ran {jobs} at a time in worker processes: their times include contention "
+                     f"for the {os.cpu_count()} CPUs")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+            rendered = list(pool.map(_render_point, jobs_list))
+    else:
+        rendered = []
+        for k, job in enumerate(jobs_list):
+            say(f"point {k + 1}/{len(jobs_list)}: {points_settings[k]}")
+            rendered.append(_render_point(job))
+    points = []
+    for settings, job, out in zip(points_settings, jobs_list, rendered):
+        scene = _load(path, job["overrides"])
+        reference, wanted = reference_for(settings)
+        values = _metrics(base if subject == "reference" else scene, against, out["frame"], reference, out["terms"])
+        seconds = out["seconds"]
+        points.append(Point(settings=settings, seconds=float(np.median(seconds)), seconds_min=float(min(seconds)),
+                            seconds_max=float(max(seconds)), metrics={**values, "reference": wanted}))
+    if any("sphere.subdivisions" in k for k in vary):
+        notes.append("the reference renders the same tessellated mesh, not an analytic sphere")
+    try:
+        import numba
+
+        threads = int(numba.get_num_threads())
+    except Exception:  # noqa: BLE001 - the machine record must not fail a sweep
+        threads = None
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "numba_threads": threads,
+               "cpu": _cpu_name()}
+    return SweepResult(scene=base.name, scene_path=path, vary=vary, fixed=fixed, against=against, metric=metric,
+                       points=points, references=references_made, machine=machine, repeats=repeats, jobs=jobs,
+                       subject=subject, notes=notes)
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def pareto_front(points: list[Point], metric: str) -> list[int]:
+    """Indices of the non-dominated points (no other point is at least as fast and at
+    least as accurate, and better in one), ordered by time."""
+    lower = metric in LOWER_IS_BETTER
+    usable = [(k, p.seconds, p.metrics.get(metric)) for k, p in enumerate(points)
+              if p.seconds is not None and p.metrics.get(metric) is not None]
+    front = []
+    for k, t, e in usable:
+        err = e if lower else -e
+        dominated = any((t2 <= t and (e2 if lower else -e2) <= err) and (t2 < t or (e2 if lower else -e2) < err)
+                        for j, t2, e2 in usable if j != k)
+        if not dominated:
+            front.append((t, k))
+    return [k for _, k in sorted(front)]
+
+
+def label(settings: dict) -> str:
+    return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in settings.items())
+
+
+def sentence(result: SweepResult) -> str:
+    """One sentence of what the sweep shows, from its numbers."""
+    metric = result.metric
+    usable = [p for p in result.points if p.metrics.get(metric) is not None and p.seconds]
+    if len(usable) < 2:
+        return f"Too few points with a {metric} value to show a trend."
+    # one knob: from its first value to its last, as the user listed them; several: by time
+    ordered = usable if len(result.vary) == 1 else sorted(usable, key=lambda p: p.seconds)
+    first, last = ordered[0], ordered[-1]
+    lower = metric in LOWER_IS_BETTER
+    best = min(usable, key=lambda p: p.metrics[metric] if lower else -p.metrics[metric])
+    front = pareto_front(result.points, metric)
+    e0, e1 = first.metrics[metric], last.metrics[metric]
+    direction = "fell" if e1 < e0 else ("rose" if e1 > e0 else "stayed")
+    ratio = (e0 / e1 if e1 > 0 else float("inf")) if e1 < e0 else (e1 / e0 if e0 > 0 else float("inf"))
+    change = f" ({ratio:.3g}x)" if direction != "stayed" and np.isfinite(ratio) else ""
+    cost = last.seconds / first.seconds
+    return (f"From {label(first.settings)} to {label(last.settings)}, {metric} {direction} from {e0:.3g} to "
+            f"{e1:.3g}{change} while the median render time went from {first.seconds * 1e3:.3g} ms to "
+            f"{last.seconds * 1e3:.3g} ms ({cost:.3g}x); the most accurate point is {label(best.settings)} "
+            f"({best.metrics[metric]:.3g}), and {len(front)} of {len(usable)} points are on the Pareto front.")
