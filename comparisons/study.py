@@ -16,7 +16,7 @@ STUDIES = {
         {"knob": "shadow-map filter kernel", "scene": "shadows-sphere-directional",
          "vary": {"lights.0.shadow.filter": [1, 3, 5]},
          "fixed": {"render.method": "zbuffer", "lights.0.shadow.resolution": 512},
-         "against": "embree"},
+         "against": "embree", "metric": "shadow_abs_error"},
         {"knob": "shading mode", "scene": "spheres-kd",
          "vary": {"render.shading": ["flat", "gouraud", "faceted", "phong"]}, "fixed": {"render.method": "zbuffer"},
          "against": "mitsuba"},
@@ -48,6 +48,7 @@ def run_study(name: str, out, repeats: int = 3, jobs: int = 1, progress: Callabl
         say(f"{entry['knob']} ({k + 1}/{len(STUDIES[name])})")
         result = sweep(scenes.library_dir() / f"{entry['scene']}.toml", entry["vary"], entry["against"],
                        fixed=entry["fixed"], repeats=repeats, jobs=jobs, reference_spp=entry.get("reference_spp"),
+                       metric=entry.get("metric"),
                        progress=progress)
         heading = f"{entry['knob']} ({entry['scene']})"
         write_sweep(result, out / f"{k:02d}-{'-'.join(entry['knob'].lower().replace(chr(39), '').split())}", heading)

@@ -47,7 +47,7 @@ REFERENCE_KEYS = {"mitsuba": ("spp", "mode"), "embree": ("samples",)}
 DEFAULT_SPP = 256
 DEFAULT_METRIC = {"mitsuba": "radiance_rmse", "embree": "visibility_mismatch"}
 LOWER_IS_BETTER = {"radiance_rmse", "radiance_relmse", "radiance_abs_mean", "radiance_rel_p999", "visibility_mismatch",
-                   "depth_rel_max", "shadow_misclassified"}
+                   "depth_rel_max", "shadow_misclassified", "shadow_abs_error"}
 
 
 class SweepError(ValueError):
@@ -163,16 +163,19 @@ def _render_point(job: dict) -> dict:
     frames = [render() for _ in range(job["repeats"])]
     seconds = [f.timings["total"] for f in frames]
     out = {"frame": frames[-1], "seconds": seconds, "terms": None}
-    if job["shadow_terms"]:
+    # the A-buffer returns no per-term images, so its shadows are not classified
+    if job["shadow_terms"] and scene.render.method != "abuffer":
         unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches,
                                                                                       shadows=False))
         out["terms"] = (renderer.render(scene, terms=True).terms, renderer.render(unshadowed, terms=True).terms)
     return out
 
 
-def shadow_misclassified(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_frame) -> float | None:
-    """The share of lit (pixel, light) pairs whose shadow factor differs from Embree's
-    exact shadow ray by more than 0.5; None where no pixel is lit by a shadowing light."""
+def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_frame) -> dict:
+    """Over lit (pixel, light) pairs: the share whose shadow factor differs from Embree's
+    exact shadow ray by more than 0.5 (`shadow_misclassified`), and the mean absolute
+    difference (`shadow_abs_error`, which also sees a filter's soft edge); None where no
+    pixel is lit by a shadowing light."""
     from references import embree
 
     origins, directions = embree.camera_rays(scene.camera)
@@ -181,6 +184,7 @@ def shadow_misclassified(scene, ours_shadowed: dict, ours_unshadowed: dict, refe
     points = origins[..., 0, :] + (depth - scene.camera.near)[..., None] * directions[..., 0, :]
     points = points + np.asarray(scene.camera.eye, dtype=np.float64)
     wrong = lit_total = 0
+    difference = 0.0
     for k, light in enumerate(scene.lights):
         if not light.casts_shadows or not np.any(light.intensity > 0):
             continue
@@ -193,8 +197,11 @@ def shadow_misclassified(scene, ours_shadowed: dict, ours_unshadowed: dict, refe
         ours = shadowed.mean(axis=2)[lit] / level[lit]
         exact = embree.shadow_factor(scene, points[lit], light, normals=reference_frame.normal[lit]).mean(axis=1)
         wrong += int((np.abs(ours - exact) > 0.5).sum())
+        difference += float(np.abs(ours - exact).sum())
         lit_total += int(lit.sum())
-    return wrong / lit_total if lit_total else None
+    if not lit_total:
+        return {"shadow_misclassified": None, "shadow_abs_error": None}
+    return {"shadow_misclassified": wrong / lit_total, "shadow_abs_error": difference / lit_total}
 
 
 def _metrics(scene, against: str, frame, reference, terms) -> dict:
@@ -213,8 +220,9 @@ def _metrics(scene, against: str, frame, reference, terms) -> dict:
     agree = (frame.ids == reference.ids) & (frame.ids >= 0)
     out = {"visibility_mismatch": 1.0 - result.strict_agreement, "visibility_agreement": result.agreement_up_to_ties,
            "depth_rel_max": visibility.depth_error(frame.depth, reference.depth, agree).get("max")}
-    if terms is not None:
-        out["shadow_misclassified"] = shadow_misclassified(scene, terms[0], terms[1], reference)
+    if "shadows" in scene.effects().enabled:
+        out.update({"shadow_misclassified": None, "shadow_abs_error": None} if terms is None
+                   else shadow_errors(scene, terms[0], terms[1], reference))
     return out
 
 
@@ -299,6 +307,8 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
         seconds = out["seconds"]
         points.append(Point(settings=settings, seconds=float(np.median(seconds)), seconds_min=float(min(seconds)),
                             seconds_max=float(max(seconds)), metrics={**values, "reference": wanted}))
+    if any(p.metrics.get("shadow_misclassified", 0) is None for p in points):
+        notes.append("shadow_misclassified is left out where the renderer returns no per-term images (the A-buffer)")
     if any("sphere.subdivisions" in k for k in vary):
         notes.append("the reference renders the same tessellated mesh, not an analytic sphere")
     try:
@@ -357,11 +367,10 @@ def sentence(result: SweepResult) -> str:
     best = min(usable, key=lambda p: p.metrics[metric] if lower else -p.metrics[metric])
     front = pareto_front(result.points, metric)
     e0, e1 = first.metrics[metric], last.metrics[metric]
-    direction = "fell" if e1 < e0 else ("rose" if e1 > e0 else "stayed")
     ratio = (e0 / e1 if e1 > 0 else float("inf")) if e1 < e0 else (e1 / e0 if e0 > 0 else float("inf"))
-    change = f" ({ratio:.3g}x)" if direction != "stayed" and np.isfinite(ratio) else ""
+    change = f" ({ratio:.3g}x)" if e0 != e1 and np.isfinite(ratio) else ""
+    moved = f"stayed at {e0:.3g}" if e0 == e1 else f"{'fell' if e1 < e0 else 'rose'} from {e0:.3g} to {e1:.3g}{change}"
     cost = last.seconds / first.seconds
-    return (f"From {label(first.settings)} to {label(last.settings)}, {metric} {direction} from {e0:.3g} to "
-            f"{e1:.3g}{change} while the median render time went from {first.seconds * 1e3:.3g} ms to "
+    return (f"From {label(first.settings)} to {label(last.settings)}, {metric} {moved} while the median render time went from {first.seconds * 1e3:.3g} ms to "
             f"{last.seconds * 1e3:.3g} ms ({cost:.3g}x); the most accurate point is {label(best.settings)} "
             f"({best.metrics[metric]:.3g}), and {len(front)} of {len(usable)} points are on the Pareto front.")

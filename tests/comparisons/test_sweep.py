@@ -102,3 +102,22 @@ def test_the_cli_refuses_an_unknown_study_and_a_bad_key(tmp_path):
                  "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()
     assert json.loads(json.dumps({"ok": 1}))  # the CLI left the interpreter usable
+
+
+@needs_llvm
+@pytest.mark.slow
+def test_the_accuracy_cost_study_writes_one_report_with_a_sentence_per_knob(tmp_path):
+    from comparisons.study import STUDIES, run_study
+
+    results = run_study("accuracy-cost", tmp_path, repeats=1)
+    assert len(results) == len(STUDIES["accuracy-cost"])
+    markdown = (tmp_path / "study.md").read_text()
+    assert markdown.count("\n## ") == len(results)
+    assert markdown.count(" on the Pareto front.") == len(results)
+    html = (tmp_path / "study.html").read_text()
+    assert html.count("data:image/svg+xml;base64,") == len(results)
+    by_knob = {entry["knob"]: r for entry, r in zip(STUDIES["accuracy-cost"], results)}
+    masks = [p.metrics["radiance_rmse"] for p in by_knob["A-buffer mask size"].points]
+    assert masks == sorted(masks, reverse=True)
+    shadows = [p.metrics["shadow_misclassified"] for p in by_knob["shadow-map resolution"].points]
+    assert shadows == sorted(shadows, reverse=True)
