@@ -527,6 +527,22 @@ def sweep(
     say("wrote " + ", ".join(str(p) for p in written.values()))
 
 
+@app.command()
+def bench(
+    quick: bool = typer.Option(False, "--quick", help="Small workloads (under two minutes); for CI and a first look."),
+    out: Path = typer.Option(Path("out/bench"), "--out", "-o", help="Output folder."),
+) -> None:
+    """Time every method beside both references on fixed workloads, verified first; write JSON, Markdown, plots."""
+    from benchmarks import suite as bench_suite
+
+    progress = lambda text: error_console.print(f"  {text}", soft_wrap=True, markup=False)  # noqa: E731
+    report = bench_suite.run(quick, out, progress=progress)
+    console.print((out / "bench.md").read_text(encoding="utf-8"), markup=False, soft_wrap=True)
+    console.print(f"wrote {out / 'bench.json'}, {out / 'bench.md'} and the scaling plots", markup=False)
+    if report["unverified"]:
+        raise typer.Exit(EXIT_ACCURACY)
+
+
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")
 app.add_typer(export_app, name="export")
 

@@ -1,0 +1,100 @@
+"""The benchmark report: bench.json, bench.md and the scaling plots (PNG)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def _ms(stats) -> str:
+    return f"{stats['median'] * 1e3:.2f} ({stats['min'] * 1e3:.2f}-{stats['max'] * 1e3:.2f})"
+
+
+def markdown(report: dict) -> str:
+    m = report["machine"]
+    lines = ["# crossrender benchmarks" + (" (quick)" if report["quick"] else ""), "",
+             f"{m['cpu']}, {m['cpus']} CPUs, {m['platform']}; Mitsuba {m['mitsuba_variant']}. Medians (min-max) in "
+             f"ms of {report['repeats']} interleaved runs after one warm-up each. The renderer's kernels run on one "
+             "core; each reference's thread count is in its name.", ""]
+    if report.get("unverified"):
+        lines += ["**Unverified (the two sides disagreed; their times are not results):** "
+                  + "; ".join(report["unverified"]), ""]
+    lines += ["## First-call costs", ""] + [f"- {k}: {'-' if v is None else f'{v:.2f} s'}"
+                                           for k, v in report["first_call"].items()]
+    for section, entries in report["sections"].items():
+        lines += ["", f"## {section}", ""]
+        for entry in entries:
+            verified = entry.get("verified", {})
+            lines.append(f"### {entry['workload']}" + (f" ({entry.get('triangles'):,} triangles, {entry['size']})"
+                                                       if "triangles" in entry else ""))
+            lines.append("")
+            lines.append("verified before timing: " + ", ".join(f"{k} {'yes' if v else 'NO'}"
+                                                                  for k, v in verified.items()))
+            lines += ["", "| side | ms |", "|---|---|"]
+            for side, stats in entry["times"].items():
+                lines.append(f"| {side} | {_ms(stats)} |")
+            for key in ("embree_bvh_build", "radiance_rel_p999", "shadow_misclassified", "shadow_abs_error",
+                        "matched_spp", "abuffer_rmse", "shading_ms_per_megapixel"):
+                if entry.get(key) is not None:
+                    value = entry[key]
+                    lines.append(f"\n{key}: {value * 1e3:.2f} ms" if key == "embree_bvh_build" else f"\n{key}: {value:.4g}")
+            lp = entry.get("llvmpipe")
+            if lp:
+                if "skipped" in lp:
+                    lines.append(f"\nllvmpipe: skipped ({lp['skipped']})")
+                else:
+                    for label, stats in lp.items():
+                        lines.append(f"\nllvmpipe {label} ({stats['renderer']}): {_ms(stats)} ms, ids agree up to "
+                                     f"ties on {stats['agreement_up_to_ties']:.4%}")
+            lines.append("")
+    lines += ["## Scaling", "", "| curve | side | growth exponent |", "|---|---|---|"]
+    for curve, fits in report["scaling"]["exponents"].items():
+        for side, exponent in fits.items():
+            lines.append(f"| {curve} | {side} | {'-' if exponent is None else f'{exponent:.2f}'} |")
+    for curve, rows in report["scaling"]["curves"].items():
+        sides = [k for k in rows[0] if k != "x"]
+        lines += ["", f"{curve}:", "", "| x | " + " | ".join(f"{s} ms" for s in sides) + " | ratio ours/reference |",
+                  "|" + "---|" * (len(sides) + 2)]
+        for row in rows:
+            ratio = row[sides[0]] / row[sides[1]] if len(sides) > 1 and row[sides[1]] else None
+            lines.append(f"| {row['x']:,} | " + " | ".join(f"{row[s] * 1e3:.2f}" for s in sides)
+                         + f" | {'-' if ratio is None else f'{ratio:.3g}'} |")
+    lines += ["", "## Targets (measured, not asserted)", "", "| workload | target | measured | met |", "|---|---|---|---|"]
+    for row in report["targets"]:
+        lines.append(f"| {row['workload']} | {row['target']} | {row['measured']:.3g} | {'yes' if row['met'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def plots(report: dict, out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    written = []
+    for curve, rows in report["scaling"]["curves"].items():
+        figure, axes = plt.subplots(figsize=(5, 3.5), dpi=100)
+        for side in (k for k in rows[0] if k != "x"):
+            exponent = report["scaling"]["exponents"][curve][side]
+            axes.loglog([r["x"] for r in rows], [r[side] * 1e3 for r in rows], "-o",
+                        label=f"{side} (exponent {exponent:.2f})" if exponent is not None else side)
+        axes.set_xlabel(curve.replace("_", " "))
+        axes.set_ylabel("ms (median)")
+        axes.grid(True, alpha=0.3)
+        axes.legend(fontsize=8)
+        figure.tight_layout()
+        path = out / f"scaling-{curve}.png"
+        figure.savefig(path)
+        plt.close(figure)
+        written.append(path)
+    return written
+
+
+def write(report: dict, out: Path) -> dict:
+    from reports.json_result import write_text_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = {"json": write_text_atomic(out / "bench.json", json.dumps(report, indent=2, default=float)),
+               "markdown": write_text_atomic(out / "bench.md", markdown(report))}
+    written["plots"] = plots(report, out)
+    return written

@@ -1,0 +1,431 @@
+"""`crossrender bench`: every method beside both references on fixed workloads, and the
+scaling curves.
+
+Every comparison is timed in one run, interleaved (A B A B ...) so that machine drift
+affects both sides alike, after one warm-up call of each side reported apart; the
+numbers are medians with their min and max. Before anything is timed, each pair is
+verified to compute the same thing (ids up to ties, radiance within tolerance): a
+side that disagrees is reported as unverified and its time is not a result.
+
+Threads: the renderer's kernels are serial (one core). Embree is timed with one
+thread and with all cores; Mitsuba's llvm variant with `dr.set_thread_count(1)` and
+with its default pool. The report says which is which.
+
+Mesa's llvmpipe (moderngl, EGL) runs in a subprocess (benchmarks/llvmpipe_peer.py:
+its LLVM must not meet Mitsuba's in one process), single-threaded (LP_NUM_THREADS=0)
+and default; where moderngl or EGL is missing the report says so and goes on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .workloads import WORKLOADS, layered_panes, lit, overlapping_triangles, terrain
+
+TARGETS = {
+    "visibility_100k_ms": 15.0,
+    "visibility_vs_embree": 0.1,
+    "visibility_vs_mitsuba_1thread": 0.5,
+    "visibility_vs_llvmpipe_1thread": 0.5,
+}
+
+
+def interleaved(sides: dict[str, Callable[[], float | None]], repeats: int) -> dict:
+    """{side: {"warmup", "median", "min", "max", "times"}}; each callable returns its own
+    measured seconds (or None to be timed from outside)."""
+    out = {}
+    for name, fn in sides.items():
+        start = time.perf_counter()
+        own = fn()
+        out[name] = {"warmup": own if own is not None else time.perf_counter() - start, "times": []}
+    for _ in range(repeats):
+        for name, fn in sides.items():
+            start = time.perf_counter()
+            own = fn()
+            out[name]["times"].append(own if own is not None else time.perf_counter() - start)
+    for stats in out.values():
+        times = stats["times"]
+        stats.update(median=float(np.median(times)), min=float(min(times)), max=float(max(times)))
+    return out
+
+
+def _agreement(scene, ids_a, ids_b, depth_a, depth_b) -> float:
+    from comparisons import visibility
+
+    return visibility.classify(scene, ids_a, ids_b, depth_a, depth_b).agreement_up_to_ties
+
+
+class _Mitsuba:
+    """Mitsuba's scene and its pixel-centre rays, built once, for timing `ray_intersect` alone."""
+
+    def __init__(self, scene):
+        import drjit as dr
+        import mitsuba as mi
+
+        from references.mitsuba.backends import WideBackend
+        from references.mitsuba.modes import pixel_centres
+        from references.mitsuba.translate import translate
+        from references.mitsuba.variant import LLVM_VARIANT, select_variant
+
+        choice = select_variant()
+        self.available = choice.variant == LLVM_VARIANT
+        if not self.available:
+            return
+        mi.set_variant(choice.variant)
+        self.mi, self.dr = mi, dr
+        self.tr = translate(scene, mi, dr)
+        self.backend = WideBackend(mi, dr, self.tr)
+        rays = self.backend.camera_rays(pixel_centres(scene.camera.width, scene.camera.height))
+        self.ray = self.backend._ray(rays)
+        self.dr.eval(self.ray)
+        self.scene = scene
+
+    def intersect(self, threads: int | None = None) -> float:
+        dr = self.dr
+        previous = dr.thread_count()
+        if threads:
+            dr.set_thread_count(threads)
+        try:
+            start = time.perf_counter()
+            si = self.tr.mi_scene.ray_intersect(self.ray)
+            dr.eval(si.t, si.prim_index)
+            dr.sync_thread()
+            return time.perf_counter() - start
+        finally:
+            dr.set_thread_count(previous)
+
+    def ids(self) -> np.ndarray:
+        si = self.tr.mi_scene.ray_intersect(self.ray)
+        self.dr.eval(si)
+        hits = self.backend.intersect(self.backend._rays(self.ray, self.scene.camera.width * self.scene.camera.height),
+                                      np.ones(self.scene.camera.width * self.scene.camera.height, dtype=bool))
+        ids = np.where(hits.mesh >= 0, (hits.mesh << 32) | hits.prim, -1)
+        return ids.reshape(self.scene.camera.height, self.scene.camera.width)
+
+
+def _visibility_seconds(frame) -> float:
+    t = frame.timings
+    return t["setup"] + t["geometry"] + t["visibility"]
+
+
+def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
+    import renderer
+    from references import embree
+
+    result = {"workload": scene.name, "triangles": scene.triangle_count,
+              "size": f"{scene.camera.width}x{scene.camera.height}"}
+    ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
+            for m in ("zbuffer", "scanline", "abuffer")}
+    reference = embree.render(scene)
+    verified = {m: _agreement(scene, f.ids, reference.ids, f.depth, reference.depth) == 1.0 for m, f in ours.items()}
+    mitsuba = _Mitsuba(scene)
+    if mitsuba.available:
+        ids = mitsuba.ids()
+        verified["mitsuba"] = _agreement(scene, ours["zbuffer"].ids, ids, None, None) >= 0.999
+    result["verified"] = verified
+    sides = {
+        "zbuffer": lambda: _visibility_seconds(renderer.render(scene, "zbuffer")),
+        "scanline": lambda: _visibility_seconds(renderer.render(scene, "scanline")),
+        "abuffer 1 sample": lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=1)),
+        "embree trace, 1 thread": lambda: embree.render(scene, threads=1).timings["tracing"],
+        f"embree trace, {os.cpu_count()} threads": lambda: embree.render(scene).timings["tracing"],
+    }
+    if mitsuba.available:
+        sides["mitsuba ray_intersect, 1 thread"] = lambda: mitsuba.intersect(1)
+        sides[f"mitsuba ray_intersect, default threads ({mitsuba.dr.thread_count()})"] = lambda: mitsuba.intersect()
+    result["times"] = interleaved(sides, repeats)
+    result["embree_bvh_build"] = float(np.median([embree.render(scene).timings["bvh build"] for _ in range(3)]))
+    if llvmpipe:
+        result["llvmpipe"] = run_llvmpipe(scene, ours["zbuffer"], repeats)
+    return result
+
+
+def bench_illumination(scene, repeats: int) -> dict:
+    import renderer
+    from comparisons import metrics
+    from references import mitsuba
+
+    frame = renderer.render(scene, "zbuffer")
+    effects = set(frame.effects["simulated"])
+    ref = mitsuba.render(scene, effects=effects)
+    agree = (frame.ids == ref.ids) & (frame.ids >= 0)
+    rel = metrics.radiance_metrics(frame.radiance, ref.radiance, mask=agree, with_flip=False)["rel_p999"]
+    tolerance = 1e-4 if "shadows" not in effects else None
+    if "shadows" in effects:
+        errors = metrics.relative_error(frame.radiance.astype(np.float64), ref.radiance.astype(np.float64),
+                                        metrics.radiance_floor(ref.radiance))
+        outliers = float((errors.max(axis=2) > 1e-2)[agree].mean())
+        verified = outliers <= 0.01
+    else:
+        outliers, verified = None, rel is not None and rel <= tolerance
+    sides = {"zbuffer (one core)": lambda: renderer.render(scene, "zbuffer").timings["total"],
+             "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
+             "mitsuba pixel-centre estimator": lambda: mitsuba.render(scene, effects=effects).timings["total"]}
+    return {"workload": scene.name, "effects": sorted(effects), "verified": {"radiance": bool(verified)},
+            "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers, "times": interleaved(sides, repeats),
+            "shading_ms_per_megapixel": 1e3 * float(np.median([renderer.render(scene).timings["shading"]
+                                                               for _ in range(3)])) / (frame.ids.size / 1e6)}
+
+
+def bench_shadows(scene, repeats: int) -> dict:
+    import renderer
+    from references import embree, mitsuba
+
+    frame = renderer.render(scene, "zbuffer")
+    hit = frame.ids >= 0
+    origins, directions = embree.camera_rays(scene.camera)
+    points = origins[..., 0, :] + (np.where(hit, frame.depth, scene.camera.near) - scene.camera.near)[..., None] \
+        * directions[..., 0, :] + scene.camera.eye
+    normals = frame.normal.astype(np.float64)
+    shadowing = [l for l in scene.lights if l.casts_shadows]
+
+    def embree_rays():
+        start = time.perf_counter()
+        for light in shadowing:
+            embree.shadow_factor(scene, points[hit], light, normals=normals[hit])
+        return time.perf_counter() - start
+
+    effects = set(frame.effects["simulated"])
+    sides = {"zbuffer with shadow maps (one core)": lambda: renderer.render(scene, "zbuffer").timings["total"],
+             "embree shadow rays (all cores)": embree_rays,
+             "mitsuba estimator with shadows": lambda: mitsuba.render(scene, effects=effects).timings["total"]}
+    from comparisons.sweep import shadow_errors
+
+    import dataclasses
+
+    unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
+    errors = shadow_errors(scene, renderer.render(scene, terms=True).terms,
+                           renderer.render(unshadowed, terms=True).terms, embree.render(scene))
+    verified = errors["shadow_misclassified"] is not None and errors["shadow_misclassified"] <= 0.01
+    return {"workload": scene.name, "verified": {"shadows": bool(verified)}, **errors,
+            "times": interleaved(sides, repeats)}
+
+
+def bench_antialiasing(scene, repeats: int, spps=(4, 16, 64)) -> dict:
+    """The A-buffer at 4x8 against Mitsuba's area mode at the smallest spp whose error
+    against a high-spp render is no larger than the A-buffer's."""
+    import renderer
+    from comparisons import metrics
+    from references import mitsuba
+
+    truth = mitsuba.render(scene, mode="area", spp=4 * max(spps) * 4, seed=7)
+    ours = renderer.render(scene, "abuffer", samples=32)
+    ours_error = metrics.rmse(ours.radiance, truth.radiance)
+    chosen, errors = None, {}
+    for spp in spps:
+        errors[spp] = metrics.rmse(mitsuba.render(scene, mode="area", spp=spp, seed=1).radiance, truth.radiance)
+        if chosen is None and errors[spp] <= ours_error:
+            chosen = spp
+    chosen = chosen or max(spps)
+    sides = {"abuffer 4x8 (one core)": lambda: renderer.render(scene, "abuffer", samples=32).timings["total"],
+             f"mitsuba area {chosen} spp": lambda: mitsuba.render(scene, mode="area", spp=chosen,
+                                                                  seed=1).timings["total"]}
+    return {"workload": scene.name, "abuffer_rmse": ours_error, "mitsuba_rmse_by_spp": errors, "matched_spp": chosen,
+            "verified": {"matched": errors[chosen] <= ours_error}, "times": interleaved(sides, repeats)}
+
+
+def run_llvmpipe(scene, ours_frame, repeats: int) -> dict:
+    """Mesa's llvmpipe in a subprocess: visibility (depth + primitive id) single-threaded
+    and default, verified against our ids up to ties."""
+    import tempfile
+
+    try:
+        import moderngl  # noqa: F401
+    except ImportError:
+        return {"skipped": "moderngl is not installed (pip install 'crossrender[bench]')"}
+    with tempfile.TemporaryDirectory() as folder:
+        data = Path(folder) / "workload.npz"
+        from .llvmpipe_peer import export_workload
+
+        export_workload(scene, data)
+        out = {}
+        for label, threads in (("1 thread", "0"), ("default threads", None)):
+            env = {**os.environ}
+            if threads is not None:
+                env["LP_NUM_THREADS"] = threads
+            else:
+                env.pop("LP_NUM_THREADS", None)
+            run = subprocess.run([sys.executable, "-m", "benchmarks.llvmpipe_peer", str(data), str(repeats)],
+                                 capture_output=True, text=True, env=env, cwd=Path(__file__).resolve().parents[1],
+                                 timeout=600)
+            if run.returncode != 0:
+                return {"skipped": f"llvmpipe did not run: {run.stderr.strip().splitlines()[-1:]}"}
+            answer = json.loads(run.stdout.strip().splitlines()[-1])
+            ids = np.load(Path(folder) / "ids.npy")
+            agreement = _agreement(scene, ours_frame.ids, ids, None, None)
+            # llvmpipe rasterises in float32 fixed point: a few edge pixels beyond our 1e-3 px tie
+            out[label] = {"median": answer["median"], "min": answer["min"], "max": answer["max"],
+                          "renderer": answer["renderer"], "agreement_up_to_ties": agreement,
+                          "verified": agreement >= 0.999}
+        return out
+
+
+def fit_exponent(x, y) -> float | None:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    keep = (x > 0) & (y > 0)
+    if keep.sum() < 2:
+        return None
+    return float(np.polyfit(np.log(x[keep]), np.log(y[keep]), 1)[0])
+
+
+def scaling(quick: bool, repeats: int) -> dict:
+    import renderer
+    from references import embree, mitsuba
+
+    curves = {}
+    counts = [1_000, 10_000, 100_000] + ([] if quick else [1_000_000])
+    grids = [max(3, int(round(math.sqrt(c / 2)))) + 1 for c in counts]
+    rows = []
+    for grid in grids:
+        scene = terrain(256 if quick else 1024, grid)
+        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
+                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        rows.append({"x": scene.triangle_count, **{k: v["median"] for k, v in t.items()}})
+    curves["triangles"] = rows
+    rows = []
+    for size in ([128, 256, 512] if quick else [256, 512, 1024, 2048]):
+        scene = terrain(size, 100)
+        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
+                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        rows.append({"x": size * size, **{k: v["median"] for k, v in t.items()}})
+    curves["pixels"] = rows
+    rows = []
+    for count in ([10, 100] if quick else [10, 100, 1000]):
+        scene = overlapping_triangles(count, 256 if quick else 1024)
+        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
+                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        rows.append({"x": count, **{k: v["median"] for k, v in t.items()}})
+    curves["depth_complexity"] = rows
+    rows = []
+    for n in ([1, 4] if quick else [1, 2, 4, 8]):
+        scene = lit(terrain(128 if quick else 512, 60), n)
+        effects = set(renderer.render(scene).effects["simulated"])
+        t = interleaved({"zbuffer": lambda: renderer.render(scene).timings["total"],
+                         "mitsuba": lambda: mitsuba.render(scene, effects=effects).timings["total"]}, repeats)
+        rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
+    curves["lights"] = rows
+    rows = []
+    for n in ([1, 8] if quick else [1, 4, 16, 64]):
+        scene = layered_panes(n, 64 if quick else 256)
+        effects = set(renderer.render(scene).effects["simulated"])
+        t = interleaved({"abuffer": lambda: renderer.render(scene, "abuffer", samples=1).timings["total"],
+                         "mitsuba": lambda: mitsuba.render(scene, effects=effects).timings["total"]}, repeats)
+        rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
+    curves["transparent_layers"] = rows
+    fits = {}
+    for name, rows in curves.items():
+        sides = [k for k in rows[0] if k != "x"]
+        fits[name] = {side: fit_exponent([r["x"] for r in rows], [r[side] for r in rows]) for side in sides}
+    return {"curves": curves, "exponents": fits}
+
+
+def machine() -> dict:
+    from comparisons.harness import provenance
+
+    info = provenance()
+    return {"cpu": info["cpu"], "cpus": info["cpus"], "platform": platform.platform(),
+            "mitsuba_variant": info["mitsuba_variant"], "versions": info["versions"]}
+
+
+def first_call_costs(cold: bool = True) -> dict:
+    """Numba's cold compile (a fresh cache directory; skipped in quick mode, a minute on
+    two cores) and warm start (from the cache), and Mitsuba's first-call JIT, each in a
+    fresh subprocess."""
+    import tempfile
+
+    code = ("import time; s=time.perf_counter(); import renderer, scenes; "
+            "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); renderer.warm_up(); "
+            "print(time.perf_counter()-s)")
+    root = Path(__file__).resolve().parents[1]
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        runs = [("numba cold compile (empty cache)", {"NUMBA_CACHE_DIR": cache}),
+                ("numba warm start (from cache)", {"NUMBA_CACHE_DIR": cache})]
+        if not cold:  # the project's own cache, filled by earlier runs
+            runs = [("numba warm start (from cache)", {})]
+        for label, extra in runs:
+            env = {**os.environ, **extra, "PYTHONPATH": str(root)}
+            run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root,
+                                 timeout=900)
+            out[label] = float(run.stdout.strip().splitlines()[-1]) if run.returncode == 0 else None
+    code = ("import time, scenes; from references import mitsuba; "
+            "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); s=time.perf_counter(); "
+            "mitsuba.render(scene); a=time.perf_counter()-s; s=time.perf_counter(); mitsuba.render(scene); "
+            "print(a, time.perf_counter()-s)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(root)}, cwd=root, timeout=900)
+    if run.returncode == 0:
+        first, second = map(float, run.stdout.strip().splitlines()[-1].split())
+        out["mitsuba first render (JIT)"], out["mitsuba second render"] = first, second
+    return out
+
+
+def run(quick: bool, out, progress: Callable[[str], None] | None = None) -> dict:
+    say = progress or (lambda text: None)
+    repeats = 3 if quick else 9
+    report = {"quick": quick, "machine": machine(), "repeats": repeats, "sections": {}}
+    llvmpipe = True
+    workloads = WORKLOADS(quick)
+    say("first-call costs")
+    report["first_call"] = first_call_costs(cold=not quick)
+    report["sections"]["visibility"] = []
+    for name, scene in workloads["visibility"]:
+        say(f"visibility: {name}")
+        report["sections"]["visibility"].append(bench_visibility(scene, repeats, llvmpipe))
+    report["unverified"] = []
+    say("illumination")
+    report["sections"]["illumination"] = [bench_illumination(s, repeats) for _, s in workloads["illumination"]]
+    say("shadows")
+    report["sections"]["shadows"] = [bench_shadows(s, repeats) for _, s in workloads["shadows"]]
+    say("antialiasing and transparency")
+    report["sections"]["antialiasing"] = [bench_antialiasing(s, repeats) for _, s in workloads["antialiasing"]]
+    say("scaling curves")
+    report["scaling"] = scaling(quick, max(1, repeats // 3))
+    report["targets"] = targets(report)
+    report["unverified"] = [f"{section}: {entry['workload']}: {check}" for section, entries in report["sections"].items()
+                            for entry in entries for check, ok in entry.get("verified", {}).items() if not ok]
+    report["unverified"] += [f"visibility: {e['workload']}: llvmpipe {label}" for e in report["sections"]["visibility"]
+                             for label, lp in (e.get("llvmpipe") or {}).items()
+                             if isinstance(lp, dict) and lp.get("verified") is False]
+    from .report import write
+
+    write(report, Path(out))
+    return report
+
+
+def targets(report) -> list[dict]:
+    """The issue's speed targets against what was measured (reported, never asserted)."""
+    rows = []
+    for entry in report["sections"]["visibility"]:
+        times = entry["times"]
+        ours = times["zbuffer"]["median"]
+        embree_1 = times["embree trace, 1 thread"]["median"]
+        rows.append({"workload": entry["workload"], "target": "visibility <= 0.1x Embree's trace (1 thread)",
+                     "measured": ours / embree_1, "met": ours / embree_1 <= 0.1})
+        mitsuba_1 = next((v["median"] for k, v in times.items() if k.startswith("mitsuba ray_intersect, 1")), None)
+        if mitsuba_1:
+            rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x Mitsuba ray_intersect (1 thread)",
+                         "measured": ours / mitsuba_1, "met": ours / mitsuba_1 <= 0.5})
+        lp = (entry.get("llvmpipe") or {}).get("1 thread")
+        if lp:
+            rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x llvmpipe (1 thread)",
+                         "measured": ours / lp["median"], "met": ours / lp["median"] <= 0.5})
+        if entry["workload"].startswith("terrain") and entry["size"] == "1024x1024":
+            rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 15 ms",
+                         "measured": ours * 1e3, "met": ours * 1e3 <= 15.0})
+    for entry in report["sections"]["illumination"]:
+        times = entry["times"]
+        ours, ref = times["zbuffer (one core)"]["median"], times["mitsuba pixel-centre estimator"]["median"]
+        rows.append({"workload": entry["workload"], "target": "full illumination <= Mitsuba's pixel-centre estimator",
+                     "measured": ours / ref, "met": ours <= ref})
+    return rows

@@ -1,0 +1,29 @@
+"""`crossrender bench --quick` runs (never timed here), so the benchmarks cannot rot."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from references.mitsuba import select_variant
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="the benchmarks time Mitsuba's llvm variant")
+def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path):
+    from comparisons.cli import main
+
+    assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "bench.json").read_text())
+    assert report["unverified"] == []
+    for section in ("visibility", "illumination", "shadows", "antialiasing"):
+        entries = report["sections"][section]
+        assert entries and all(entry["verified"] and all(entry["verified"].values()) for entry in entries)
+        for entry in entries:
+            for stats in entry["times"].values():
+                assert stats["min"] <= stats["median"] <= stats["max"] and len(stats["times"]) == report["repeats"]
+    assert set(report["scaling"]["exponents"]) == {"triangles", "pixels", "depth_complexity", "lights",
+                                                   "transparent_layers"}
+    assert (tmp_path / "bench.md").read_text().startswith("# crossrender benchmarks (quick)")
+    assert len(list(tmp_path.glob("scaling-*.png"))) == 5
