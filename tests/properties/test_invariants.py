@@ -35,6 +35,23 @@ def _renders(scene, with_mitsuba=True):
     return frames
 
 
+def _classify(scene, name, a, b):
+    """Ids compared where each renderer reports them: the A-buffer's antialiased ids are
+    those of the subsample nearest the pixel centre."""
+    offsets = None
+    samples = int(a.counters.get("samples", 1) or 1) if name == "abuffer" else 1
+    if samples > 1:
+        from scenes.sampling import centre_subsample, subsample_offsets
+
+        offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
+    return visibility.classify(scene, a.ids, b.ids, a.depth, b.depth, sample_offsets=offsets)
+
+
+def _untied(result) -> np.ndarray:
+    """Pixels where the classification found no tie of any kind (radiance is compared there)."""
+    return result.classes == visibility.AGREE
+
+
 def translated(scene, offset):
     offset = np.asarray(offset, dtype=np.float64)
     meshes = [dataclasses.replace(m, vertices=m.vertices + offset) for m in scene.meshes]
@@ -68,15 +85,63 @@ def test_rendering_twice_is_bit_identical(text):
 
 @given(scene_text(), st.tuples(*[st.floats(-200.0, 200.0, allow_nan=False)] * 3))
 def test_translating_everything_together_changes_ids_only_within_ties(text, offset):
+    _check_translation(text, offset)
+
+
+COPLANAR_QUADS = """name = "coplanar"
+[camera]
+eye = [0.4010187889983781, 2.9067372651319343, 0.6245497597178283]
+target = [0.0, 0.0, 0.0]
+fov_y = 20.0
+width = 8
+height = 10
+[[materials]]
+name = "black"
+[[materials]]
+name = "green"
+ka = [0.0, 1.0, 0.0]
+[ambient]
+intensity = [0.0, 0.25, 0.0]
+[[meshes]]
+name = "box"
+material = "black"
+box = { min = [-0.5, -0.5, -0.5], max = [0.5, 0.5, 0.5] }
+[[meshes]]
+name = "big"
+material = "black"
+quad = { center = [0.0, 1.0, 0.0], normal = [1.0, 0.1, 0.0], size = [1.0, 2.0] }
+[[meshes]]
+name = "small"
+material = "green"
+quad = { center = [0.0, 1.0, 0.0], normal = [1.0, 0.1, 0.0], size = [1.0, 1.0] }
+[[lights]]
+type = "point"
+position = [0.0, 2.5, 0.0]
+intensity = [0.0, 0.0, 0.0]
+"""
+
+
+def test_coplanar_quads_under_the_antialiased_abuffer_stay_ties_when_translated():
+    # found by the translation property (--slow): two coplanar quads z-fight, and the
+    # A-buffer's subsamples flip between them when everything moves by 1; the pixel's
+    # reported id is its centre subsample's, so the tie is judged there
+    _check_translation(COPLANAR_QUADS, (0.0, 0.0, 1.0))
+
+
+def _check_translation(text, offset):
     scene = scenes.loads(text)
-    assume(all(l.type == "point" or l.type == "directional" for l in scene.lights))
     moved = translated(scene, offset)
     before, after = _renders(scene), _renders(moved)
     for name in before:
         a, b = before[name], after[name]
-        result = visibility.classify(scene, a.ids, b.ids, a.depth, b.depth)
+        result = _classify(scene, name, a, b)
         assert result.agreement_up_to_ties == 1.0, (name, result.counts)
-        same = (a.ids == b.ids) & (a.ids >= 0)
+        same = (a.ids == b.ids) & (a.ids >= 0) & _untied(result)
+        if name == "abuffer":
+            # an antialiased pixel averages subsamples, any of which may sit on a tie that
+            # the centre subsample does not show: its radiance is compared where no depth
+            # tie exists anywhere in the frame
+            same &= result.counts["depth_tie"] == 0
         if a.radiance is not None and same.any():
             x, y = a.radiance[same].astype(np.float64), b.radiance[same].astype(np.float64)
             floor = 1e-3 * max(float(np.abs(x).max()), 1e-6)
@@ -103,7 +168,7 @@ def test_reordering_triangles_changes_ids_only_through_the_permutation(text, rng
         mesh, triangle = ids[hit] >> 32, ids[hit] & 0xFFFFFFFF
         original = np.array([permutations[m][t] for m, t in zip(mesh, triangle)], dtype=np.int64)
         ids[hit] = (mesh << 32) | original
-        result = visibility.classify(scene, a.ids, ids, a.depth, b.depth)
+        result = _classify(scene, name, a, dataclasses.replace(b, ids=ids))
         assert result.agreement_up_to_ties == 1.0, (name, result.counts)
 
 
