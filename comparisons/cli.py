@@ -218,6 +218,7 @@ def compare(
     trace_terms: str = typer.Option(
         "on-failure", "--trace-terms",
         help="on-failure | always | never: render per-term images to find the term and light an error is in."),
+    cache: Optional[Path] = typer.Option(None, "--cache", help="A folder caching reference renders by content."),
 ) -> None:
     """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -256,7 +257,7 @@ def compare(
             task = bar.add_task("starting", total=steps)
             result = run_compare(loaded, method_list, reference_list, repeats=repeats, mitsuba_spp=mitsuba_spp,
                                  reference_image=image, out=out_dir, render_settings=settings,
-                                 trace_terms=trace_terms, flip=flip,
+                                 trace_terms=trace_terms, flip=flip, cache=cache,
                                  progress=lambda text: bar.update(task, description=text, advance=1))
     except ValueError as err:
         _bad_input(f"{loaded.path}: {err}")
@@ -403,6 +404,8 @@ def suite(
     against: Optional[str] = typer.Option(None, "--against", help="Comma-separated references (default: the suite's)."),
     flip: Optional[str] = typer.Option(None, "--flip", help="primary | all | off (default: the suite's, else primary)."),
     exposure: float = typer.Option(0.0, "--exposure", help="Exposure (stops) of the HTML report's images."),
+    cache: Optional[Path] = typer.Option(None, "--cache", help="A folder caching reference renders by content."),
+    dask: Optional[str] = typer.Option(None, "--dask", help="A Dask scheduler address, or 'local' for a LocalCluster."),
 ) -> None:
     """Compare every scene of a suite, each in its own process; write JSON, Markdown, JUnit and HTML reports."""
     from comparisons.baseline import compare_to_baseline
@@ -433,7 +436,13 @@ def suite(
         if status != "running":
             error_console.print(f"  {scene}: {marks.get(status, status)}", soft_wrap=True, markup=False)
 
-    result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress)
+    spec.cache = None if cache is None else str(cache.resolve())
+    if dask is not None:
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            _bad_input("--dask: Dask is not installed: pip install 'crossrender[dask]'")
+    result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress, dask=dask)
     if old is not None:
         result.regressions, deltas, result.slowdowns = compare_to_baseline(result, old, margin=margin)
         result.improvements = [d for d in deltas if d["better"]]
@@ -487,6 +496,7 @@ def sweep(
     metric: Optional[str] = typer.Option(None, "--metric", help="The error metric of the Pareto plot."),
     reference_spp: Optional[int] = typer.Option(None, "--reference-spp", help="Mitsuba area spp of the reference."),
     study: Optional[str] = typer.Option(None, "--study", help="Run a bundled study instead: accuracy-cost."),
+    dask: Optional[str] = typer.Option(None, "--dask", help="A Dask scheduler address, or 'local', for the points."),
 ) -> None:
     """Time the renderer over a grid of settings against one reference; write the table, Pareto plot and report."""
     from comparisons.sweep import SweepError, parse_vary
@@ -515,8 +525,13 @@ def sweep(
     try:
         values = parse_vary(vary)
         held = {k: v[0] for k, v in parse_vary(fixed).items()}
+        if dask is not None:
+            try:
+                import distributed  # noqa: F401
+            except ImportError:
+                _bad_input("--dask: Dask is not installed: pip install 'crossrender[dask]'")
         result = run_sweep(loaded.path, values, against, fixed=held, repeats=repeats, jobs=jobs, metric=metric,
-                           reference_spp=reference_spp, progress=progress)
+                           reference_spp=reference_spp, progress=progress, dask=dask)
     except SweepError as err:
         _bad_input(f"{loaded.path}: {err}")
     from reports.images import slug
@@ -541,6 +556,29 @@ def bench(
     console.print(f"wrote {out / 'bench.json'}, {out / 'bench.md'} and the scaling plots", markup=False)
     if report["unverified"]:
         raise typer.Exit(EXIT_ACCURACY)
+
+
+cache_app = typer.Typer(no_args_is_help=True, help="The cache of reference renders (--cache DIR).")
+app.add_typer(cache_app, name="cache")
+
+
+@cache_app.command("info")
+def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
+    """How many reference renders the cache holds, and their size."""
+    from comparisons.cache import ReferenceCache
+
+    info = ReferenceCache(folder).info()
+    console.print(f"{info['root']}: {info['entries']} reference renders, {info['bytes'] / 1e6:.1f} MB",
+                  markup=False, soft_wrap=True)
+
+
+@cache_app.command("clear")
+def cache_clear(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
+    """Remove every cached reference render."""
+    from comparisons.cache import ReferenceCache
+
+    removed = ReferenceCache(folder).clear()
+    console.print(f"{folder}: removed {removed} reference renders", markup=False, soft_wrap=True)
 
 
 export_app = typer.Typer(no_args_is_help=True, help="Write a scene in another renderer's format.")

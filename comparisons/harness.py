@@ -273,7 +273,7 @@ def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp,
 def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
             mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
             progress: Callable[[str], None] | None = None, render_settings: dict | None = None,
-            trace_terms: str = "on-failure", flip: str = "primary") -> Result:
+            trace_terms: str = "on-failure", flip: str = "primary", cache=None) -> Result:
     """Render `scene` with each method and each reference, and measure where they agree.
 
     `out` (a folder) receives the images; `progress` is called with a short description
@@ -282,8 +282,10 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     per-term images of a pixel-centre pairing with Mitsuba and find the term and light
     its radiance error is in (terms.py). `flip` ("primary", "all", "off"): which pairings
     get HDR-FLIP, the costliest metric; "primary" leaves out the companion pairings
-    without shadows, whose purpose is the strict relative error. Raises ValueError for
-    bad arguments (unknown method or reference, bad tolerances).
+    without shadows, whose purpose is the strict relative error. `cache` (a folder or a
+    cache.ReferenceCache) reuses reference renders of identical content (cache.py);
+    the Result's settings count its hits and misses. Raises ValueError for bad
+    arguments (unknown method or reference, bad tolerances).
     """
     render_settings = dict(render_settings or {})
     if trace_terms not in TRACE_TERMS:
@@ -299,8 +301,12 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     tolerance_tables = {r: resolve(scene.tolerances, r) for r in ("embree", "mitsuba", "image")}
     say = progress or (lambda text: None)
     started = time.perf_counter()
+    if cache is not None and not hasattr(cache, "get"):
+        from .cache import ReferenceCache
+
+        cache = ReferenceCache(cache)
     work = _Work()
-    runs, pairings, cache = [], [], {}
+    runs, pairings, rendered = [], [], {}
     out_dir = Path(out) if out is not None else None
     images = _Images(out_dir, work)
     all_effects = scene.effects()
@@ -321,14 +327,30 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
         pairing.terms = terms.trace(ours.terms or {}, ref.terms, ref.radiance, agreeing)
         pairing.terms["note"] = terms.summary(pairing.terms)
 
-    def reference_frame(key, name, render):
-        if key not in cache:
-            say(f"rendering {name}")
-            frame, run = _timed(name, render, repeats)
-            runs.append(run)
-            cache[key] = frame
+    def reference_frame(key, name, render, content=None):
+        """A reference render, once per key in this comparison; with a disk cache, once per
+        content: `content` is (the scene the reference sees, its name, its settings)."""
+        if key not in rendered:
+            stored = None
+            if cache is not None and content is not None:
+                disk_key = cache.key(*content)
+                stored = cache.get(disk_key)
+            if stored is not None:
+                say(f"{name}: from the cache")
+                frame = stored
+                runs.append(Run(name=name, timings={k: v for k, v in frame.timings.items() if k != "warmup"},
+                                warmup=None, repeats=0, counters={k: int(v) for k, v in frame.counters.items()
+                                                                   if isinstance(v, (int, np.integer))},
+                                source=_plain({**frame.source, "cached": True}), effects=_plain(frame.effects)))
+            else:
+                say(f"rendering {name}")
+                frame, run = _timed(name, render, repeats)
+                runs.append(run)
+                if cache is not None and content is not None:
+                    cache.put(disk_key, frame)
+            rendered[key] = frame
             images.frame(frame, name)
-        return cache[key]
+        return rendered[key]
 
     def link(pairing, ours_name, ref_name):
         """The pairing's own images: both sides' radiance (PNG, EXR), ids and depth."""
@@ -357,7 +379,8 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             embree_samples = samples if antialiased else 1
             ref = reference_frame(("embree", embree_samples, shading == "faceted"),
                                   "embree" + (f" {embree_samples} subsamples" if antialiased else ""),
-                                  lambda: embree.render(ref_scene, samples=embree_samples))
+                                  lambda: embree.render(ref_scene, samples=embree_samples),
+                                  (ref_scene, "embree", {"samples": embree_samples}))
             pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
             offsets = None
             if antialiased:
@@ -375,7 +398,9 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             name = f"mitsuba {mode}" + (f" {mitsuba_spp} spp" if antialiased else "")
             try:
                 ref = reference_frame(key, name, lambda: mitsuba.render(
-                    ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects))
+                    ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects),
+                    (ref_scene, "mitsuba", {"mode": mode, "spp": mitsuba_spp if antialiased else None,
+                                            "effects": sorted(effects), "seed": 0}))
             except mitsuba.MitsubaUnsupported as err:
                 pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated, verdict="skipped")
                 pairing.metrics.append(Metric("skipped", None, note=str(err)))
@@ -445,7 +470,9 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                   "tolerances": {r: {k: dataclasses.asdict(t) for k, t in table.items()}
                                  for r, table in tolerance_tables.items()},
                   "visibility_tolerances": dataclasses.asdict(visibility.VISIBILITY_TOLERANCES),
-                  "trace_terms": trace_terms, "flip": flip},
+                  "trace_terms": trace_terms, "flip": flip,
+                  "cache": None if cache is None else {"root": str(cache.root), "hits": cache.hits,
+                                                       "misses": cache.misses}},
         harness_seconds=work.total, harness_stages=dict(work.seconds), verdict=verdict,
         wall_seconds=time.perf_counter() - started,
     )
@@ -465,7 +492,8 @@ def _without_shadows(scene, method, label, render_settings, ref_scene, effects, 
     lit = effects - {"shadows"}
     ref = reference_frame(("mitsuba", "center", tuple(sorted(lit)), ref_scene is not scene, None),
                           "mitsuba center without shadows",
-                          lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit))
+                          lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit),
+                          (unshadowed(ref_scene), "mitsuba", {"mode": "center", "effects": sorted(lit)}))
     pairing = Pairing(name, "mitsuba", "center", sorted(lit),
                       {**not_simulated, "shadows": "switched off in this pairing on both sides"})
     link(pairing, name, "mitsuba center without shadows")

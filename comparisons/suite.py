@@ -62,6 +62,7 @@ class SuiteSpec:
     mitsuba_spp: int = DEFAULT_AREA_SPP
     flip: str = "primary"
     repeats: int = 1
+    cache: str | None = None  # a reference-render cache folder shared by every worker
 
     def settings(self) -> dict:
         return {"methods": list(self.methods), "references": list(self.references), "mitsuba_spp": self.mitsuba_spp,
@@ -190,7 +191,7 @@ def _slug(path: Path, taken: set[str]) -> str:
     return name
 
 
-def _worker(scene_path: str, scene_dir: str, settings: dict, key: str) -> None:
+def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None) -> None:
     """In the worker process: compare one scene, write its Result atomically."""
     import scenes
     from reports.json_result import write_result
@@ -202,7 +203,7 @@ def _worker(scene_path: str, scene_dir: str, settings: dict, key: str) -> None:
     scene = scenes.load(scene_path)
     try:
         result = compare(scene, settings["methods"], settings["references"], repeats=settings["repeats"],
-                         mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out)
+                         mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out, cache=cache)
     except Exception as err:  # noqa: BLE001 - any failure of a renderer is this scene's error
         last = traceback.format_exception_only(err)[-1].strip()
         result = _error_result(Path(scene_path), scene, "crash", f"{last} (in {_where(err)})", key,
@@ -278,10 +279,12 @@ class SuiteResult:
 
 
 def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
-              progress: Callable[[str, str], None] | None = None) -> SuiteResult:
-    """Run every scene of `spec` in worker processes, `jobs` at a time; results land in
-    OUT/scenes/<slug>/result.json as they finish. `progress(scene, status)` is called
-    when a scene starts ("running"), is resumed, passes, fails or errs."""
+              progress: Callable[[str, str], None] | None = None, dask: str | None = None) -> SuiteResult:
+    """Run every scene of `spec` in worker processes, `jobs` at a time, or on a Dask
+    cluster (`dask`: a scheduler address, or "local" for a LocalCluster of `jobs`
+    workers); results land in OUT/scenes/<slug>/result.json as they finish.
+    `progress(scene, status)` is called when a scene starts ("running"), is resumed,
+    passes, fails or errs."""
     import scenes
 
     out = Path(out)
@@ -319,13 +322,19 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
                 continue
         pending.append((index, path, scene, scene_dir, key))
 
+    if dask is not None:
+        from .dask_executor import run_on_dask
+
+        for index, result in run_on_dask(pending, settings, spec, dask, jobs, say):
+            results[index] = result
+        pending = []
     running: dict[int, tuple] = {}
     while pending or running:
         while pending and len(running) < max(1, jobs):
             index, path, scene, scene_dir, key = pending.pop(0)
             scene_dir.mkdir(parents=True, exist_ok=True)
             (scene_dir / "result.json").unlink(missing_ok=True)
-            process = context.Process(target=_worker, args=(str(path), str(scene_dir), settings, key),
+            process = context.Process(target=_worker, args=(str(path), str(scene_dir), settings, key, spec.cache),
                                       name=f"crossrender suite: {scene.name}")
             process.start()
             (scene_dir / ".running").write_text(str(process.pid))
@@ -360,9 +369,12 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
 
 
 def count_results(results: list[Result], resumed: int = 0) -> dict:
+    caches = [r.settings.get("cache") for r in results if r.settings.get("cache")]
     return {"scenes": len(results), "passed": sum(r.verdict == "pass" for r in results),
             "failed": sum(r.verdict == "fail" for r in results),
-            "errors": sum(r.verdict == "error" for r in results), "resumed": resumed}
+            "errors": sum(r.verdict == "error" for r in results), "resumed": resumed,
+            "reference_renders": sum(c["misses"] for c in caches) if caches else None,
+            "reference_cache_hits": sum(c["hits"] for c in caches) if caches else None}
 
 
 def _collect(exitcode: int, path: Path, scene, scene_dir: Path, key: str, elapsed: float) -> Result:

@@ -131,11 +131,11 @@ def _split(settings: dict, against: str) -> tuple[dict, dict]:
     return scene, reference
 
 
-def _load(path: str, overrides: dict):
+def _load(path: str, overrides: dict, text: str | None = None):
     import scenes
     from scenes.loader import loads
 
-    text = Path(path).read_text(encoding="utf-8")
+    text = Path(path).read_text(encoding="utf-8") if text is None else text
     try:
         return loads(text, base_dir=Path(path).parent, path=path, overrides=overrides)
     except scenes.SceneError as err:
@@ -150,7 +150,7 @@ def _render_point(job: dict) -> dict:
     """In a worker (or in process): the point's renders, timed after a warm-up."""
     import renderer
 
-    scene = _load(job["path"], job["overrides"])
+    scene = _load(job["path"], job["overrides"], job.get("text"))
     if job["subject"] == "reference":
         from references import mitsuba
 
@@ -228,7 +228,7 @@ def _metrics(scene, against: str, frame, reference, terms) -> dict:
 
 def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None = None, repeats: int = 3,
           jobs: int = 1, metric: str | None = None, reference_spp: int | None = None,
-          progress: Callable[[str], None] | None = None) -> SweepResult:
+          progress: Callable[[str], None] | None = None, dask: str | None = None) -> SweepResult:
     from references import embree, mitsuba
 
     if against not in REFERENCES:
@@ -289,7 +289,23 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
         jobs_list.append({"path": path, "overrides": {**fixed_scene, **scene_settings}, "repeats": repeats,
                           "subject": subject, "reference": {"spp": point_reference.get("spp")},
                           "shadow_terms": against == "embree" and shadowed and subject == "renderer"})
-    if jobs > 1:
+    if dask is not None:
+        from distributed import Client, LocalCluster
+
+        notes.append("points ran on Dask workers: their times are the workers' machines', with contention")
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) \
+            if dask == "local" else None
+        client = Client(cluster or dask)
+        try:
+            # a point's inputs are content: the scene text travels, not a path the worker may not have
+            text = Path(path).read_text(encoding="utf-8")
+            futures = client.map(_render_point, [{**job, "text": text} for job in jobs_list], pure=False, retries=2)
+            rendered = client.gather(futures)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    elif jobs > 1:
         notes.append(f"points ran {jobs} at a time in worker processes: their times include contention "
                      f"for the {os.cpu_count()} CPUs")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:

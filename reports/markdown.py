@@ -19,7 +19,10 @@ def suite_markdown(suite) -> str:
              f"**{verdict}**: {n['scenes']} scenes, {n['scenes_passed']} passed, {n['scenes_failed']} failed, "
              f"{n['scenes_errors']} errors ({suite.counts.get('resumed', 0)} resumed); "
              f"{n['checks']} checks, {n['failed']} failed, {n['errors']} errors; "
-             f"{suite.wall_seconds:.1f} s wall", ""]
+             f"{suite.wall_seconds:.1f} s wall"
+             + ("" if suite.counts.get("reference_cache_hits") is None else
+                f"; reference renders: {suite.counts['reference_renders']} rendered, "
+                f"{suite.counts['reference_cache_hits']} from the cache"), ""]
     lines += ["| scene | verdict | ids up to ties (min) | worst metric / tolerance | render time (s) |",
               "|---|---|---|---|---|"]
     for result in sorted_by_verdict(suite.results):

@@ -1,0 +1,146 @@
+"""A content-addressed cache of reference renders, shared by every worker of a suite or sweep.
+
+Key: sha256 of the scene's content (its text and every mesh's arrays, as the reference
+sees them), the reference and its settings, the versions of the reference library and
+of crossrender, a hash of crossrender's translation code (references/), and what
+float32 results depend on: the Mitsuba variant, the libLLVM it runs on and the CPU
+architecture. Results from workers that differ in any of these are never mixed.
+Value: the Frame (radiance, ids, depth, normal, alpha, variance and the arrays of its
+source, in one .npz; timings, counters, effects and the rest of its source in JSON),
+written to a temporary file and renamed, so a reader never sees half an entry.
+
+A directory, `--cache DIR` (default: none, nothing cached).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata as metadata
+import io
+import json
+import os
+import platform
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from scenes.frame import Frame
+
+ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
+_CODE_HASH: list[str] = []
+
+
+def _code_hash() -> str:
+    """The translation code's own hash: a change to how a reference renders invalidates."""
+    if not _CODE_HASH:
+        h = hashlib.sha256()
+        root = Path(__file__).resolve().parents[1] / "references"
+        for path in sorted(root.rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+        _CODE_HASH.append(h.hexdigest())
+    return _CODE_HASH[0]
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def environment(reference: str) -> dict:
+    """What a reference's float32 results depend on, besides the scene."""
+    env = {"crossrender": _version("crossrender"), "code": _code_hash(), "arch": platform.machine(),
+           "numpy": _version("numpy")}
+    if reference == "mitsuba":
+        from references.mitsuba import select_variant
+
+        choice = select_variant()
+        env.update(mitsuba=_version("mitsuba"), drjit=_version("drjit"), variant=choice.variant,
+                   libllvm=os.path.basename(choice.library) if choice.library else None)
+    else:
+        env.update(embreex=_version("embreex"))
+    return env
+
+
+class ReferenceCache:
+    def __init__(self, root):
+        self.root = Path(root)
+        self.hits = 0
+        self.misses = 0
+
+    def key(self, scene, reference: str, settings: dict) -> str:
+        from .suite import scene_digest
+
+        text = json.dumps({"scene": scene_digest(scene), "reference": reference, "settings": settings,
+                           "environment": environment(reference)}, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def _paths(self, key: str) -> tuple[Path, Path]:
+        folder = self.root / key[:2]
+        return folder / f"{key}.npz", folder / f"{key}.json"
+
+    def get(self, key: str) -> Frame | None:
+        arrays_path, meta_path = self._paths(key)
+        if not (arrays_path.exists() and meta_path.exists()):
+            self.misses += 1
+            return None
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+            with np.load(arrays_path, allow_pickle=False) as data:
+                arrays = {name: data[name] for name in data.files}
+        except (OSError, ValueError, KeyError):
+            self.misses += 1
+            return None
+        source = dict(meta["source"])
+        for name in list(arrays):
+            if name.startswith("source__"):
+                source[name[len("source__"):]] = arrays.pop(name)
+        frame = Frame(**{name: arrays.get(name) for name in ARRAYS}, timings=meta["timings"],
+                      counters=meta["counters"], effects=meta["effects"], source={**source, "cached": key})
+        self.hits += 1
+        return frame.check()
+
+    def put(self, key: str, frame: Frame) -> None:
+        arrays_path, meta_path = self._paths(key)
+        arrays_path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {name: getattr(frame, name) for name in ARRAYS if getattr(frame, name) is not None}
+        source = {}
+        for name, value in frame.source.items():
+            if isinstance(value, np.ndarray):
+                arrays[f"source__{name}"] = value
+            else:
+                source[name] = value
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)
+        meta = json.dumps({"timings": frame.timings, "counters": _plain(frame.counters), "effects": frame.effects,
+                           "source": _plain(source)}, default=str)
+        for path, data in ((arrays_path, buffer.getvalue()), (meta_path, meta.encode())):
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+            with os.fdopen(fd, "wb") as out:
+                out.write(data)
+            os.replace(tmp, path)
+
+    def info(self) -> dict:
+        entries = list(self.root.rglob("*.npz")) if self.root.exists() else []
+        size = sum(p.stat().st_size for p in self.root.rglob("*") if p.is_file()) if self.root.exists() else 0
+        return {"root": str(self.root), "entries": len(entries), "bytes": size}
+
+    def clear(self) -> int:
+        count = self.info()["entries"]
+        if self.root.exists():
+            shutil.rmtree(self.root)
+        return count
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    return value
