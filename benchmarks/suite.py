@@ -133,6 +133,7 @@ def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
         ids = mitsuba.ids()
         verified["mitsuba"] = _agreement(scene, ours["zbuffer"].ids, ids, None, None) >= 0.999
     result["verified"] = verified
+    result["fragments"] = int(ours["zbuffer"].counters.get("fragments", 0))
     sides = {
         "zbuffer": lambda: _visibility_seconds(renderer.render(scene, "zbuffer")),
         "scanline": lambda: _visibility_seconds(renderer.render(scene, "scanline")),
@@ -420,9 +421,13 @@ def targets(report) -> list[dict]:
         if lp:
             rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x llvmpipe (1 thread)",
                          "measured": ours / lp["median"], "met": ours / lp["median"] <= 0.5})
-        if entry["workload"].startswith("terrain") and entry["size"] == "1024x1024":
+        if entry["workload"].startswith("terrain") and entry["size"] == "1024x1024" and entry["triangles"] < 200_000:
             rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 15 ms",
                          "measured": ours * 1e3, "met": ours * 1e3 <= 15.0})
+        if entry["workload"].startswith("overlapping") and entry.get("fragments"):
+            rate = entry["fragments"] / ours
+            rows.append({"workload": entry["workload"], "target": "depth tests >= 1.5e9 per second (float64)",
+                         "measured": rate, "met": rate >= 1.5e9})
     for entry in report["sections"]["illumination"]:
         times = entry["times"]
         ours, ref = times["zbuffer (one core)"]["median"], times["mitsuba pixel-centre estimator"]["median"]

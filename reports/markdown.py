@@ -12,6 +12,14 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
+def _deltas(rows: list[dict]) -> list[str]:
+    lines = ["| scene | pairing | metric | old | new | change |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {_cell(r['scene'])} | {_cell(r['pairing'])} | {r['metric']} | "
+                     f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
+    return lines
+
+
 def suite_markdown(suite) -> str:
     n = counts(suite)
     verdict = {0: "PASS", 1: "FAIL", 3: "ERROR"}.get(suite.exit_code(), "FAIL")
@@ -54,19 +62,9 @@ def suite_markdown(suite) -> str:
                 lines.append(f"  - {_cell(pairing.terms['note'])}")
     if suite.baseline:
         lines += ["", f"## Against the baseline {_cell(suite.baseline)}", ""]
-        if suite.regressions:
-            lines += ["| scene | pairing | metric | old | new | change |", "|---|---|---|---|---|---|"]
-            for r in suite.regressions:
-                lines.append(f"| {_cell(r['scene'])} | {_cell(r['pairing'])} | {r['metric']} | "
-                             f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
-        else:
-            lines.append("No metric got worse beyond the margin.")
+        lines += _deltas(suite.regressions) if suite.regressions else ["No metric got worse beyond the margin."]
         if suite.improvements:
-            lines += ["", "Better than the baseline:", "",
-                      "| scene | pairing | metric | old | new | change |", "|---|---|---|---|---|---|"]
-            for r in suite.improvements:
-                lines.append(f"| {_cell(r['scene'])} | {_cell(r['pairing'])} | {r['metric']} | "
-                             f"{format_value(r['old'])} | {format_value(r['new'])} | {r['change']:+.3g} |")
+            lines += ["", "Better than the baseline:", ""] + _deltas(suite.improvements)
         if suite.slowdowns:
             lines += ["", "Slower (reported, not failing: machines differ):", "",
                       "| scene | run | old s | new s | ratio |", "|---|---|---|---|---|"]
