@@ -78,8 +78,9 @@ def main() -> None:
     for shading in ("phong", "gouraud"):
         runs = [renderer.render(scene, shading=shading).timings for _ in range(args.repeats)]
         print(f"\nshading = {shading}: median (IQR) of {args.repeats} runs, one core")
-        for stage in runs[0]:
-            values = sorted(r[stage] for r in runs)
+        # a mode's first render may carry its compile time as "warmup": never a stage
+        for stage in [k for k in runs[-1] if k != "warmup"]:
+            values = sorted(r[stage] for r in runs if stage in r)
             q1, med, q3 = np.percentile(values, [25, 50, 75])
             print(f"  {stage:<11} {med * 1e3:8.2f} ms  ({q1 * 1e3:.2f} - {q3 * 1e3:.2f})")
         visibility = statistics.median(r["setup"] + r["geometry"] + r["visibility"] for r in runs)

@@ -255,6 +255,7 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
     if against == "embree" and metric == DEFAULT_METRIC["embree"] and shadowed and \
             any("shadow" in k for k in vary):
         metric = "shadow_misclassified"
+    analytic = _analytic_spheres(path, base, vary, fixed_scene) if against == "mitsuba" else {}
     any_antialiased = any(_antialiased(_load(path, {**fixed_scene, **_split(s, against)[0]})) for s in points_settings)
     notes = []
     reference_cache: dict = {}
@@ -276,7 +277,8 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
             say(f"reference {against} {wanted}")
             clock = time.perf_counter()
             if against == "mitsuba":
-                frame = mitsuba.render(base, mode=wanted["mode"], spp=wanted.get("spp"), seed=0)
+                frame = mitsuba.render(base, mode=wanted["mode"], spp=wanted.get("spp"), seed=0,
+                                       analytic_spheres=analytic or None)
             else:
                 frame = embree.render(base, samples=int(wanted["samples"]))
             references_made.append({"settings": wanted, "seconds": time.perf_counter() - clock})
@@ -325,8 +327,10 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
                             seconds_max=float(max(seconds)), metrics={**values, "reference": wanted}))
     if any(p.metrics.get("shadow_misclassified", 0) is None for p in points):
         notes.append("shadow_misclassified is left out where the renderer returns no per-term images (the A-buffer)")
-    if any("sphere.subdivisions" in k for k in vary):
-        notes.append("the reference renders the same tessellated mesh, not an analytic sphere")
+    if analytic:
+        names = ", ".join(base.meshes[k].name for k in analytic)
+        notes.append(f"the reference renders {names} as Mitsuba's analytic sphere: deliberately not the identical "
+                     "mesh, so the error is the tessellation's")
     try:
         import numba
 
@@ -338,6 +342,29 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
     return SweepResult(scene=base.name, scene_path=path, vary=vary, fixed=fixed, against=against, metric=metric,
                        points=points, references=references_made, machine=machine, repeats=repeats, jobs=jobs,
                        subject=subject, notes=notes)
+
+
+def _analytic_spheres(path: str, base, vary: dict, fixed_scene: dict) -> dict:
+    """{mesh index: (centre, radius)} for every sphere whose subdivisions the sweep varies."""
+    import tomllib
+
+    from scenes.loader import set_dotted
+
+    suffix = ".sphere.subdivisions"
+    wanted = [k[len("meshes."):-len(suffix)] for k in vary if k.startswith("meshes.") and k.endswith(suffix)]
+    if not wanted:
+        return {}
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    for key, value in fixed_scene.items():
+        set_dotted(data, key, value, path)
+    out = {}
+    for name in wanted:
+        index = int(name) if name.isdigit() else next(k for k, m in enumerate(base.meshes) if m.name == name)
+        spec = data["meshes"][index]
+        if spec.get("transform"):
+            raise SweepError(f"meshes.{name}: an analytic reference needs a sphere without a transform")
+        out[index] = (spec["sphere"].get("center", [0.0, 0.0, 0.0]), spec["sphere"].get("radius", 1.0))
+    return out
 
 
 def _cpu_name() -> str:

@@ -97,18 +97,24 @@ def set_dotted(data: dict, key: str, value: Any, file: str | None = None) -> Non
     """Set a dotted setting name in parsed scene data: `render.samples`,
     `shadows.resolution`, `camera.near`, and inside an array of tables by the element's
     name or index: `meshes.ball.sphere.subdivisions`, `materials.red.kd`, `lights.0.intensity`.
-    Missing tables on the way are created; an unknown array element is a SceneError."""
+    A name may itself hold dots (`meshes.sphere-kd-0.50.sphere.subdivisions`): the
+    longest run of segments that names an element wins. Missing tables on the way are
+    created; an unknown array element is a SceneError."""
     parts = key.split(".")
     if not all(parts):
         raise SceneError(file, key, "empty segment in a dotted setting name")
     node: Any = data
-    for k, part in enumerate(parts[:-1]):
+    k = 0
+    while k < len(parts) - 1:
+        part = parts[k]
         if isinstance(node, list):
-            node = _element(node, part, ".".join(parts[:k]), file)
+            node, used = _element(node, parts[k:-1], ".".join(parts[:k]), file)
+            k += used
             continue
         if not isinstance(node, dict):
             raise SceneError(file, ".".join(parts[: k + 1]), "is not a table")
         node = node.setdefault(part, {})
+        k += 1
     if isinstance(node, list):
         raise SceneError(file, key, "names an array element, not a setting")
     if not isinstance(node, dict):
@@ -116,14 +122,17 @@ def set_dotted(data: dict, key: str, value: Any, file: str | None = None) -> Non
     node[parts[-1]] = value
 
 
-def _element(items: list, part: str, where: str, file: str | None):
-    if part.isdigit() and int(part) < len(items):
-        return items[int(part)]
-    for item in items:
-        if isinstance(item, dict) and item.get("name") == part:
-            return item
+def _element(items: list, parts: list[str], where: str, file: str | None):
+    """The array element the leading segments name, and how many segments that took."""
+    for count in range(len(parts), 0, -1):
+        name = ".".join(parts[:count])
+        for item in items:
+            if isinstance(item, dict) and item.get("name") == name:
+                return item, count
+    if parts[0].isdigit() and int(parts[0]) < len(items):
+        return items[int(parts[0])], 1
     names = ", ".join(str(i.get("name")) for i in items if isinstance(i, dict))
-    raise SceneError(file, f"{where}.{part}", f"no element of that name or index (names: {names})")
+    raise SceneError(file, f"{where}.{parts[0]}", f"no element of that name or index (names: {names})")
 
 
 # -- pydantic errors -> (path, message) ---------------------------------------------

@@ -23,7 +23,8 @@ MODES = ("center", "area")
 
 
 def render(scene, mode: str = "center", spp: int | None = None, effects=None, seed: int = 0,
-           integrator: str = "auto", variant: str | None = None, terms: bool = False):
+           integrator: str = "auto", variant: str | None = None, terms: bool = False,
+           analytic_spheres: dict | None = None):
     """Mitsuba's answer for `scene`, simulating exactly `effects` (default: all the scene calls for).
 
     `mode="center"`: one deterministic ray through each pixel centre. `mode="area"`: the
@@ -32,7 +33,8 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
     `integrator` ("auto", "direct", "estimator") picks, in area mode, Mitsuba's built-in
     `direct` integrator or the classic estimator; "auto" takes `direct` wherever it is exact.
     `terms=True` (pixel-centre mode) also fills `Frame.terms`: ambient, and the diffuse
-    and specular term of each light, as the renderer names them.
+    and specular term of each light, as the renderer names them. `analytic_spheres`
+    ({mesh index: (centre, radius)}) renders those meshes as Mitsuba's analytic sphere.
     """
     from .modes import render as render_mode
 
@@ -43,4 +45,4 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
     wanted = set(scene.effects().enabled) if effects is None else set(effects)
     wanted.discard("antialiasing")  # the area mode averages the pixel whatever the scene asks
     return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant,
-                       terms=terms)
+                       terms=terms, analytic_spheres=analytic_spheres)

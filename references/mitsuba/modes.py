@@ -111,13 +111,13 @@ def _area_estimator(scene, estimator, backend, k, repeats, seed):
     return np.stack(means), np.mean(alphas, axis=0)
 
 
-def _area_builtin(scene, mi, dr, effects, k, repeats, seed):
+def _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres=None):
     camera = scene.camera
     means, alphas = [], []
     background = np.asarray(scene.render.background, dtype=np.float64)
     # translated once: mi.render's seed re-seeds the sampler for every repeat
     sampler = {"type": "stratified", "sample_count": k * k, "jitter": True}
-    tr = translate(scene, mi, dr, effects, sampler=sampler)
+    tr = translate(scene, mi, dr, effects, sampler=sampler, analytic_spheres=analytic_spheres)
     integrator = mi.load_dict({"type": "direct", "emitter_samples": 1, "bsdf_samples": 0})
     for r in range(repeats):
         image = np.asarray(mi.render(tr.mi_scene, integrator=integrator, spp=k * k, seed=seed + r), dtype=np.float64)
@@ -139,7 +139,7 @@ def split_spp(spp: int) -> tuple[int, int]:
 
 
 def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integrator: str = "auto",
-           variant: str | None = None, terms: bool = False) -> Frame:
+           variant: str | None = None, terms: bool = False, analytic_spheres: dict | None = None) -> Frame:
     if terms and mode != "center":
         raise ValueError("per-term images are traced at pixel centres: terms=True needs mode='center'")
     choice = select_variant()
@@ -150,7 +150,7 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     timings = {}
     clock = time.perf_counter_ns()
     mi, dr = _mitsuba(choice)
-    tr = translate(scene, mi, dr, effects)
+    tr = translate(scene, mi, dr, effects, analytic_spheres=analytic_spheres)
     timings["translation"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
     backend = _backend(choice, mi, dr, tr)
@@ -172,7 +172,7 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
         use_builtin = integrator == "direct" or (integrator == "auto" and applies)
         clock = time.perf_counter_ns()
         if use_builtin:
-            means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed)
+            means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres)
             method = "mi.render: direct integrator, stratified sampler"
         else:
             means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed)
@@ -197,7 +197,8 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
         terms=term_images, timings=timings, counters=counters,
         effects={"simulated": sorted(effects), "skipped": {}, "mode": mode},
         source={
-            "renderer": "mitsuba", "method": method, "variant": choice.variant,
+            "renderer": "mitsuba", "method": method,
+            "analytic_spheres": sorted((analytic_spheres or {}).keys()), "variant": choice.variant,
             "variant_reason": choice.reason, "libllvm": choice.library, "checked": tr.checked(),
             "plugins": {"materials": tr.material_plugins, "lights": tr.light_plugins},
             "settings": settings,

@@ -154,8 +154,13 @@ def sensor_description(mi, camera, origin, sampler=None) -> dict:
     return sensor
 
 
-def translate(scene, mi, dr, effects=None, sampler=None) -> Translation:
-    """`scene` as a Mitsuba scene in the active variant, exact for `effects` (default: all it calls for)."""
+def translate(scene, mi, dr, effects=None, sampler=None, analytic_spheres: dict | None = None) -> Translation:
+    """`scene` as a Mitsuba scene in the active variant, exact for `effects` (default: all it calls for).
+
+    `analytic_spheres` ({mesh index: (centre, radius)}) replaces those meshes by
+    Mitsuba's analytic `sphere` shape: the one deliberate departure from the identical
+    scene, for measuring what tessellation costs in accuracy (a sweep says so).
+    """
     plugins.register(mi)
     effects = set(scene.effects().enabled) if effects is None else set(effects)
     camera = scene.camera
@@ -167,9 +172,16 @@ def translate(scene, mi, dr, effects=None, sampler=None) -> Translation:
         empty = not len(mesh.triangles)
         triangles = np.zeros((1, 3), dtype=np.int64) if empty else mesh.triangles
         vertices = np.zeros((3, 3)) if empty else mesh.vertices - origin
-        m = _mesh(mi, dr, f"mesh{index}", vertices, triangles, None if empty else mesh.normals)
-        bsdf = material_description(mi, material, mesh.normals is not None, effects, scene.render.specular)
-        m.set_bsdf(mi.load_dict(bsdf))
+        analytic = (analytic_spheres or {}).get(index)
+        bsdf = material_description(mi, material, mesh.normals is not None or analytic is not None, effects,
+                                    scene.render.specular)
+        if analytic is not None:
+            centre, radius = analytic
+            m = mi.load_dict({"type": "sphere", "center": _vector(np.asarray(centre, dtype=np.float64) - origin),
+                              "radius": float(radius), "bsdf": mi.load_dict(bsdf)})
+        else:
+            m = _mesh(mi, dr, f"mesh{index}", vertices, triangles, None if empty else mesh.normals)
+            m.set_bsdf(mi.load_dict(bsdf))
         meshes.append(m)
         material_plugins.append(bsdf["material"]["type"] if bsdf["type"] == "twosided" else bsdf["type"])
         if not empty:

@@ -121,3 +121,24 @@ def test_the_accuracy_cost_study_writes_one_report_with_a_sentence_per_knob(tmp_
     assert masks == sorted(masks, reverse=True)
     shadows = [p.metrics["shadow_misclassified"] for p in by_knob["shadow-map resolution"].points]
     assert shadows == sorted(shadows, reverse=True)
+
+
+@needs_llvm
+def test_sphere_tessellation_is_measured_against_mitsubas_analytic_sphere():
+    spheres = scenes.library_dir() / "spheres-kd.toml"
+    result = sweep(spheres, {"meshes.sphere-kd-0.50.sphere.subdivisions": [1, 2, 3, 4]}, "mitsuba",
+                   fixed={"render.method": "zbuffer"}, repeats=1)
+    errors = _errors(result, "radiance_rmse")
+    assert errors == sorted(errors, reverse=True) and errors[0] > 10 * errors[-1], errors
+    assert any("analytic sphere" in note and "sphere-kd-0.50" in note for note in result.notes)
+
+
+def test_dotted_names_reach_array_elements_whose_names_hold_dots():
+    from scenes.loader import set_dotted
+
+    data = {"meshes": [{"name": "a.b", "sphere": {"subdivisions": 1}}, {"name": "a", "sphere": {}}]}
+    set_dotted(data, "meshes.a.b.sphere.subdivisions", 4)
+    set_dotted(data, "meshes.1.sphere.radius", 2.0)
+    assert data["meshes"][0]["sphere"]["subdivisions"] == 4 and data["meshes"][1]["sphere"]["radius"] == 2.0
+    with pytest.raises(scenes.SceneError, match="meshes.nothing: no element"):
+        set_dotted(data, "meshes.nothing.sphere.radius", 1.0)
