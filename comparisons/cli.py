@@ -351,7 +351,7 @@ def inspect(
         _bad_input(f"--pixel: {x},{y} is outside the {loaded.camera.width} x {loaded.camera.height} image")
     rows = []
     for method in _csv(methods, renderer.METHODS, "--methods"):
-        frame = renderer.render(loaded, method, terms=method != "abuffer")
+        frame = renderer.render(loaded, method, terms=True)
         rows.append((method, frame))
     for reference in _csv(against, DEFAULT_REFERENCES, "--against"):
         if reference == "embree":

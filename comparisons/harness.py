@@ -315,9 +315,6 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
         failed = any(m.name.startswith(("radiance_", "shadow_")) for m in pairing.failures())
         if trace_terms == "never" or (trace_terms == "on-failure" and not failed):
             return
-        if method == "abuffer":
-            pairing.terms = {"worst": None, "note": "term tracing: the A-buffer returns no per-term images yet"}
-            return
         say(f"tracing the terms of {pairing.method}")
         ours, our_run = _timed(f"{pairing.method} terms",
                                lambda: renderer.render(our_scene, method, terms=True, **render_settings), 1)

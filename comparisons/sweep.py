@@ -163,8 +163,7 @@ def _render_point(job: dict) -> dict:
     frames = [render() for _ in range(job["repeats"])]
     seconds = [f.timings["total"] for f in frames]
     out = {"frame": frames[-1], "seconds": seconds, "terms": None}
-    # the A-buffer returns no per-term images, so its shadows are not classified
-    if job["shadow_terms"] and scene.render.method != "abuffer":
+    if job["shadow_terms"]:
         unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches,
                                                                                       shadows=False))
         out["terms"] = (renderer.render(scene, terms=True).terms, renderer.render(unshadowed, terms=True).terms)
@@ -325,8 +324,6 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
         seconds = out["seconds"]
         points.append(Point(settings=settings, seconds=float(np.median(seconds)), seconds_min=float(min(seconds)),
                             seconds_max=float(max(seconds)), metrics={**values, "reference": wanted}))
-    if any(p.metrics.get("shadow_misclassified", 0) is None for p in points):
-        notes.append("shadow_misclassified is left out where the renderer returns no per-term images (the A-buffer)")
     if analytic:
         names = ", ".join(base.meshes[k].name for k in analytic)
         notes.append(f"the reference renders {names} as Mitsuba's analytic sphere: deliberately not the identical "

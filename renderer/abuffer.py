@@ -317,8 +317,12 @@ def _shading_point(vertices, r, i, j, offsets, mask):
 @njit(cache=True, error_model="numpy")
 def resolve(head, length, surface, coverage, link, oriented_vertices, plane, offsets, centre, rate, surfaces,
             surface_id, background, perspective_projection, near, far, depth_mode,
-            radiance, depth_out, normal_out, ids, alpha):
-    """Shade and composite every pixel; returns (single-surface pixels, longest list)."""
+            radiance, depth_out, normal_out, ids, alpha, terms_out):
+    """Shade and composite every pixel; returns (single-surface pixels, longest list).
+
+    terms_out is (T, H, W, 3) when per-term images were asked for (composited with the
+    same coverage and transparency weights as the radiance; the background is in no
+    term), else (0, H, W, 3)."""
     (planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
      vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
      triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing,
@@ -326,7 +330,10 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     height, width = head.shape
     n_samples = offsets.shape[0]
     source = raster_source
-    no_terms = np.zeros((0, 3))
+    n_terms = terms_out.shape[0]
+    with_terms = n_terms > 0
+    scratch = np.zeros((n_terms, 3))  # one shading's terms (empty when not asked for)
+    pixel_terms = np.zeros((n_terms, 3))
     longest = 0
     single = 0
     max_list = 0
@@ -341,6 +348,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     frag_opacity = np.empty((max_list, 3))
     frag_depth = np.empty(max_list)
     order = np.empty(max_list, dtype=np.int64)
+    frag_terms = np.zeros((max_list if with_terms else 0, n_terms, 3))
     for j in range(height):
         for i in range(width):
             n = length[j, i]
@@ -363,8 +371,10 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
             if rate == RATE_FRAGMENT:
                 for k in range(n):
                     sx, sy = _shading_point(oriented_vertices, frag[k], i, j, offsets, frag_coverage[k])
-                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[k], sx, sy, no_terms)
+                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[k], sx, sy, scratch)
                     frag_rgb[k, 0], frag_rgb[k, 1], frag_rgb[k, 2] = red, green, blue
+                    if with_terms:
+                        frag_terms[k, :, :] = scratch
             if n == 1 and rate == RATE_FRAGMENT:
                 # depth field >= 0: one surface, its RGB and its percent of coverage
                 single += 1
@@ -376,12 +386,18 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                 for c in range(3):
                     weight += (1.0 - frag_opacity[0, c]) / 3.0
                 alpha[j, i] = cover * (1.0 - weight)
+                if with_terms:
+                    for q in range(n_terms):
+                        for c in range(3):
+                            terms_out[q, j, i, c] = cover * frag_opacity[0, c] * frag_terms[0, q, c]
             else:
                 # depth field < 0: composite the fragment list per subsample, front to back
                 total_r = 0.0
                 total_g = 0.0
                 total_b = 0.0
                 background_weight = 0.0
+                if with_terms:
+                    pixel_terms[:, :] = 0.0
                 for k in range(n_samples):
                     bit = np.uint64(1) << np.uint64(k)
                     px = i + offsets[k, 0]
@@ -404,8 +420,15 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                         m = order[p]
                         if rate == RATE_FRAGMENT:
                             cr, cg, cb = frag_rgb[m, 0], frag_rgb[m, 1], frag_rgb[m, 2]
+                            if with_terms:
+                                scratch[:, :] = frag_terms[m, :, :]
                         else:
-                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[m], px, py, no_terms)
+                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[m], px, py, scratch)
+                        if with_terms:
+                            for q in range(n_terms):
+                                pixel_terms[q, 0] += tr * frag_opacity[m, 0] * scratch[q, 0]
+                                pixel_terms[q, 1] += tg * frag_opacity[m, 1] * scratch[q, 1]
+                                pixel_terms[q, 2] += tb * frag_opacity[m, 2] * scratch[q, 2]
                         ar += tr * frag_opacity[m, 0] * cr
                         ag += tg * frag_opacity[m, 1] * cg
                         ab += tb * frag_opacity[m, 2] * cb
@@ -422,6 +445,10 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                 radiance[j, i, 1] = total_g / n_samples
                 radiance[j, i, 2] = total_b / n_samples
                 alpha[j, i] = 1.0 - background_weight / n_samples
+                if with_terms:
+                    for q in range(n_terms):
+                        for c in range(3):
+                            terms_out[q, j, i, c] = pixel_terms[q, c] / n_samples
             # ids, depth and normal: the nearest fragment at the subsample nearest the centre
             bit = np.uint64(1) << np.uint64(centre)
             px = i + offsets[centre, 0]
@@ -454,10 +481,8 @@ def fragment_memory_limit(settings) -> int:
 
 
 def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
-    from .pipeline import _Clock, assemble, prepare, surface_data
+    from .pipeline import _Clock, assemble, prepare, surface_data, term_count
 
-    if with_terms:
-        raise NotImplementedError("per-term images (terms=True) are not available for the A-buffer yet")
     clock = _Clock()
     prep = prepare(scene, settings, clock)
     view = prep.view
@@ -505,23 +530,24 @@ def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
     visible = np.zeros(len(prep.soup.triangles), dtype=bool)
     visible[prep.source[surface]] = True
     prep.materials = materials
-    surfaces = surface_data(scene, settings, prep, visible, False, clock)
+    surfaces = surface_data(scene, settings, prep, visible, with_terms, clock)
     height, width = view.height, view.width
     radiance = np.empty((height, width, 3), dtype=np.float32)
     depth = np.empty((height, width))
     normal_image = np.zeros((height, width, 3), dtype=np.float32)
     ids = np.empty((height, width), dtype=np.int64)
     alpha = np.empty((height, width), dtype=np.float32)
+    terms_image = np.zeros((term_count(scene) if with_terms else 0, height, width, 3))
     rate = RATE_SAMPLE if settings.shading_rate == "sample" else RATE_FRAGMENT
     single, longest = resolve(
         head, length, surface, coverage, link, vertices, plane, offsets, centre_subsample(samples), rate,
         surfaces, prep.soup.ids, np.asarray(settings.background, dtype=np.float64),
-        view.perspective, view.near, view.far, mode, radiance, depth, normal_image, ids, alpha,
+        view.perspective, view.near, view.far, mode, radiance, depth, normal_image, ids, alpha, terms_image,
     )
     clock.lap("shading")
     frame = assemble(
         scene, settings, prep, clock, ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
-        terms=None,
+        terms=terms_image.astype(np.float32) if with_terms else None,
         counters={
             **prep.counters, "degenerate": int(degenerate), "samples": samples,
             "fragments_stored": int(stored), "fragments_discarded": int(discarded),
