@@ -334,6 +334,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     with_terms = n_terms > 0
     scratch = np.zeros((n_terms, 3))  # one shading's terms (empty when not asked for)
     pixel_terms = np.zeros((n_terms, 3))
+    shadow_s = np.ones((lights.shape[0], 3))  # scratch: the lights' shadow factors at one point
     longest = 0
     single = 0
     max_list = 0
@@ -371,7 +372,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
             if rate == RATE_FRAGMENT:
                 for k in range(n):
                     sx, sy = _shading_point(oriented_vertices, frag[k], i, j, offsets, frag_coverage[k])
-                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[k], sx, sy, scratch)
+                    red, green, blue, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[k], sx, sy, scratch, shadow_s)
                     frag_rgb[k, 0], frag_rgb[k, 1], frag_rgb[k, 2] = red, green, blue
                     if with_terms:
                         frag_terms[k, :, :] = scratch
@@ -423,7 +424,7 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
                             if with_terms:
                                 scratch[:, :] = frag_terms[m, :, :]
                         else:
-                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[m], px, py, scratch)
+                            cr, cg, cb, nx, ny, nz, d, t = shade_sample(planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode, vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back, triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags, frag[m], px, py, scratch, shadow_s)
                         if with_terms:
                             for q in range(n_terms):
                                 pixel_terms[q, 0] += tr * frag_opacity[m, 0] * scratch[q, 0]

@@ -51,6 +51,44 @@ def pack_materials(materials) -> np.ndarray:
     return table
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def light_vector(lights, i, px, py, pz, do_attenuation, do_spot):
+    """Unit L toward light i from the point, and f(d) sp_i; scale 0 where the light
+    contributes nothing (outside a spot's cone, or the light exactly on the point)."""
+    if lights[i, KIND] == DIRECTIONAL:
+        return -lights[i, DIRECTION], -lights[i, DIRECTION + 1], -lights[i, DIRECTION + 2], 1.0
+    dx = lights[i, POSITION] - px
+    dy = lights[i, POSITION + 1] - py
+    dz = lights[i, POSITION + 2] - pz
+    distance = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if distance == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    scale = 1.0
+    if do_attenuation:
+        scale = attenuation_factor(lights[i, ATTENUATION], lights[i, ATTENUATION + 1], lights[i, ATTENUATION + 2],
+                                   distance)
+    if do_spot and lights[i, KIND] == SPOT:
+        scale *= warn_factor(lights, i, -dx, -dy, -dz)
+    return dx / distance, dy / distance, dz / distance, scale
+
+
+@njit(cache=True, error_model="numpy")
+def shadow_factors(shadowing, lights, px, py, pz, nx, ny, nz, do_attenuation, do_spot, out):
+    """S_i of every light at one point into out (L, 3), looked up only where the light
+    could contribute (the tests `illuminate` makes before it reads them).
+
+    Kept apart from `illuminate` and called by the kernels only when shadows are on:
+    the shadow maps' tuple of arrays, passed through the inlined per-pixel model, cost
+    Numba reference counting at every pixel even with shadows off (measured: 90 of the
+    117 ms of a 1024x1024 frame with no light)."""
+    for i in range(lights.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = 1.0, 1.0, 1.0
+        lx, ly, lz, scale = light_vector(lights, i, px, py, pz, do_attenuation, do_spot)
+        if scale == 0.0 or nx * lx + ny * ly + nz * lz <= 0.0:
+            continue
+        out[i, 0], out[i, 1], out[i, 2] = shadow_factor(shadowing, i, px, py, pz, nx, ny, nz, lx, ly, lz)
+
+
 # inline: a call that passes arrays costs Numba reference counting per argument, more
 # than the whole model costs for a pixel with no light
 @njit(cache=True, error_model="numpy", inline="always")
@@ -61,7 +99,7 @@ def illuminate(
     m, materials,  # material index into the material table
     ambient,  # (3,) I_a, already zero when the ambient effect is off
     lights,  # (L, LIGHT_COLUMNS) light table
-    shadowing,  # the shadow maps (ShadowMaps.as_tuple())
+    shadow_s,  # (L, 3) S_i of each light at this point, from shadow_factors (read only with do_shadows)
     do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
     terms,  # (1 + 2L, 3) filled with ambient, then diffuse and specular of each light; or (0, 3)
 ):
@@ -76,36 +114,15 @@ def illuminate(
     shininess = materials[m, SHININESS]
     f0 = materials[m, FRESNEL]
     for i in range(lights.shape[0]):
-        if lights[i, KIND] == DIRECTIONAL:
-            lx = -lights[i, DIRECTION]
-            ly = -lights[i, DIRECTION + 1]
-            lz = -lights[i, DIRECTION + 2]
-            scale = 1.0
-        else:
-            dx = lights[i, POSITION] - px
-            dy = lights[i, POSITION + 1] - py
-            dz = lights[i, POSITION + 2] - pz
-            distance = np.sqrt(dx * dx + dy * dy + dz * dz)
-            if distance == 0.0:
-                continue  # L undefined: the light contributes nothing here
-            lx = dx / distance
-            ly = dy / distance
-            lz = dz / distance
-            scale = 1.0
-            if do_attenuation:
-                scale = attenuation_factor(
-                    lights[i, ATTENUATION], lights[i, ATTENUATION + 1], lights[i, ATTENUATION + 2], distance
-                )
-            if do_spot and lights[i, KIND] == SPOT:
-                scale *= warn_factor(lights, i, -dx, -dy, -dz)
+        lx, ly, lz, scale = light_vector(lights, i, px, py, pz, do_attenuation, do_spot)
         if scale == 0.0:
-            continue
+            continue  # outside a spot's cone, or L undefined (the light on the point)
         n_dot_l = nx * lx + ny * ly + nz * lz
         if n_dot_l <= 0.0:
             continue  # no diffuse, and spec_i = 0 where N.L <= 0
         sr, sg, sb = 1.0, 1.0, 1.0
         if do_shadows:
-            sr, sg, sb = shadow_factor(shadowing, i, px, py, pz, nx, ny, nz, lx, ly, lz)
+            sr, sg, sb = shadow_s[i, 0], shadow_s[i, 1], shadow_s[i, 2]
             if sr == 0.0 and sg == 0.0 and sb == 0.0:
                 continue
         ir = scale * sr * lights[i, INTENSITY]

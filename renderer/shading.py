@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .illumination import TWO_SIDED, illuminate
+from .illumination import TWO_SIDED, illuminate, shadow_factors
 
 FLAT, FACETED, GOURAUD, PHONG = 0, 1, 2, 3
 SHADING_MODES = {"flat": FLAT, "faceted": FACETED, "gouraud": GOURAUD, "phong": PHONG}
@@ -103,6 +103,7 @@ def vertex_channels(
     n_lights = lights.shape[0]
     with_terms = channels.shape[2] > 1
     terms = np.zeros(((1 + 2 * n_lights) if with_terms else 0, 3))
+    shadow_s = np.ones((n_lights, 3))
     for t in range(triangles.shape[0]):
         if not visible[t]:
             continue
@@ -119,9 +120,12 @@ def vertex_channels(
             else:
                 nx, ny, nz = face_normal[t, 0], face_normal[t, 1], face_normal[t, 2]
             vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
+            if do_shadows:
+                shadow_factors(shadowing, lights, px, py, pz, sign * nx, sign * ny, sign * nz, do_attenuation, do_spot,
+                               shadow_s)
             red, green, blue = illuminate(
                 px, py, pz, sign * nx, sign * ny, sign * nz, vx, vy, vz,
-                m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
+                m, materials, ambient, lights, shadow_s, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
             )
             channels[t, k, 0, 0], channels[t, k, 0, 1], channels[t, k, 0, 2] = red, green, blue
             if with_terms:
@@ -139,6 +143,7 @@ def polygon_channels(
     n_lights = lights.shape[0]
     with_terms = channels.shape[1] > 1
     terms = np.zeros(((1 + 2 * n_lights) if with_terms else 0, 3))
+    shadow_s = np.ones((n_lights, 3))
     for p in range(centroid.shape[0]):
         if not visible[p]:
             continue
@@ -149,9 +154,12 @@ def polygon_channels(
         sign = -1.0 if back[p] else 1.0
         px, py, pz = centroid[p, 0], centroid[p, 1], centroid[p, 2]
         vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
+        if do_shadows:
+            shadow_factors(shadowing, lights, px, py, pz, sign * normal[p, 0], sign * normal[p, 1], sign * normal[p, 2],
+                           do_attenuation, do_spot, shadow_s)
         red, green, blue = illuminate(
             px, py, pz, sign * normal[p, 0], sign * normal[p, 1], sign * normal[p, 2], vx, vy, vz,
-            m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
+            m, materials, ambient, lights, shadow_s, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
         )
         channels[p, 0, 0], channels[p, 0, 1], channels[p, 0, 2] = red, green, blue
         if with_terms:
@@ -198,7 +206,7 @@ def shade_sample(
     planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
     vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
     triangle_polygon, vertex_ch, polygon_ch, materials, ambient, lights, shadowing, flags,
-    r, sx, sy, terms,
+    r, sx, sy, terms, shadow_s,
 ):
     """The shading of raster triangle r at screen point (sx, sy).
 
@@ -207,7 +215,8 @@ def shade_sample(
     taking arrays out of a tuple per pixel costs Numba reference counting per array.
     Returns (red, green, blue,
     nx, ny, nz, eye depth, source triangle): the normal as used (after the two-sided
-    flip). Fills `terms` (C - 1, 3) with the per-term values when it is not empty.
+    flip). Fills `terms` (C - 1, 3) with the per-term values when it is not empty;
+    `shadow_s` (L, 3) is scratch for the lights' shadow factors.
     Every visible-surface method shades through this one function, so where two methods
     pick the same surface at the same point their radiance is identical to the bit.
     """
@@ -235,17 +244,13 @@ def shade_sample(
                     terms[k, c] = b0 * vertex_ch[t, 0, 1 + k, c] + b1 * vertex_ch[t, 1, 1 + k, c] + b2 * vertex_ch[t, 2, 1 + k, c]
     else:
         vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
+        if do_shadows:
+            shadow_factors(shadowing, lights, px, py, pz, nx, ny, nz, do_attenuation, do_spot, shadow_s)
         red, green, blue = illuminate(
             px, py, pz, nx, ny, nz, vx, vy, vz,
-            m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
+            m, materials, ambient, lights, shadow_s, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows,
             terms,
         )
-    return red, green, blue, nx, ny, nz, depth, t
-    vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
-    red, green, blue = illuminate(
-        px, py, pz, nx, ny, nz, vx, vy, vz,
-        m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
-    )
     return red, green, blue, nx, ny, nz, depth, t
 
 
@@ -265,6 +270,7 @@ def shade_pixels(
     height, width = winner.shape
     with_terms = terms_image.shape[0] > 0
     terms = np.zeros((terms_image.shape[0], 3))
+    shadow_s = np.ones((lights.shape[0], 3))
     shaded = 0
     do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows = flags
     # This loop repeats shade_sample's arithmetic, in the same order (the A-buffer's
@@ -333,9 +339,11 @@ def shade_pixels(
                             )
             else:
                 vx, vy, vz = _toward_viewer(px, py, pz, perspective, ortho_v[0], ortho_v[1], ortho_v[2])
+                if do_shadows:
+                    shadow_factors(shadowing, lights, px, py, pz, nx, ny, nz, do_attenuation, do_spot, shadow_s)
                 red, green, blue = illuminate(
                     px, py, pz, nx, ny, nz, vx, vy, vz,
-                    m, materials, ambient, lights, shadowing, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
+                    m, materials, ambient, lights, shadow_s, do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows, terms,
                 )
                 radiance[j, i, 0], radiance[j, i, 1], radiance[j, i, 2] = red, green, blue
                 if with_terms:
