@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import renderer  # noqa: E402
 from bench_scanline import triangle_soup_scene  # noqa: E402
 from bench_zbuffer import workload as terrain  # noqa: E402
-from scenes.model import Material, Mesh  # noqa: E402
+from scenes.model import Mesh  # noqa: E402
 
 
 def partly_transparent_terrain(size: int, fraction: float = 0.3, seed: int = 3):

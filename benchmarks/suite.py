@@ -105,10 +105,8 @@ class _Mitsuba:
             dr.set_thread_count(previous)
 
     def ids(self) -> np.ndarray:
-        si = self.tr.mi_scene.ray_intersect(self.ray)
-        self.dr.eval(si)
-        hits = self.backend.intersect(self.backend._rays(self.ray, self.scene.camera.width * self.scene.camera.height),
-                                      np.ones(self.scene.camera.width * self.scene.camera.height, dtype=bool))
+        pixels = self.scene.camera.width * self.scene.camera.height
+        hits = self.backend.intersect(self.backend._rays(self.ray, pixels), np.ones(pixels, dtype=bool))
         ids = np.where(hits.mesh >= 0, (hits.mesh << 32) | hits.prim, -1)
         return ids.reshape(self.scene.camera.height, self.scene.camera.width)
 
@@ -184,9 +182,7 @@ def bench_shadows(scene, repeats: int) -> dict:
 
     frame = renderer.render(scene, "zbuffer")
     hit = frame.ids >= 0
-    origins, directions = embree.camera_rays(scene.camera)
-    points = origins[..., 0, :] + (np.where(hit, frame.depth, scene.camera.near) - scene.camera.near)[..., None] \
-        * directions[..., 0, :] + scene.camera.eye
+    points = embree.surface_points(scene.camera, frame.depth)
     normals = frame.normal.astype(np.float64)
     shadowing = [l for l in scene.lights if l.casts_shadows]
 

@@ -15,7 +15,6 @@ A directory, `--cache DIR` (default: none, nothing cached).
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata as metadata
 import io
 import json
 import os
@@ -27,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from scenes.frame import Frame
+
+from .machine import library_versions, plain
 
 ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
 _CODE_HASH: list[str] = []
@@ -44,25 +45,19 @@ def _code_hash() -> str:
     return _CODE_HASH[0]
 
 
-def _version(package: str) -> str | None:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:
-        return None
-
-
 def environment(reference: str) -> dict:
     """What a reference's float32 results depend on, besides the scene."""
-    env = {"crossrender": _version("crossrender"), "code": _code_hash(), "arch": platform.machine(),
-           "numpy": _version("numpy")}
+    versions = library_versions()
+    env = {"crossrender": versions["crossrender"], "code": _code_hash(), "arch": platform.machine(),
+           "numpy": versions["numpy"]}
     if reference == "mitsuba":
         from references.mitsuba import select_variant
 
         choice = select_variant()
-        env.update(mitsuba=_version("mitsuba"), drjit=_version("drjit"), variant=choice.variant,
+        env.update(mitsuba=versions["mitsuba"], drjit=versions["drjit"], variant=choice.variant,
                    libllvm=os.path.basename(choice.library) if choice.library else None)
     else:
-        env.update(embreex=_version("embreex"))
+        env.update(embreex=versions["embreex"])
     return env
 
 
@@ -116,8 +111,8 @@ class ReferenceCache:
                 source[name] = value
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **arrays)
-        meta = json.dumps({"timings": frame.timings, "counters": _plain(frame.counters), "effects": frame.effects,
-                           "source": _plain(source)}, default=str)
+        meta = json.dumps({"timings": frame.timings, "counters": plain(frame.counters), "effects": frame.effects,
+                           "source": plain(source)}, default=str)
         for path, data in ((arrays_path, buffer.getvalue()), (meta_path, meta.encode())):
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
             with os.fdopen(fd, "wb") as out:
@@ -135,12 +130,3 @@ class ReferenceCache:
             shutil.rmtree(self.root)
         return count
 
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (np.integer, np.floating)):
-        return value.item()
-    return value

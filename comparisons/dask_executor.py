@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 import tempfile
 import time
-import traceback
 from pathlib import Path
 
 RETRIES = 2
@@ -33,10 +32,7 @@ def job_inputs(path: Path, scene) -> dict[str, bytes]:
 
 def run_job(job: dict) -> dict:
     """On a worker: compare one scene from its content; the Result JSON and the image bytes."""
-    import scenes
-
-    from .harness import compare
-    from .suite import _error_result
+    from .suite import compare_scene
 
     with tempfile.TemporaryDirectory(prefix="crossrender-job-") as folder:
         root = Path(folder)
@@ -47,18 +43,7 @@ def run_job(job: dict) -> dict:
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
         out = root / "out"
-        started = time.perf_counter()
-        scene = scenes.load(root / job["scene"])
-        settings = job["settings"]
-        try:
-            result = compare(scene, settings["methods"], settings["references"], repeats=settings["repeats"],
-                             mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out,
-                             cache=job.get("cache"))
-        except Exception as err:  # noqa: BLE001 - any failure of a renderer is this scene's error
-            result = _error_result(Path(job["scene"]), scene, "crash",
-                                   traceback.format_exception_only(err)[-1].strip(), job["key"],
-                                   time.perf_counter() - started)
-        result.settings["suite_key"] = job["key"]
+        result = compare_scene(root / job["scene"], job["settings"], job["key"], out, job.get("cache"))
         result.settings["worker"] = {"pid": os.getpid(), "host": os.uname().nodename}
         images = {p.name: p.read_bytes() for p in out.glob("*") if p.is_file()} if out.exists() else {}
         return {"result": result.to_json(), "images": images}

@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import hashlib
-import importlib.metadata as metadata
 import os
 import platform
 import time
@@ -36,6 +35,7 @@ import renderer
 from references import embree, mitsuba
 
 from . import metrics, terms, visibility
+from .machine import cpu_name, library_versions, plain
 from .result import Metric, Pairing, Result, Run
 from .tolerances import judge, resolve
 
@@ -111,19 +111,8 @@ def _timed(name: str, render: Callable, repeats: int):
         warmup = frame.timings["warmup"]
     run = Run(name=name, timings=_median_timings(frames), warmup=warmup, repeats=len(frames),
               counters={k: int(v) for k, v in frame.counters.items() if isinstance(v, (int, np.integer))},
-              source=_plain(frame.source), effects=_plain(frame.effects))
+              source=plain(frame.source), effects=plain(frame.effects))
     return frame, run
-
-
-def _plain(value):
-    """JSON-able copy of a Frame's source (no arrays: Embree's subsample ids live there)."""
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items() if not isinstance(v, np.ndarray)}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, (np.integer, np.floating)):
-        return value.item()
-    return value
 
 
 def reference_scene(scene, shading: str):
@@ -152,12 +141,7 @@ def reference_scene(scene, shading: str):
 
 
 def provenance() -> dict:
-    versions = {}
-    for package in ("crossrender", "numpy", "numba", "mitsuba", "drjit", "embreex", "colour-science", "flip-evaluator"):
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
+    versions = library_versions()
     choice = mitsuba.select_variant()
     try:
         import numba
@@ -165,14 +149,7 @@ def provenance() -> dict:
         numba_threads = int(numba.get_num_threads())
     except Exception:  # noqa: BLE001 - provenance must not fail a comparison
         numba_threads = None
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_name()
     return {
         "versions": versions, "python": platform.python_version(), "platform": platform.platform(),
         "mitsuba_variant": choice.variant, "libllvm": choice.library, "variant_reason": choice.reason,
@@ -338,7 +315,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 runs.append(Run(name=name, timings={k: v for k, v in frame.timings.items() if k != "warmup"},
                                 warmup=None, repeats=0, counters={k: int(v) for k, v in frame.counters.items()
                                                                    if isinstance(v, (int, np.integer))},
-                                source=_plain({**frame.source, "cached": True}), effects=_plain(frame.effects)))
+                                source=plain({**frame.source, "cached": True}), effects=plain(frame.effects)))
             else:
                 say(f"rendering {name}")
                 frame, run = _timed(name, render, repeats)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import dataclasses
 import glob
 import hashlib
-import importlib.metadata as metadata
 import json
 import multiprocessing
 import os
@@ -41,6 +40,7 @@ from typing import Callable
 import numpy as np
 
 from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
+from .machine import library_versions
 from .result import Result
 
 SUITE_SCHEMA_VERSION = 1
@@ -158,24 +158,11 @@ def scene_digest(scene) -> str:
     return h.hexdigest()
 
 
-KEYED_PACKAGES = ("crossrender", "numpy", "numba", "mitsuba", "drjit", "embreex", "colour-science", "flip-evaluator")
-
-
-def _versions() -> dict:
-    versions = {}
-    for package in KEYED_PACKAGES:
-        try:
-            versions[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            versions[package] = None
-    return versions
-
-
 def suite_key(scene, spec: SuiteSpec) -> str:
     """What a stored result must match to be reused by `resume`: the scene's content,
     the versions of crossrender and of the libraries that render and measure, and the
     suite's settings."""
-    text = json.dumps({"scene": scene_digest(scene), "versions": _versions(), "settings": spec.settings()},
+    text = json.dumps({"scene": scene_digest(scene), "versions": library_versions(), "settings": spec.settings()},
                       sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -191,14 +178,13 @@ def _slug(path: Path, taken: set[str]) -> str:
     return name
 
 
-def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None) -> None:
-    """In the worker process: compare one scene, write its Result atomically."""
+def compare_scene(scene_path, settings: dict, key: str, out: Path, cache: str | None = None) -> Result:
+    """One scene's comparison as a suite runs it, wherever it runs: a Python exception in
+    a renderer or reference is that scene's error, with its last line and place."""
     import scenes
-    from reports.json_result import write_result
 
     from .harness import compare
 
-    out = Path(scene_dir)
     started = time.perf_counter()
     scene = scenes.load(scene_path)
     try:
@@ -210,7 +196,15 @@ def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: st
                                time.perf_counter() - started)
         result.settings["traceback"] = traceback.format_exc()
     result.settings["suite_key"] = key
-    write_result(result, out / "result.json")
+    return result
+
+
+def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None) -> None:
+    """In the worker process: compare one scene, write its Result atomically."""
+    from reports.json_result import write_result
+
+    out = Path(scene_dir)
+    write_result(compare_scene(scene_path, settings, key, out, cache), out / "result.json")
 
 
 def _where(err: BaseException) -> str:

@@ -177,11 +177,8 @@ def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_f
     pixel is lit by a shadowing light."""
     from references import embree
 
-    origins, directions = embree.camera_rays(scene.camera)
     hit = reference_frame.ids >= 0
-    depth = np.where(hit, reference_frame.depth, scene.camera.near)
-    points = origins[..., 0, :] + (depth - scene.camera.near)[..., None] * directions[..., 0, :]
-    points = points + np.asarray(scene.camera.eye, dtype=np.float64)
+    points = embree.surface_points(scene.camera, reference_frame.depth)
     wrong = lit_total = 0
     difference = 0.0
     for k, light in enumerate(scene.lights):
@@ -230,6 +227,8 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
           progress: Callable[[str], None] | None = None, dask: str | None = None) -> SweepResult:
     from references import embree, mitsuba
 
+    from .machine import cpu_name
+
     if against not in REFERENCES:
         raise SweepError(f"--against: choose one of {', '.join(REFERENCES)}, got {against!r}")
     if not vary:
@@ -248,14 +247,14 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
     base = _load(path, fixed_scene)
     metric = metric or DEFAULT_METRIC[against]
     points_settings = [dict(zip(vary, values)) for values in itertools.product(*vary.values())]
-    for settings in points_settings:  # every point's scene must load before anything renders
-        _load(path, {**fixed_scene, **_split(settings, against)[0]})
+    # every point's scene must load before anything renders
+    point_scenes = [_load(path, {**fixed_scene, **_split(settings, against)[0]}) for settings in points_settings]
     shadowed = "shadows" in base.effects().enabled
     if against == "embree" and metric == DEFAULT_METRIC["embree"] and shadowed and \
             any("shadow" in k for k in vary):
         metric = "shadow_misclassified"
     analytic = _analytic_spheres(path, base, vary, fixed_scene) if against == "mitsuba" else {}
-    any_antialiased = any(_antialiased(_load(path, {**fixed_scene, **_split(s, against)[0]})) for s in points_settings)
+    any_antialiased = any(_antialiased(scene) for scene in point_scenes)
     notes = []
     reference_cache: dict = {}
     references_made: list[dict] = []
@@ -317,8 +316,7 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
             say(f"point {k + 1}/{len(jobs_list)}: {points_settings[k]}")
             rendered.append(_render_point(job))
     points = []
-    for settings, job, out in zip(points_settings, jobs_list, rendered):
-        scene = _load(path, job["overrides"])
+    for settings, scene, out in zip(points_settings, point_scenes, rendered):
         reference, wanted = reference_for(settings)
         values = _metrics(base if subject == "reference" else scene, against, out["frame"], reference, out["terms"])
         seconds = out["seconds"]
@@ -335,7 +333,7 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
     except Exception:  # noqa: BLE001 - the machine record must not fail a sweep
         threads = None
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "numba_threads": threads,
-               "cpu": _cpu_name()}
+               "cpu": cpu_name()}
     return SweepResult(scene=base.name, scene_path=path, vary=vary, fixed=fixed, against=against, metric=metric,
                        points=points, references=references_made, machine=machine, repeats=repeats, jobs=jobs,
                        subject=subject, notes=notes)
@@ -362,16 +360,6 @@ def _analytic_spheres(path: str, base, vary: dict, fixed_scene: dict) -> dict:
             raise SweepError(f"meshes.{name}: an analytic reference needs a sphere without a transform")
         out[index] = (spec["sphere"].get("center", [0.0, 0.0, 0.0]), spec["sphere"].get("radius", 1.0))
     return out
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def pareto_front(points: list[Point], metric: str) -> list[int]:

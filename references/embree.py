@@ -173,6 +173,15 @@ def camera_rays(camera, samples: int = 1):
     return origins, directions
 
 
+def surface_points(camera, depth: np.ndarray) -> np.ndarray:
+    """World points (H, W, 3) at eye depth `depth` along each pixel-centre ray (the eye
+    where depth is +inf), the inverse of the depth a Frame reports."""
+    origins, directions = camera_rays(camera)
+    depth = np.where(np.isfinite(depth), depth, camera.near)
+    points = origins[..., 0, :] + (depth - camera.near)[..., None] * directions[..., 0, :]
+    return points + np.asarray(camera.eye, dtype=np.float64)
+
+
 def render(scene, effects=None, samples: int = 1, threads: int | None = None) -> Frame:
     """Visible surface, eye depth and geometric normal at every pixel centre.
 

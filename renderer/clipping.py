@@ -16,7 +16,6 @@ from the original vertices, never from clipped copies.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 

@@ -81,7 +81,7 @@ def scene_text(draw, transparent: bool = False, shadows: bool = False, width=Non
     """(TOML text, description of what was drawn) of a random scene."""
     cam = draw(camera(width, height))
     count = draw(st.integers(1, 3))
-    parts = [f'name = "random"\n',
+    parts = ['name = "random"\n',
              f"[camera]\neye = {_vec(cam['eye'])}\ntarget = {_vec(cam['target'])}\nfov_y = {cam['fov']}\n"
              f"width = {cam['width']}\nheight = {cam['height']}\nnear = 0.1\nfar = 100.0\n",
              f"[render]\nbackground = {_vec(draw(st.floats(0.0, 0.3, **finite)) for _ in range(3))}\n",

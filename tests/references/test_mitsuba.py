@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import MitsubaUnsupported, render, select_variant
+from references.mitsuba import render, select_variant
 
 pytestmark = pytest.mark.skipif(
     select_variant().variant != "llvm_ad_rgb", reason="the pixel-centre estimator needs Mitsuba's llvm variant"

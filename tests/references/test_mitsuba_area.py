@@ -3,7 +3,6 @@ estimator at the same stratified samples; variance; and orthographic cameras."""
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
