@@ -55,7 +55,7 @@ from .illumination import KT
 from .raster import covers, edge_value, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import shade_sample, surface_point
-from .zbuffer import DEPTH_MODES, depth_key
+from .zbuffer import DEPTH_MODES, depth_key, plane_q
 
 RATE_FRAGMENT, RATE_SAMPLE = 0, 1
 BYTES_PER_FRAGMENT = 24  # surface identifier, coverage mask, list link: 3 x 8 bytes
@@ -93,8 +93,7 @@ def _popcount(mask):
 
 @njit(cache=True, inline="always")
 def _key_at(plane, s, x, y, perspective, near, far, mode):
-    z = (-plane[s, 0] * x - plane[s, 1] * y - plane[s, 3]) / plane[s, 2]
-    return depth_key(z, perspective, near, far, mode)
+    return depth_key(plane_q(plane[s, 0], plane[s, 1], plane[s, 2], x, y), perspective, near, far, mode)
 
 
 @njit(cache=True, inline="always")
@@ -104,8 +103,8 @@ def _corner_key(plane, s, i, j, perspective, near, far, mode, nearest):
     z = q is affine on the screen, and every key is monotone in q, so the extreme lies at
     the corner the plane's gradient points to: one evaluation instead of four.
     """
-    dq_dx = -plane[s, 0] / plane[s, 2]
-    dq_dy = -plane[s, 1] / plane[s, 2]
+    dq_dx = plane[s, 1]
+    dq_dy = plane[s, 2]
     # nearer means larger q = 1/z_eye under perspective, smaller q = z_eye under orthographic
     toward_larger_q = nearest == perspective
     x = i + 1.0 if (dq_dx > 0.0) == toward_larger_q else i * 1.0
@@ -195,7 +194,7 @@ def _cover_bounds(vertices, plane, width, height):
     """Pixel bounds for coverage by subsamples anywhere in the pixel (not only its centre)."""
     out = np.empty((vertices.shape[0], 4), dtype=np.int64)
     for r in range(vertices.shape[0]):
-        if plane[r, 2] == 0.0:
+        if np.isnan(plane[r, 0]):
             out[r, 0], out[r, 1], out[r, 2], out[r, 3] = 0, -1, 0, -1  # degenerate: covers nothing
             continue
         x_min = min(vertices[r, 0, 0], min(vertices[r, 1, 0], vertices[r, 2, 0]))

@@ -15,7 +15,9 @@ The book's data structures, by name:
 - the **polygon table**: per surface (a raster triangle, its source triangle and
   polygon id kept) the plane A x + B y + C z + D = 0 of z = q, the affine depth of
   screen space (1/z_eye under perspective, z_eye under orthographic projection:
-  DESIGN.md), so that along a line z = (-A x - B y - D) / C exactly;
+  DESIGN.md), stored solved for z as z = z0 + (dz/dx) x + (dz/dy) y
+  (zbuffer.depth_plane, the form every method evaluates), so that along a line z is
+  affine in x;
 - the **active edge list**: the edges crossing the current scan line, sorted by
   increasing x, x updated incrementally (x += 1/m) from line to line;
 - the **flag** per surface: on from its left edge to its right edge on this line.
@@ -43,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from .raster import oriented_triangle, pixel_bounds, row_span
-from .zbuffer import DEPTH_FLOAT64, depth_key
+from .zbuffer import DEPTH_FLOAT64, depth_key, depth_plane, plane_q
 
 ENTER, LEAVE = 1, 0
 
@@ -57,14 +59,15 @@ TIE_TOLERANCE = 1e-9
 
 @njit(cache=True, error_model="numpy")
 def polygon_table(screen, q, width, height):
-    """Per raster triangle: plane (A, B, C, D) of z = q in screen space, and its pixel bounds.
+    """Per raster triangle: the plane of z = q in screen space, and its pixel bounds.
 
-    Returns (plane (R, 4), bounds (R, 4) i_lo, i_hi, j_lo, j_hi; empty where i_lo > i_hi
+    Returns (plane (R, 3): zbuffer.depth_plane's (q0, dq/dx, dq/dy), NaN where
+    degenerate; bounds (R, 4) i_lo, i_hi, j_lo, j_hi; empty where i_lo > i_hi
     or j_lo > j_hi), oriented screen vertices (R, 3, 2) with positive area (b and c
     swapped where needed, as the depth buffer does), and the count of degenerate ones.
     """
     count = screen.shape[0]
-    plane = np.zeros((count, 4))
+    plane = np.full((count, 3), np.nan)
     bounds = np.empty((count, 4), dtype=np.int64)
     vertices = np.empty((count, 3, 2))
     degenerate = 0
@@ -77,14 +80,7 @@ def polygon_table(screen, q, width, height):
         vertices[r, 0, 0], vertices[r, 0, 1] = xa, ya
         vertices[r, 1, 0], vertices[r, 1, 1] = xb, yb
         vertices[r, 2, 0], vertices[r, 2, 1] = xc, yc
-        # (A, B, C) = (P1 - P0) x (P2 - P0) with P = (x, y, q); C = -area2 != 0
-        ux, uy, uq = xb - xa, yb - ya, qb - qa
-        vx, vy, vq = xc - xa, yc - ya, qc - qa
-        a = uy * vq - uq * vy
-        b = uq * vx - ux * vq
-        c = ux * vy - uy * vx
-        plane[r, 0], plane[r, 1], plane[r, 2] = a, b, c
-        plane[r, 3] = -(a * xa + b * ya + c * qa)
+        plane[r, 0], plane[r, 1], plane[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = i_lo, i_hi, j_lo, j_hi
     return plane, bounds, vertices, degenerate
@@ -142,9 +138,8 @@ def edge_table(vertices, bounds, height):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _depth_at(plane, s, px, py, perspective, near, far, mode):
-    """The depth-buffer key of surface s at (px, py): z = (-A x - B y - D) / C, then the key."""
-    z = (-plane[s, 0] * px - plane[s, 1] * py - plane[s, 3]) / plane[s, 2]
-    return depth_key(z, perspective, near, far, mode)
+    """The depth-buffer key of surface s at (px, py), as the depth buffer computes it."""
+    return depth_key(plane_q(plane[s, 0], plane[s, 1], plane[s, 2], px, py), perspective, near, far, mode)
 
 
 @njit(cache=True, error_model="numpy")
@@ -272,13 +267,13 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
                 # the depth lines are straight: find the first pixel where another
                 # surface may come nearer than the winner, and split the span there
                 split = end
-                best_slope = -plane[best, 0] / plane[best, 2]  # dq/dx of the winner
+                best_slope = plane[best, 1]  # dq/dx of the winner
                 for m in range(n_on):
                     s = on[m]
                     if s == best:
                         continue
                     gap = keys_on[m] - best_key  # >= 0 here
-                    rate = (-plane[s, 0] / plane[s, 2] - best_slope) * key_per_q  # how fast the gap closes
+                    rate = (plane[s, 1] - best_slope) * key_per_q  # how fast the gap closes
                     if rate <= 0.0:
                         continue
                     # one pixel early at worst: the evaluation there decides

@@ -20,6 +20,17 @@ the buffer stores is a monotone function of it, chosen by `render.depth`:
 
 Ties go to the surface drawn first (a strict test), so results do not depend on
 rounding luck. The Frame still reports the exact eye depth of the winner.
+
+Every method interpolates q the same way, from one plane per raster triangle solved for
+q (`depth_plane`, evaluated as `plane_q`): the depth buffer, the scan-line method and
+the A-buffer then compute the same key at the same sample to the bit.
+
+Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands that
+stay in the core's L2 cache, every triangle listed in the bands it touches in drawing
+order (so each pixel still sees the triangles in the same order); a wide triangle's
+rows are filled span by span (raster.row_span gives exactly the per-pixel predicate's
+pixels) by a branch-free loop that the compiler vectorises, with the depth key's mode
+fixed per loop; a narrow triangle tests its bounding box pixel by pixel.
 """
 
 from __future__ import annotations
@@ -27,11 +38,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
+from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
 _FIXED24_MAX = float(2**24 - 1)
+# Rows per band: 16 rows of a 1024-pixel buffer (depth and winner) are ~200 KB, well
+# inside a core's L2; measured at 8, 16, 32, 64 rows within noise of each other.
+BAND_ROWS = 16
+# Triangles whose bounding box is narrower than this many pixels test each pixel of it
+# (a span set-up costs about as much as testing a dozen pixels).
+NARROW = 16
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -56,6 +73,140 @@ def depth_key(q, perspective, near, far, mode):
     return -np.float64(np.float32(reversed_d))
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc):
+    """The plane of affine depth q over the screen, solved for q: (q0, dq/dx, dq/dy).
+
+    The normal (A, B, C) = (Pb - Pa) x (Pc - Pa) with P = (x, y, q), so that
+    q = qa - (A (x - xa) + B (y - ya)) / C. C is twice the signed screen area, non-zero
+    for every triangle that is not degenerate.
+    """
+    ux, uy, uq = xb - xa, yb - ya, qb - qa
+    vx, vy, vq = xc - xa, yc - ya, qc - qa
+    a = uy * vq - uq * vy
+    b = uq * vx - ux * vq
+    c = ux * vy - uy * vx
+    qx = -a / c
+    qy = -b / c
+    return qa - qx * xa - qy * ya, qx, qy
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def plane_q(q0, qx, qy, px, py):
+    """q of a depth plane at (px, py); the row part first, so a row can hoist it."""
+    return (q0 + qy * py) + qx * px
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    """Depth-test pixels [lo, hi) of row j, all inside triangle r; returns the writes.
+
+    Written for the vectoriser: zero-based indices into row slices (no negative-index
+    fix-up), and a select in place of the branch.
+    """
+    depth_row = depth[j, lo:hi]
+    winner_row = winner[j, lo:hi]
+    r32 = np.int32(r)
+    writes = 0
+    for u in range(hi - lo):
+        key = depth_key(q_row + qx * ((lo + u) + 0.5), perspective, near, far, mode)
+        old = depth_row[u]
+        take = key < old
+        depth_row[u] = key if take else old
+        winner_row[u] = r32 if take else winner_row[u]
+        writes += take
+    return writes
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    # constant arguments, so that each inlined copy has its key formula folded and the
+    # loop carries no branch on the mode
+    if perspective:
+        if mode == DEPTH_FLOAT64:
+            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
+        if mode == DEPTH_FLOAT32:
+            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT32)
+        if mode == DEPTH_FIXED24:
+            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FIXED24)
+        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_REVERSED32)
+    if mode == DEPTH_FLOAT64:
+        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT64)
+    if mode == DEPTH_FLOAT32:
+        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT32)
+    if mode == DEPTH_FIXED24:
+        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FIXED24)
+    return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_REVERSED32)
+
+
+@njit(cache=True, error_model="numpy")
+def _bin_by_band(bounds, height):
+    """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order."""
+    bands = (height + BAND_ROWS - 1) // BAND_ROWS
+    start = np.zeros(bands + 1, dtype=np.int64)
+    for r in range(bounds.shape[0]):
+        if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
+            for band in range(bounds[r, 2] // BAND_ROWS, bounds[r, 3] // BAND_ROWS + 1):
+                start[band + 1] += 1
+    for band in range(bands):
+        start[band + 1] += start[band]
+    fill = start[:-1].copy()
+    listed = np.empty(start[bands], dtype=np.int64)
+    for r in range(bounds.shape[0]):
+        if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
+            for band in range(bounds[r, 2] // BAND_ROWS, bounds[r, 3] // BAND_ROWS + 1):
+                listed[fill[band]] = r
+                fill[band] += 1
+    return start, listed
+
+
+@njit(cache=True, error_model="numpy")
+def _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner):
+    """Fill `depth` (keys, +inf where empty) and `winner` (raster index, -1); returns
+    (fragments, depth writes, degenerate triangles)."""
+    count = screen.shape[0]
+    bounds = np.empty((count, 4), dtype=np.int64)
+    planes = np.empty((count, 3))
+    degenerate = 0
+    for r in range(count):
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            degenerate += 1
+            bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = 0, -1, 0, -1
+            continue
+        planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
+        bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+    start, listed = _bin_by_band(bounds, height)
+    fragments = 0
+    writes = 0
+    for band in range(start.shape[0] - 1):
+        for n in range(start[band], start[band + 1]):
+            r = listed[n]
+            xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+            q0, qx, qy = planes[r, 0], planes[r, 1], planes[r, 2]
+            i_lo, i_hi = bounds[r, 0], bounds[r, 1]
+            narrow = i_hi - i_lo < NARROW
+            edges = triangle_edges(xa, ya, xb, yb, xc, yc)
+            for j in range(max(bounds[r, 2], band * BAND_ROWS), min(bounds[r, 3], band * BAND_ROWS + BAND_ROWS - 1) + 1):
+                py = j + 0.5
+                q_row = q0 + qy * py
+                if narrow:
+                    for i in range(i_lo, i_hi + 1):
+                        if not sample_inside(edges, i + 0.5, py)[0]:
+                            continue
+                        fragments += 1
+                        key = depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode)
+                        if key < depth[j, i]:
+                            depth[j, i] = key
+                            winner[j, i] = r
+                            writes += 1
+                else:
+                    lo, hi = row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi)
+                    fragments += hi - lo
+                    writes += _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
+    return fragments, writes, degenerate
+
+
 @njit(cache=True, error_model="numpy")
 def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     """Scan-convert every raster triangle into a depth buffer and a surface buffer.
@@ -63,31 +214,16 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
     Returns (depth buffer (H, W) of keys, winner (H, W) raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles).
+
+    Every key but float64's is exactly a float32 (fixed24's are integers below 2**24),
+    so those buffers are stored in float32: half the memory traffic, the same answers.
     """
-    depth = np.full((height, width), np.inf)
-    winner = np.full((height, width), -1, dtype=np.int64)
-    fragments = 0
-    writes = 0
-    degenerate = 0
-    for r in range(screen.shape[0]):
-        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
-        if not area2 > 0.0:
-            degenerate += 1
-            continue
-        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
-        inv_area2 = 1.0 / area2
-        for j in range(j_lo, j_hi + 1):
-            py = j + 0.5
-            for i in range(i_lo, i_hi + 1):
-                inside, ea, eb, ec = sample_inside(edges, i + 0.5, py)
-                if not inside:
-                    continue
-                fragments += 1
-                qp = (ea * qa + eb * qb + ec * qc) * inv_area2
-                key = depth_key(qp, perspective, near, far, mode)
-                if key < depth[j, i]:
-                    depth[j, i] = key
-                    winner[j, i] = r
-                    writes += 1
-    return depth, winner, fragments, writes, degenerate
+    winner = np.full((height, width), -1, dtype=np.int32)
+    if mode == DEPTH_FLOAT64:
+        depth = np.full((height, width), np.inf)
+        fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner)
+    else:
+        depth32 = np.full((height, width), np.inf, dtype=np.float32)
+        fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth32, winner)
+        depth = depth32.astype(np.float64)
+    return depth, winner.astype(np.int64), fragments, writes, degenerate

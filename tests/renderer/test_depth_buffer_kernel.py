@@ -1,0 +1,91 @@
+"""The banded, vectorised depth buffer against the textbook loop it replaces.
+
+The oracle is the depth buffer as the seed describes it: every triangle in drawing
+order, every pixel of its bounding box tested with the shared predicate, the key
+compared strictly. The fast kernel must give the same buffers, winners and counters to
+the bit, in every depth mode, on workloads built to hit its special paths: narrow and
+wide triangles, spans that cross band borders, exact depth ties, off-screen vertices and
+degenerate triangles.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+
+from renderer import zbuffer
+from renderer.raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
+from renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
+
+
+@njit(cache=False, error_model="numpy")
+def textbook_depth_buffer(screen, q, width, height, perspective, near, far, mode):
+    depth = np.full((height, width), np.inf)
+    winner = np.full((height, width), -1, dtype=np.int64)
+    fragments = writes = degenerate = 0
+    for r in range(screen.shape[0]):
+        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            degenerate += 1
+            continue
+        q0, qx, qy = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
+        for j in range(j_lo, j_hi + 1):
+            for i in range(i_lo, i_hi + 1):
+                if not sample_inside(edges, i + 0.5, j + 0.5)[0]:
+                    continue
+                fragments += 1
+                key = depth_key(plane_q(q0, qx, qy, i + 0.5, j + 0.5), perspective, near, far, mode)
+                if key < depth[j, i]:
+                    depth[j, i] = key
+                    winner[j, i] = r
+                    writes += 1
+    return depth, winner, fragments, writes, degenerate
+
+
+def workload(seed: int, count: int, width: int, height: int, perspective: bool):
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform([-20, -20], [width + 20, height + 20], (count, 1, 2))
+    size = np.where(rng.random((count, 1, 1)) < 0.5, rng.uniform(1, 12, (count, 1, 1)),
+                    rng.uniform(20, 0.8 * max(width, height), (count, 1, 1)))
+    screen = centre + size * rng.uniform(-1, 1, (count, 3, 2))
+    # snapped vertices: edges through pixel centres, where the top-left rule decides
+    screen[::3] = np.round(screen[::3] * 2) / 2
+    if perspective:
+        q = 1.0 / rng.uniform(0.5, 50.0, (count, 3))
+    else:
+        q = rng.uniform(0.5, 50.0, (count, 3))
+    # exact repeats (ties go to the first drawn), a far-off vertex, degenerate triangles
+    screen[5], q[5] = screen[2], q[2]
+    screen[7, 0] = (-1e7, 3e6)
+    screen[9, 2] = screen[9, 1]
+    screen[11, 1] = screen[11, 0] + 1e-300
+    return np.ascontiguousarray(screen), np.ascontiguousarray(q)
+
+
+@pytest.mark.parametrize("perspective", [True, False], ids=["perspective", "orthographic"])
+@pytest.mark.parametrize("mode", sorted(DEPTH_MODES))
+@pytest.mark.parametrize("size", [(64, 64), (97, 41)], ids=["64x64", "97x41"])
+def test_the_fast_depth_buffer_is_the_textbook_one_to_the_bit(mode, perspective, size):
+    width, height = size
+    near, far = (0.5, 50.0)
+    for seed in range(4):
+        screen, q = workload(seed, 120, width, height, perspective)
+        args = (screen, q, width, height, perspective, near, far, DEPTH_MODES[mode])
+        expected = textbook_depth_buffer(*args)
+        got = zbuffer.depth_buffer(*args)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        assert got[2:] == expected[2:]
+        assert got[2] > 0 and got[4] >= 2  # the workload did reach pixels and degenerate cases
+
+
+def test_bands_and_spans_are_exercised():
+    """The workload is not all narrow triangles, nor all inside one band."""
+    screen, _ = workload(0, 120, 64, 64, True)
+    widths = screen[..., 0].max(axis=1) - screen[..., 0].min(axis=1)
+    heights = screen[..., 1].max(axis=1) - screen[..., 1].min(axis=1)
+    assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW).sum() > 20
+    assert (heights > 2 * zbuffer.BAND_ROWS).sum() > 10
