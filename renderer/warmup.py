@@ -41,7 +41,8 @@ def tiny_scene() -> Scene:
         render=RenderSettings(),
         effect_switches=EffectSwitches(),
         ambient=np.full(3, 0.1),
-        shadows=ShadowSettings(),
+        # the kernels' types do not depend on the resolution; 1024^2 maps made warm-up take seconds
+        shadows=ShadowSettings(resolution=8),
         materials={"m": material, "glass": glass},
         meshes=[mesh, Mesh(
             name="pane", material="glass", material_index=1, closed=False,
