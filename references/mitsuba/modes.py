@@ -33,7 +33,9 @@ from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
 
 DEFAULT_AREA_SPP = 64
 AREA_REPEATS = 4
-RAYS_PER_BATCH = 1 << 20
+# The estimator is numpy-bound: batches whose temporaries stay near the caches measured
+# 2.3 s against 2.7 s for 1 << 20 (512x512 at 16 spp, spheres-ka-kd); 1 << 15 no better.
+RAYS_PER_BATCH = 1 << 17
 
 
 def _mitsuba(choice):
