@@ -139,6 +139,14 @@ def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
         "embree trace, 1 thread": lambda: embree.render(scene, threads=1).timings["tracing"],
         f"embree trace, {os.cpu_count()} threads": lambda: embree.render(scene).timings["tracing"],
     }
+    if scene.name.startswith("overlapping"):
+        # the depth-test rate is asked of the float32 buffer too
+        float32 = renderer.render(scene, "zbuffer", depth="float32")
+        verified["zbuffer float32"] = _agreement(scene, float32.ids, reference.ids, float32.depth, reference.depth) == 1.0
+        sides["zbuffer float32"] = lambda: _visibility_seconds(renderer.render(scene, "zbuffer", depth="float32"))
+    if scene.name.startswith("terrain") and scene.triangle_count < 200_000:
+        # the A-buffer target: 4x4 subsamples in at most 10x the depth buffer's time
+        sides["abuffer 4x4"] = lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=16))
     if mitsuba.available:
         sides["mitsuba ray_intersect, 1 thread"] = lambda: mitsuba.intersect(1)
         sides[f"mitsuba ray_intersect, default threads ({mitsuba.dr.thread_count()})"] = lambda: mitsuba.intersect()
@@ -424,6 +432,14 @@ def targets(report) -> list[dict]:
             rate = entry["fragments"] / ours
             rows.append({"workload": entry["workload"], "target": "depth tests >= 1.5e9 per second (float64)",
                          "measured": rate, "met": rate >= 1.5e9})
+            if "zbuffer float32" in times:
+                rate = entry["fragments"] / times["zbuffer float32"]["median"]
+                rows.append({"workload": entry["workload"], "target": "depth tests >= 3e9 per second (float32)",
+                             "measured": rate, "met": rate >= 3e9})
+        if "abuffer 4x4" in times:
+            ratio = times["abuffer 4x4"]["median"] / ours
+            rows.append({"workload": entry["workload"], "target": "abuffer 4x4 <= 10x the depth buffer's time",
+                         "measured": ratio, "met": ratio <= 10.0})
     for entry in report["sections"]["illumination"]:
         times = entry["times"]
         ours, ref = times["zbuffer (one core)"]["median"], times["mitsuba pixel-centre estimator"]["median"]
