@@ -92,9 +92,6 @@ def export_xml(scene, path: str | os.PathLike, effects=None, spp: int = 16, jitt
     Written to temporary names first and renamed, so an interrupted export leaves no
     half-written file under the final names.
     """
-    import drjit as dr
-    import mitsuba as mi
-
     from .modes import _mitsuba
     from .translate import sensor_description
     from .variant import select_variant

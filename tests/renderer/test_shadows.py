@@ -219,7 +219,6 @@ def test_no_shadow_acne_down_to_five_degrees_from_grazing(make_scene, elevation)
 
 
 def box_toml(light, closed_box="false"):
-    faces = []
     return f"""
     [ambient]
     intensity = 0.05
