@@ -71,15 +71,26 @@ class FragmentMemoryError(ValueError):
 def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:
     """Fragments the raster triangles will make at most, roughly: per triangle, the pixels
     its area and perimeter can touch, but never more than its clamped bounding box."""
-    if len(screen) == 0:
-        return 0
-    x, y = screen[..., 0], screen[..., 1]
-    area = 0.5 * np.abs((x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (y[:, 1] - y[:, 0]) * (x[:, 2] - x[:, 0]))
-    perimeter = sum(np.hypot(x[:, k] - x[:, (k + 1) % 3], y[:, k] - y[:, (k + 1) % 3]) for k in range(3))
-    box_w = np.clip(np.ceil(x.max(axis=1)), 0, width) - np.clip(np.floor(x.min(axis=1)), 0, width)
-    box_h = np.clip(np.ceil(y.max(axis=1)), 0, height) - np.clip(np.floor(y.min(axis=1)), 0, height)
-    touched = np.minimum(area + 1.5 * perimeter + 4.0, np.maximum(box_w, 0) * np.maximum(box_h, 0))
-    return int(np.nan_to_num(touched, posinf=width * height).sum())
+    return int(_fragment_estimate(np.ascontiguousarray(screen, dtype=np.float64), width, height))
+
+
+@njit(cache=True, error_model="numpy")
+def _fragment_estimate(screen, width, height):
+    # a loop, not numpy: the array version's temporaries took 18 ms on 100k triangles
+    total = 0.0
+    for r in range(screen.shape[0]):
+        x0, y0 = screen[r, 0, 0], screen[r, 0, 1]
+        x1, y1 = screen[r, 1, 0], screen[r, 1, 1]
+        x2, y2 = screen[r, 2, 0], screen[r, 2, 1]
+        area = 0.5 * abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0))
+        perimeter = math.hypot(x1 - x0, y1 - y0) + math.hypot(x2 - x1, y2 - y1) + math.hypot(x0 - x2, y0 - y2)
+        box_w = min(max(np.ceil(max(x0, max(x1, x2))), 0.0), width) - min(max(np.floor(min(x0, min(x1, x2))), 0.0), width)
+        box_h = min(max(np.ceil(max(y0, max(y1, y2))), 0.0), height) - min(max(np.floor(min(y0, min(y1, y2))), 0.0), height)
+        touched = min(area + 1.5 * perimeter + 4.0, max(box_w, 0.0) * max(box_h, 0.0))
+        if math.isnan(touched):
+            continue
+        total += min(touched, float(width * height))
+    return total
 
 
 @njit(cache=True, inline="always")
@@ -142,6 +153,27 @@ def _passes(edge, px, py):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
+    """The mask of pixel (i, j) from its three edges' corner states."""
+    if state_a < 0 or state_b < 0 or state_c < 0:
+        return np.uint64(0)
+    if state_a > 0 and state_b > 0 and state_c > 0:
+        return full
+    edge_a, edge_b, edge_c = edges
+    # branch-free over the subsamples: about half of a partly covered pixel's
+    # subsamples pass, unpredictably
+    full_a, full_b, full_c = state_a > 0, state_b > 0, state_c > 0
+    mask = np.uint64(0)
+    for k in range(offsets.shape[0]):
+        px = i + offsets[k, 0]
+        py = j + offsets[k, 1]
+        inside = ((full_a | _passes(edge_a, px, py)) & (full_b | _passes(edge_b, px, py))
+                  & (full_c | _passes(edge_c, px, py)))
+        mask |= np.uint64(inside) << np.uint64(k)
+    return mask
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def pixel_mask(edges, i, j, offsets, full):
     """The subsample coverage mask of a triangle (its `triangle_edges`) over pixel (i, j)."""
     edge_a, edge_b, edge_c = edges
@@ -157,19 +189,33 @@ def pixel_mask(edges, i, j, offsets, full):
     if state_b < 0:
         return np.uint64(0)
     state_c = _corner_state(edge_c, i, j)
+    return _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def covers_whole_mask(edges, i, j, offsets):
+    """Whether `pixel_mask` would be full, stopping at the first subsample outside (the
+    opaque prepass asks only this, of mostly partly covered pixels)."""
+    edge_a, edge_b, edge_c = edges
+    if offsets.shape[0] == 1:
+        px, py = i + offsets[0, 0], j + offsets[0, 1]
+        return _passes(edge_a, px, py) and _passes(edge_b, px, py) and _passes(edge_c, px, py)
+    state_a = _corner_state(edge_a, i, j)
+    if state_a < 0:
+        return False
+    state_b = _corner_state(edge_b, i, j)
+    if state_b < 0:
+        return False
+    state_c = _corner_state(edge_c, i, j)
     if state_c < 0:
-        return np.uint64(0)
-    if state_a > 0 and state_b > 0 and state_c > 0:
-        return full
-    mask = np.uint64(0)
+        return False
     for k in range(offsets.shape[0]):
         px = i + offsets[k, 0]
         py = j + offsets[k, 1]
-        if (state_a > 0 or _passes(edge_a, px, py)) and (state_b > 0 or _passes(edge_b, px, py)) and (
-            state_c > 0 or _passes(edge_c, px, py)
-        ):
-            mask |= np.uint64(1) << np.uint64(k)
-    return mask
+        if not ((state_a > 0 or _passes(edge_a, px, py)) and (state_b > 0 or _passes(edge_b, px, py))
+                and (state_c > 0 or _passes(edge_c, px, py))):
+            return False
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -212,14 +258,13 @@ def _cover_bounds(vertices, plane, width, height):
 def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, perspective, near, far, mode):
     """Per pixel, the farthest corner key of the nearest opaque fragment covering all of it."""
     bound = np.full((height, width), np.inf)
-    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
         edges = _edges_of(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                if pixel_mask(edges, i, j, offsets, full) != full:
+                if not covers_whole_mask(edges, i, j, offsets):
                     continue
                 far_key = _corner_key(plane, r, i, j, perspective, near, far, mode, False)
                 if far_key < bound[j, i]:
