@@ -51,7 +51,7 @@ BAND_ROWS = 16
 NARROW = 16
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def depth_key(q, perspective, near, far, mode):
     """The value the depth buffer stores for affine depth q; smaller always means nearer.
 
@@ -73,7 +73,7 @@ def depth_key(q, perspective, near, far, mode):
     return -np.float64(np.float32(reversed_d))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc):
     """The plane of affine depth q over the screen, solved for q: (q0, dq/dx, dq/dy).
 
@@ -91,7 +91,7 @@ def depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc):
     return qa - qx * xa - qy * ya, qx, qy
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def plane_q(q0, qx, qy, px, py):
     """q of a depth plane at (px, py); the row part first, so a row can hoist it."""
     return (q0 + qy * py) + qx * px
@@ -120,23 +120,15 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    # constant arguments, so that each inlined copy has its key formula folded and the
-    # loop carries no branch on the mode
-    if perspective:
-        if mode == DEPTH_FLOAT64:
-            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
-        if mode == DEPTH_FLOAT32:
-            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT32)
-        if mode == DEPTH_FIXED24:
-            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FIXED24)
-        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_REVERSED32)
+    # The default float64 key gets copies with the mode and projection constant, so the
+    # loop carries no branch on them (30% faster on the overlapping triangles); the
+    # quantised modes share one copy: every specialised copy costs about 1.5 s of
+    # compile time.
     if mode == DEPTH_FLOAT64:
+        if perspective:
+            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
         return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT64)
-    if mode == DEPTH_FLOAT32:
-        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT32)
-    if mode == DEPTH_FIXED24:
-        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FIXED24)
-    return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_REVERSED32)
+    return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
 @njit(cache=True, error_model="numpy")
@@ -214,16 +206,10 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
     Returns (depth buffer (H, W) of keys, winner (H, W) raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles).
-
-    Every key but float64's is exactly a float32 (fixed24's are integers below 2**24),
-    so those buffers are stored in float32: half the memory traffic, the same answers.
     """
+    # float32 storage for the modes whose keys are exact float32s measured no faster and
+    # doubled the compile time (a second copy of every specialised loop)
+    depth = np.full((height, width), np.inf)
     winner = np.full((height, width), -1, dtype=np.int32)
-    if mode == DEPTH_FLOAT64:
-        depth = np.full((height, width), np.inf)
-        fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner)
-    else:
-        depth32 = np.full((height, width), np.inf, dtype=np.float32)
-        fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth32, winner)
-        depth = depth32.astype(np.float64)
+    fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner)
     return depth, winner.astype(np.int64), fragments, writes, degenerate
