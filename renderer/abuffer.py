@@ -93,7 +93,7 @@ def _fragment_estimate(screen, width, height):
     return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _popcount(mask):
     count = 0
     while mask:
@@ -129,7 +129,7 @@ def _edges_of(vertices, r):
                           vertices[r, 2, 0], vertices[r, 2, 1])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _corner_state(edge, i, j):
     """+1 if the edge function is positive at all four corners of pixel (i, j), -1 if
     negative at all four, 0 otherwise. Exact: the edge function is monotone in x and in y
@@ -146,7 +146,7 @@ def _corner_state(edge, i, j):
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _passes(edge, px, py):
     ox, oy, dx, dy, sign, top_left = edge
     return covers(edge_value(ox, oy, dx, dy, sign, px, py), top_left)

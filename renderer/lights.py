@@ -60,7 +60,7 @@ def pack_lights(lights, eye: np.ndarray) -> np.ndarray:
     return table
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def attenuation_factor(a0, a1, a2, d):
     """f(d) = min(1, 1/(a0 + a1 d + a2 d^2)); f = 1 where the denominator is 0."""
     denominator = a0 + a1 * d + a2 * d * d

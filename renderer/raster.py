@@ -12,6 +12,13 @@ one of them. The top-left rule decides which; for it to work in floating point, 
 two triangles must see *exactly* opposite edge-function values. An edge is therefore
 always evaluated from its lexicographically smaller end point, and negated for the
 other direction, so E_ab(p) == -E_ba(p) bit for bit.
+
+Compile time: the helpers that take only scalars are plain `njit` functions, not
+`inline="always"`. Numba inlines those at its own IR level and types the callee again at
+every call site; LLVM's inliner inlines them anyway. Measured: the depth buffer compiled
+in 7 s instead of 17 s, at the same speed, and a cold warm-up of every kernel in 59 s
+instead of 102 s. `oriented_triangle` takes arrays, so it stays inlined: a Numba call
+that passes arrays pays reference counting on each of them.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def setup_edge(ax, ay, bx, by):
     """The edge a -> b in canonical form (ox, oy, dx, dy, sign), see `edge_value`."""
     if ax < bx or (ax == bx and ay < by):
@@ -30,7 +37,7 @@ def setup_edge(ax, ay, bx, by):
     return bx, by, ax - bx, ay - by, -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def edge_value(ox, oy, dx, dy, sign, px, py):
     """(b - a) x (p - a), evaluated from the canonical end point o.
 
@@ -40,13 +47,13 @@ def edge_value(ox, oy, dx, dy, sign, px, py):
     return sign * (dx * (py - oy) - dy * (px - ox))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def edge_function(ax, ay, bx, by, px, py):
     ox, oy, dx, dy, sign = setup_edge(ax, ay, bx, by)
     return edge_value(ox, oy, dx, dy, sign, px, py)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def is_top_left(ax, ay, bx, by):
     """Whether samples exactly on edge a -> b (interior on the positive side) are inside.
 
@@ -58,12 +65,12 @@ def is_top_left(ax, ay, bx, by):
     return (dy == 0.0 and dx > 0.0) or dy < 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def covers(e, top_left):
     return e > 0.0 or (e == 0.0 and top_left)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def oriented(x0, y0, x1, y1, x2, y2):
     """Twice the signed area with the vertex order made positive, and whether b and c swap.
 
@@ -91,7 +98,7 @@ def oriented_triangle(screen, q, r):
     return xa, ya, xb, yb, xc, yc, qa, qb, qc, area2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def triangle_edges(xa, ya, xb, yb, xc, yc):
     """The three edges of an oriented triangle, set up once for all its samples: each
     (origin x, origin y, dx, dy, sign, top-left), in the order every method uses
@@ -106,7 +113,7 @@ def triangle_edges(xa, ya, xb, yb, xc, yc):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sample_inside(edges, px, py):
     """(covered, ea, eb, ec): the shared predicate at one sample, with the three edge
     values (the unnormalised barycentrics) where it holds; stops at the first edge that
@@ -122,13 +129,13 @@ def sample_inside(edges, px, py):
     return covers(ec, edge_c[5]), ea, eb, ec
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clamp(x):
     # far off-screen vertices (an unbounded guard band) must not overflow int()
     return min(max(x, -1e9), 1e9)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def pixel_bounds(x0, y0, x1, y1, x2, y2, width, height):
     """Pixel index range whose centres can lie in the triangle's bounding box, clamped."""
     x_min = min(x0, min(x1, x2))
@@ -165,7 +172,7 @@ def coverage_count(screen, width, height):
     return count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _edge_run(xa, ya, xb, yb, py, i_lo, i_hi):
     """Pixels [lo, hi) of the row at height py whose centres pass the edge a -> b's test.
 
@@ -197,7 +204,7 @@ def _edge_run(xa, ya, xb, yb, py, i_lo, i_hi):
     return i_lo, c
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi):
     """Pixels [lo, hi) of a row covered by an oriented triangle (area2 > 0), within [i_lo, i_hi].
 
