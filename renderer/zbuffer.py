@@ -29,8 +29,9 @@ Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal ban
 stay in the core's L2 cache, every triangle listed in the bands it touches in drawing
 order (so each pixel still sees the triangles in the same order); a wide triangle's
 rows are filled span by span (raster.row_span gives exactly the per-pixel predicate's
-pixels) by a branch-free loop that the compiler vectorises, with the depth key's mode
-fixed per loop; a narrow triangle tests its bounding box pixel by pixel.
+pixels) by a branch-free loop that the compiler vectorises (for the default float64
+key, one copy per projection with no branch on the mode); a narrow triangle tests its
+bounding box pixel by pixel.
 """
 
 from __future__ import annotations
