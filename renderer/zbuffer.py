@@ -123,8 +123,7 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     # The default float64 key gets copies with the mode and projection constant, so the
     # loop carries no branch on them (30% faster on the overlapping triangles); the
-    # quantised modes share one copy: every specialised copy costs about 1.5 s of
-    # compile time.
+    # quantised modes, for studies of depth precision rather than speed, share one copy.
     if mode == DEPTH_FLOAT64:
         if perspective:
             return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
@@ -154,9 +153,13 @@ def _bin_by_band(bounds, height):
 
 
 @njit(cache=True, error_model="numpy")
-def _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner):
-    """Fill `depth` (keys, +inf where empty) and `winner` (raster index, -1); returns
-    (fragments, depth writes, degenerate triangles)."""
+def depth_buffer(screen, q, width, height, perspective, near, far, mode):
+    """Scan-convert every raster triangle into a depth buffer and a surface buffer.
+
+    screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
+    Returns (depth buffer (H, W) of keys, winner (H, W) raster index or -1,
+    fragments (samples inside some triangle), depth writes, degenerate triangles).
+    """
     count = screen.shape[0]
     bounds = np.empty((count, 4), dtype=np.int64)
     planes = np.empty((count, 3))
@@ -170,6 +173,8 @@ def _rasterise(screen, q, width, height, perspective, near, far, mode, depth, wi
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height)
+    depth = np.full((height, width), np.inf)
+    winner = np.full((height, width), -1, dtype=np.int32)  # half the span loop's traffic of int64
     fragments = 0
     writes = 0
     for band in range(start.shape[0] - 1):
@@ -197,20 +202,4 @@ def _rasterise(screen, q, width, height, perspective, near, far, mode, depth, wi
                     lo, hi = row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi)
                     fragments += hi - lo
                     writes += _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
-    return fragments, writes, degenerate
-
-
-@njit(cache=True, error_model="numpy")
-def depth_buffer(screen, q, width, height, perspective, near, far, mode):
-    """Scan-convert every raster triangle into a depth buffer and a surface buffer.
-
-    screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
-    Returns (depth buffer (H, W) of keys, winner (H, W) raster index or -1,
-    fragments (samples inside some triangle), depth writes, degenerate triangles).
-    """
-    # float32 storage for the modes whose keys are exact float32s measured no faster and
-    # doubled the compile time (a second copy of every specialised loop)
-    depth = np.full((height, width), np.inf)
-    winner = np.full((height, width), -1, dtype=np.int32)
-    fragments, writes, degenerate = _rasterise(screen, q, width, height, perspective, near, far, mode, depth, winner)
     return depth, winner.astype(np.int64), fragments, writes, degenerate
