@@ -351,17 +351,18 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
         shading_note = "" if judged else f"{shading} shading differs from the reference by design: reported, not judged"
         if "embree" in references:
             embree_samples = samples if antialiased else 1
-            ref = reference_frame(("embree", embree_samples, shading == "faceted"),
-                                  "embree" + (f" {embree_samples} subsamples" if antialiased else ""),
-                                  lambda: embree.render(ref_scene, samples=embree_samples),
-                                  (ref_scene, "embree", {"samples": embree_samples}))
+            # the A-buffer reports the ids of one subsample: Embree traces that one alone
+            embree_name = "embree" + (f" {samples}-sample grid, centre subsample" if antialiased else "")
+            ref = reference_frame(("embree", embree_samples, shading == "faceted"), embree_name,
+                                  lambda: embree.render(ref_scene, samples=embree_samples, centre_only=True),
+                                  (ref_scene, "embree", {"samples": embree_samples, "centre_only": True}))
             pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
             offsets = None
             if antialiased:
                 from scenes.sampling import centre_subsample, subsample_offsets
 
                 offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
-            link(pairing, label, "embree" + (f" {embree_samples} subsamples" if antialiased else ""))
+            link(pairing, label, embree_name)
             result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
             pairing.images.update(images.classes(result, f"{label} vs embree"))
             pairings.append(_verdict(pairing))

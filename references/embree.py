@@ -139,14 +139,17 @@ def _camera_basis(camera):
     return u, np.cross(w, u), w
 
 
-def camera_rays(camera, samples: int = 1):
+def camera_rays(camera, samples: int = 1, subsamples=None):
     """Camera-relative float64 rays through every pixel's sample points.
 
     Returns (origins, directions) of shape (H, W, S, 3): origins on the near plane,
     directions scaled so that the ray parameter is eye depth measured from it.
+    `subsamples` (indices into the grid of `samples`) keeps only those sample points.
     """
     u, v, w = _camera_basis(camera)
     offsets = subsample_offsets(samples)
+    if subsamples is not None:
+        offsets = offsets[np.asarray(subsamples)]
     jj, ii = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
     x_ndc = (ii[..., None] + offsets[:, 0]) * (2.0 / camera.width) - 1.0
     y_ndc = 1.0 - (jj[..., None] + offsets[:, 1]) * (2.0 / camera.height)
@@ -182,13 +185,15 @@ def surface_points(camera, depth: np.ndarray) -> np.ndarray:
     return points + np.asarray(camera.eye, dtype=np.float64)
 
 
-def render(scene, effects=None, samples: int = 1, threads: int | None = None) -> Frame:
+def render(scene, effects=None, samples: int = 1, threads: int | None = None, centre_only: bool = False) -> Frame:
     """Visible surface, eye depth and geometric normal at every pixel centre.
 
     `samples` > 1 is the subsample mode: rays at the A-buffer's subsample positions
     (scenes.sampling); their ids and depths are `Frame.source["subsample_ids"]` and
     `["subsample_depth"]` (H, W, S), and the Frame's own ids and depth are those of the
-    subsample nearest the pixel centre, as the A-buffer reports them.
+    subsample nearest the pixel centre, as the A-buffer reports them. `centre_only`
+    traces that one subsample alone (what a comparison with an A-buffer Frame uses, S
+    times fewer rays); the source then holds no per-subsample arrays.
     `effects` is accepted for the common reference interface; Embree simulates none
     (visibility only).
     """
@@ -199,7 +204,10 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None) ->
     timings["geometry copy"] = embree.copy_seconds
     timings["bvh build"] = embree.build_seconds
     clock = time.perf_counter_ns()
-    origins, directions = camera_rays(camera, samples)
+    centre = centre_subsample(samples)
+    origins, directions = camera_rays(camera, samples, [centre] if centre_only else None)
+    if centre_only:
+        centre = 0
     shape = origins.shape[:-1]
     o = origins.reshape(-1, 3)
     d = directions.reshape(-1, 3)
@@ -215,12 +223,11 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None) ->
     source = {
         "renderer": "embree",
         "method": "ray casting",
-        "settings": {"samples": samples, "robust": True},
+        "settings": {"samples": samples, "robust": True, "centre_only": centre_only},
         "versions": {"embreex": _embreex_version(), "numpy": np.__version__},
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
     }
-    centre = centre_subsample(samples)
-    if samples > 1:
+    if samples > 1 and not centre_only:
         source["subsample_ids"] = ids
         source["subsample_depth"] = depth
     ids, depth = ids[..., centre], depth[..., centre]

@@ -146,6 +146,20 @@ def test_near_and_far_planes_bound_what_is_visible():
     np.testing.assert_allclose(e.depth[e.ids >= 0], z.depth[z.ids >= 0], rtol=1e-6)
 
 
+@pytest.mark.parametrize("samples", [4, 16])
+def test_centre_only_traces_the_reported_subsample_alone(samples):
+    scene = scenes.load(scenes.library_dir() / "abuffer-slivers.toml")
+    full = embree.render(scene, samples=samples)
+    alone = embree.render(scene, samples=samples, centre_only=True)
+    assert alone.counters["rays"] * samples == full.counters["rays"]
+    assert "subsample_ids" not in alone.source
+    np.testing.assert_array_equal(alone.ids, full.ids)
+    np.testing.assert_array_equal(alone.depth, full.depth)
+    np.testing.assert_array_equal(alone.normal, full.normal)
+    # and it is not simply the pixel centre: the 4x4 grid's reported subsample is off-centre
+    assert not np.array_equal(alone.depth, embree.render(scene).depth)
+
+
 def test_subsample_mode_hits_exactly_the_abuffer_subsamples():
     from renderer.abuffer import _edges_of, pixel_mask
     from renderer.scanline import polygon_table
