@@ -57,9 +57,11 @@ def continue_past(hits: Hits, d: np.ndarray, maxt: np.ndarray | None = None) -> 
 def _soa(value, n: int) -> np.ndarray:
     """A Dr.Jit 3-vector array as numpy (n, 3); Dr.Jit keeps a value that is the same
     for every lane (an orthographic ray's direction, a directional light's) as one."""
-    array = np.asarray(value.numpy() if hasattr(value, "numpy") else value, dtype=np.float64)
+    array = np.asarray(value.numpy() if hasattr(value, "numpy") else value)
     array = array.T if array.ndim == 2 and array.shape[0] == 3 else array.reshape(-1, 3)
-    return np.ascontiguousarray(np.broadcast_to(array, (n, 3)))
+    out = np.empty((n, 3))
+    out[...] = array  # the float64 cast, the transpose and the broadcast in one pass
+    return out
 
 
 def _flat(value, n: int) -> np.ndarray:
@@ -110,7 +112,9 @@ class WideBackend:
         si = self.scene.ray_intersect(self._ray(rays), mi.Bool(np.asarray(active, dtype=bool)))
         dr.eval(si)
         n = len(active)
-        valid = _flat(si.is_valid(), n).astype(bool) & active
+        # SurfaceInteraction.is_valid() is t != inf; read from t, evaluated already, it costs
+        # no kernel launch
+        valid = (_flat(si.t, n) != np.inf) & active
         mesh = np.full(n, -1, dtype=np.int64)
         for k, pointer in enumerate(self.pointers):
             mesh[_flat(si.shape == pointer, n).astype(bool) & valid] = k

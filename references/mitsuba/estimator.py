@@ -65,10 +65,13 @@ class Estimator:
         self.two_sided = np.array([m.two_sided for m in self.materials] + [True])
         forward = np.asarray(scene.camera.target, dtype=np.float64) - scene.camera.eye
         self.forward = forward / np.linalg.norm(forward)
+        # per mesh, and a last row of zeros that mesh index -1 (no hit) picks
+        self.tables = {attribute: np.array([np.broadcast_to(np.asarray(getattr(m, attribute), dtype=np.float64), 3)
+                                            for m in self.materials] + [np.zeros(3)], dtype=np.float64)
+                       for attribute in ("ka", "kt")}
 
     def per_hit(self, attribute: str, mesh: np.ndarray) -> np.ndarray:
-        table = [np.broadcast_to(np.asarray(getattr(m, attribute), dtype=np.float64), 3) for m in self.materials]
-        return np.array(table + [np.zeros(3)], dtype=np.float64)[mesh]
+        return np.take(self.tables[attribute], mesh, axis=0)
 
     def first_counting_hit(self, rays: Rays, active: np.ndarray) -> Hits:
         """The first hit that counts: past back faces of closed opaque meshes."""
@@ -104,7 +107,7 @@ class Estimator:
             if terms is not None:
                 terms += weight[:, None, :] * layer_terms
             through = np.where(alive[:, None], through * kt, through)
-            alive &= np.any(kt > 0.0, axis=1)
+            alive &= _any_positive(kt)
             if not alive.any() or layers >= MAX_LAYERS:
                 break
             rays = _where(alive, continue_past(hits, rays.d, rays.maxt - _t(hits, rays)), rays)
@@ -119,9 +122,9 @@ class Estimator:
                                                         rays)
             kt = self.per_hit("kt", mesh) if "transparency" in effects else np.zeros((n, 3))
         # rays cut off after the last layer allowed see the background through what they passed
-        total += np.where((first_hit & np.any(through > 0, axis=1))[:, None], through * background, 0.0)
+        total += np.where((first_hit & _any_positive(through))[:, None], through * background, 0.0)
         total = np.where(first_hit[:, None], total, background)
-        alpha = np.where(first_hit, 1.0 - through.mean(axis=1), 0.0)
+        alpha = np.where(first_hit, 1.0 - (through[:, 0] + through[:, 1] + through[:, 2]) / 3.0, 0.0)
         normal = np.where(first_hit[:, None], first_normal, 0.0)
         return Traced(total, alpha, ids, depth, normal, layers, terms)
 
@@ -143,7 +146,7 @@ class Estimator:
             clear = blocked & self.transparent[mesh]
             s[blocked & ~clear] = 0.0
             s[clear] *= self.per_hit("kt", mesh)[clear]
-            alive = clear & np.any(s > 0, axis=1)
+            alive = clear & _any_positive(s)
             if not alive.any():
                 break
             # past the transparent surface toward the light, on the same line
@@ -156,9 +159,9 @@ class Estimator:
         (with_terms) the terms of that sum apart, (N, 1 + 2L, 3), else None."""
         scene, effects, mesh = self.scene, self.effects, hits.mesh
         hit = mesh >= 0
-        view = -rays.d / np.linalg.norm(rays.d, axis=1, keepdims=True)
         normal = np.where(self.has_normals[mesh][:, None], hits.shading_n, hits.n)
-        from_back = np.einsum("ij,ij->i", hits.n, view) < 0.0
+        # N.V < 0 for the unit view vector V = -d / |d|, without normalising d
+        from_back = np.einsum("ij,ij->i", hits.n, rays.d) > 0.0
         normal = np.where(from_back[:, None], -normal, normal)
         black = hit & from_back & ~self.two_sided[mesh]
         radiance = np.zeros((len(mesh), 3))
@@ -173,7 +176,7 @@ class Estimator:
                 continue
             to_light, distance, intensity = self.backend.emitter(k, hits, hit)
             n_dot_l = np.einsum("ij,ij->i", normal, to_light)
-            lit = hit & (distance > 0) & (n_dot_l > 0.0) & ~black & np.any(intensity > 0, axis=1)
+            lit = hit & (distance > 0) & (n_dot_l > 0.0) & ~black & _any_positive(intensity)
             if not lit.any():
                 continue
             if "shadows" in effects and light.casts_shadows:
@@ -188,6 +191,12 @@ class Estimator:
         if terms is not None:
             terms[black | ~hit] = 0.0
         return radiance, normal, terms
+
+
+def _any_positive(rgb: np.ndarray) -> np.ndarray:
+    """Per row of an (N, 3) array, whether any channel is > 0 (numpy's reductions over
+    a 3-long axis cost several times the three comparisons)."""
+    return (rgb[:, 0] > 0.0) | (rgb[:, 1] > 0.0) | (rgb[:, 2] > 0.0)
 
 
 def _t(hits: Hits, rays: Rays) -> np.ndarray:

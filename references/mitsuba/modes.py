@@ -108,9 +108,18 @@ def _area_estimator(scene, estimator, backend, k, repeats, seed):
     rng = np.random.default_rng(seed)
     for _ in range(repeats):
         parts = _trace_all(estimator, backend, _stratified(camera.width, camera.height, k, rng))
-        means.append(np.concatenate([p.radiance for p in parts]).reshape(pixels, k * k, 3).mean(axis=1))
-        alphas.append(np.concatenate([p.alpha for p in parts]).reshape(pixels, k * k).mean(axis=1))
+        means.append(_mean_over_samples(np.concatenate([p.radiance for p in parts]).reshape(pixels, k * k, 3)))
+        alphas.append(_mean_over_samples(np.concatenate([p.alpha for p in parts]).reshape(pixels, k * k)))
     return np.stack(means), np.mean(alphas, axis=0)
+
+
+def _mean_over_samples(values: np.ndarray) -> np.ndarray:
+    """values.mean(axis=1), summed in the same order, slice by slice: numpy's reduction
+    over a short middle axis costs several times as much."""
+    total = values[:, 0].copy()
+    for s in range(1, values.shape[1]):
+        total += values[:, s]
+    return total / values.shape[1]
 
 
 def _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres=None):
