@@ -319,8 +319,11 @@ def _print_result(result) -> None:
     console.print(timing)
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in result.harness_stages.items())
     share = result.harness_seconds / result.wall_seconds if result.wall_seconds > 0 else 0.0
+    background = result.harness_background.get("images", 0.0)
     console.print(f"harness (metrics and images): {result.harness_seconds * 1e3:.0f} ms of "
-                  f"{result.wall_seconds:.2f} s in all ({share:.0%}): {stages}", soft_wrap=True, markup=False)
+                  f"{result.wall_seconds:.2f} s in all ({share:.0%}): {stages}"
+                  + (f"; images written beside the renders in {background * 1e3:.0f} ms" if background else ""),
+                  soft_wrap=True, markup=False)
     console.print("tolerances: " + ", ".join(
         f"{k} {t['passes_when']} {t['value']:g}" for k, t in result.settings["tolerances"]["mitsuba"].items())
         + "; visibility: " + ", ".join(f"{k} {v:g}" for k, v in result.settings["visibility_tolerances"].items()),

@@ -286,156 +286,161 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     runs, pairings, rendered = [], [], {}
     out_dir = Path(out) if out is not None else None
     images = _Images(out_dir, work)
-    all_effects = scene.effects()
+    try:
+        all_effects = scene.effects()
 
-    def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
-        failed = any(m.name.startswith(("radiance_", "shadow_")) for m in pairing.failures())
-        if trace_terms == "never" or (trace_terms == "on-failure" and not failed):
-            return
-        say(f"tracing the terms of {pairing.method}")
-        ours, our_run = _timed(f"{pairing.method} terms",
-                               lambda: renderer.render(our_scene, method, terms=True, **render_settings), 1)
-        ref, ref_run = _timed(f"mitsuba center terms ({pairing.method})", lambda: mitsuba.render(
-            ref_scene, mode="center", effects=effects, terms=True), 1)
-        runs.extend([our_run, ref_run])
-        pairing.terms = terms.trace(ours.terms or {}, ref.terms, ref.radiance, agreeing)
-        pairing.terms["note"] = terms.summary(pairing.terms)
+        def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
+            failed = any(m.name.startswith(("radiance_", "shadow_")) for m in pairing.failures())
+            if trace_terms == "never" or (trace_terms == "on-failure" and not failed):
+                return
+            say(f"tracing the terms of {pairing.method}")
+            ours, our_run = _timed(f"{pairing.method} terms",
+                                   lambda: renderer.render(our_scene, method, terms=True, **render_settings), 1)
+            ref, ref_run = _timed(f"mitsuba center terms ({pairing.method})", lambda: mitsuba.render(
+                ref_scene, mode="center", effects=effects, terms=True), 1)
+            runs.extend([our_run, ref_run])
+            pairing.terms = terms.trace(ours.terms or {}, ref.terms, ref.radiance, agreeing)
+            pairing.terms["note"] = terms.summary(pairing.terms)
 
-    def reference_frame(key, name, render, content=None):
-        """A reference render, once per key in this comparison; with a disk cache, once per
-        content: `content` is (the scene the reference sees, its name, its settings)."""
-        if key not in rendered:
-            stored = None
-            if cache is not None and content is not None:
-                disk_key = cache.key(*content)
-                stored = cache.get(disk_key)
-            if stored is not None:
-                say(f"{name}: from the cache")
-                frame = stored
-                runs.append(Run(name=name, timings={k: v for k, v in frame.timings.items() if k != "warmup"},
-                                warmup=None, repeats=0, counters={k: int(v) for k, v in frame.counters.items()
-                                                                   if isinstance(v, (int, np.integer))},
-                                source=plain({**frame.source, "cached": True}), effects=plain(frame.effects)))
-            else:
-                say(f"rendering {name}")
-                frame, run = _timed(name, render, repeats)
-                runs.append(run)
+        def reference_frame(key, name, render, content=None):
+            """A reference render, once per key in this comparison; with a disk cache, once per
+            content: `content` is (the scene the reference sees, its name, its settings)."""
+            if key not in rendered:
+                stored = None
                 if cache is not None and content is not None:
-                    cache.put(disk_key, frame)
-            rendered[key] = frame
-            images.frame(frame, name)
-        return rendered[key]
+                    disk_key = cache.key(*content)
+                    stored = cache.get(disk_key)
+                if stored is not None:
+                    say(f"{name}: from the cache")
+                    frame = stored
+                    runs.append(Run(name=name, timings={k: v for k, v in frame.timings.items() if k != "warmup"},
+                                    warmup=None, repeats=0, counters={k: int(v) for k, v in frame.counters.items()
+                                                                       if isinstance(v, (int, np.integer))},
+                                    source=plain({**frame.source, "cached": True}), effects=plain(frame.effects)))
+                else:
+                    say(f"rendering {name}")
+                    frame, run = _timed(name, render, repeats)
+                    runs.append(run)
+                    if cache is not None and content is not None:
+                        cache.put(disk_key, frame)
+                rendered[key] = frame
+                images.frame(frame, name)
+            return rendered[key]
 
-    def link(pairing, ours_name, ref_name):
-        """The pairing's own images: both sides' radiance (PNG, EXR), ids and depth."""
-        for side, name in (("ours", ours_name), ("reference", ref_name)):
-            for kind, file in images.files.get(name, {}).items():
-                pairing.images[side if kind == "png" else f"{side} {kind}"] = file
+        def link(pairing, ours_name, ref_name):
+            """The pairing's own images: both sides' radiance (PNG, EXR), ids and depth."""
+            for side, name in (("ours", ours_name), ("reference", ref_name)):
+                for kind, file in images.files.get(name, {}).items():
+                    pairing.images[side if kind == "png" else f"{side} {kind}"] = file
 
-    for method in methods:
-        say(f"rendering {method}")
-        frame, run = _timed(method, lambda: renderer.render(scene, method, **render_settings), repeats)
-        settings = frame.source.get("settings", {})
-        samples = int(frame.counters.get("samples", 1) or 1)
-        antialiased = method == "abuffer" and samples > 1
-        label = f"{method} {samples} samples" if method == "abuffer" else method
-        run.name = label
-        runs.append(run)
-        images.frame(frame, label)
-        shading = settings.get("shading", scene.render.shading)
-        ref_scene = reference_scene(scene, shading)
-        simulated = list(frame.effects["simulated"])
-        not_simulated = {e: frame.effects["skipped"].get(e, f"not simulated by {method}")
-                         for e in all_effects.enabled if e not in simulated}
-        judged = shading in JUDGED_SHADING
-        shading_note = "" if judged else f"{shading} shading differs from the reference by design: reported, not judged"
-        if "embree" in references:
-            embree_samples = samples if antialiased else 1
-            # the A-buffer reports the ids of one subsample: Embree traces that one alone
-            embree_name = "embree" + (f" {samples}-sample grid, centre subsample" if antialiased else "")
-            ref = reference_frame(("embree", embree_samples, shading == "faceted"), embree_name,
-                                  lambda: embree.render(ref_scene, samples=embree_samples, centre_only=True),
-                                  (ref_scene, "embree", {"samples": embree_samples, "centre_only": True}))
-            pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
-            offsets = None
-            if antialiased:
-                from scenes.sampling import centre_subsample, subsample_offsets
+        for method in methods:
+            say(f"rendering {method}")
+            frame, run = _timed(method, lambda: renderer.render(scene, method, **render_settings), repeats)
+            settings = frame.source.get("settings", {})
+            samples = int(frame.counters.get("samples", 1) or 1)
+            antialiased = method == "abuffer" and samples > 1
+            label = f"{method} {samples} samples" if method == "abuffer" else method
+            run.name = label
+            runs.append(run)
+            images.frame(frame, label)
+            shading = settings.get("shading", scene.render.shading)
+            ref_scene = reference_scene(scene, shading)
+            simulated = list(frame.effects["simulated"])
+            not_simulated = {e: frame.effects["skipped"].get(e, f"not simulated by {method}")
+                             for e in all_effects.enabled if e not in simulated}
+            judged = shading in JUDGED_SHADING
+            shading_note = "" if judged else f"{shading} shading differs from the reference by design: reported, not judged"
+            if "embree" in references:
+                embree_samples = samples if antialiased else 1
+                # the A-buffer reports the ids of one subsample: Embree traces that one alone
+                embree_name = "embree" + (f" {samples}-sample grid, centre subsample" if antialiased else "")
+                ref = reference_frame(("embree", embree_samples, shading == "faceted"), embree_name,
+                                      lambda: embree.render(ref_scene, samples=embree_samples, centre_only=True),
+                                      (ref_scene, "embree", {"samples": embree_samples, "centre_only": True}))
+                pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
+                offsets = None
+                if antialiased:
+                    from scenes.sampling import centre_subsample, subsample_offsets
 
-                offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
-            link(pairing, label, embree_name)
-            result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
-            pairing.images.update(images.classes(result, f"{label} vs embree"))
-            pairings.append(_verdict(pairing))
-        if "mitsuba" in references:
-            mode = "area" if antialiased else "center"
-            effects = set(simulated)
-            key = ("mitsuba", mode, tuple(sorted(effects)), shading == "faceted", mitsuba_spp if antialiased else None)
-            name = f"mitsuba {mode}" + (f" {mitsuba_spp} spp" if antialiased else "")
-            try:
-                ref = reference_frame(key, name, lambda: mitsuba.render(
-                    ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects),
-                    (ref_scene, "mitsuba", {"mode": mode, "spp": mitsuba_spp if antialiased else None,
-                                            "effects": sorted(effects), "seed": 0}))
-            except mitsuba.MitsubaUnsupported as err:
-                pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated, verdict="skipped")
-                pairing.metrics.append(Metric("skipped", None, note=str(err)))
-                pairings.append(pairing)
-                continue
-            pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
-            link(pairing, label, name)
-            tolerances = tolerance_tables["mitsuba"]
-            if mode == "center":
-                result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
-                pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
-                flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
-                                     shadowed="shadows" in effects, with_flip=flip != "off")
-            else:
-                agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
-                # the area average is judged by Mitsuba's z-test; its relative errors are
-                # reported beside it (noise in the reference makes them no verdict)
-                flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
-                                     f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test",
-                                     with_flip=flip != "off")
-                pixels = frame.ids.size
-                spp = metrics.deterministic_spp(pixels)
-                per_sample = ref.variance.astype(np.float64) * mitsuba_spp
-                # Mitsuba's criterion asks for the area average; a mask quantises coverage to
-                # 1/samples, and only from 8 x 8 does a regular grid pass it (Mitsuba itself:
-                # 100% of pixels at 8 x 8, 98% at 4 x 4 on test_directional_direct)
-                fine = samples >= ZTEST_MIN_SAMPLES or tolerances["ztest_fraction"].why == "set by the scene"
-                _ztest(work, pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
-                       f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
-                       f"per-sample variance from the reference's {mitsuba_spp}-spp repeats"
-                       + ("" if fine else f"; reported, not judged: a {samples}-sample mask is coarser than the "
-                                          f"{ZTEST_MIN_SAMPLES} samples from which a grid passes this criterion "
-                                          "(a scene's [tolerances] ztest_fraction judges it anyway)"),
-                       judged=fine)
-            pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
-            pairings.append(_verdict(pairing))
-            if mode == "center":
-                trace(pairing, method, scene, ref_scene, effects, agreeing)
-            if mode == "center" and "shadows" in effects:
-                pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
-                                                 judged, shading_note, not_simulated, reference_frame, runs, repeats,
-                                                 trace, work, flip == "all", images, link))
-        if reference_image is not None:
-            ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
-            if ref_radiance.shape != frame.radiance.shape:
-                raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
-                                 f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
-            pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
-            images.array(ref_radiance, f"reference image {reference_image.name}")
-            link(pairing, label, f"reference image {reference_image.name}")
-            tolerances = tolerance_tables["image"]
-            flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
-                                 reference_image.variance is None and judged, shading_note, with_flip=flip != "off")
-            if reference_image.variance is not None:
-                spp = metrics.deterministic_spp(frame.ids.size)
-                _ztest(work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
-                       f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
-            pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
-                                                flip_map))
-            pairings.append(_verdict(pairing))
+                    offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
+                link(pairing, label, embree_name)
+                result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
+                pairing.images.update(images.classes(result, f"{label} vs embree"))
+                pairings.append(_verdict(pairing))
+            if "mitsuba" in references:
+                mode = "area" if antialiased else "center"
+                effects = set(simulated)
+                key = ("mitsuba", mode, tuple(sorted(effects)), shading == "faceted", mitsuba_spp if antialiased else None)
+                name = f"mitsuba {mode}" + (f" {mitsuba_spp} spp" if antialiased else "")
+                try:
+                    ref = reference_frame(key, name, lambda: mitsuba.render(
+                        ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects),
+                        (ref_scene, "mitsuba", {"mode": mode, "spp": mitsuba_spp if antialiased else None,
+                                                "effects": sorted(effects), "seed": 0}))
+                except mitsuba.MitsubaUnsupported as err:
+                    pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated, verdict="skipped")
+                    pairing.metrics.append(Metric("skipped", None, note=str(err)))
+                    pairings.append(pairing)
+                    continue
+                pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
+                link(pairing, label, name)
+                tolerances = tolerance_tables["mitsuba"]
+                if mode == "center":
+                    result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
+                    pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
+                    flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
+                                         shadowed="shadows" in effects, with_flip=flip != "off")
+                else:
+                    agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
+                    # the area average is judged by Mitsuba's z-test; its relative errors are
+                    # reported beside it (noise in the reference makes them no verdict)
+                    flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
+                                         f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test",
+                                         with_flip=flip != "off")
+                    pixels = frame.ids.size
+                    spp = metrics.deterministic_spp(pixels)
+                    per_sample = ref.variance.astype(np.float64) * mitsuba_spp
+                    # Mitsuba's criterion asks for the area average; a mask quantises coverage to
+                    # 1/samples, and only from 8 x 8 does a regular grid pass it (Mitsuba itself:
+                    # 100% of pixels at 8 x 8, 98% at 4 x 4 on test_directional_direct)
+                    fine = samples >= ZTEST_MIN_SAMPLES or tolerances["ztest_fraction"].why == "set by the scene"
+                    _ztest(work, pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
+                           f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
+                           f"per-sample variance from the reference's {mitsuba_spp}-spp repeats"
+                           + ("" if fine else f"; reported, not judged: a {samples}-sample mask is coarser than the "
+                                              f"{ZTEST_MIN_SAMPLES} samples from which a grid passes this criterion "
+                                              "(a scene's [tolerances] ztest_fraction judges it anyway)"),
+                           judged=fine)
+                pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
+                pairings.append(_verdict(pairing))
+                if mode == "center":
+                    trace(pairing, method, scene, ref_scene, effects, agreeing)
+                if mode == "center" and "shadows" in effects:
+                    pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
+                                                     judged, shading_note, not_simulated, reference_frame, runs, repeats,
+                                                     trace, work, flip == "all", images, link))
+            if reference_image is not None:
+                ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
+                if ref_radiance.shape != frame.radiance.shape:
+                    raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
+                                     f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
+                pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
+                images.array(ref_radiance, f"reference image {reference_image.name}")
+                link(pairing, label, f"reference image {reference_image.name}")
+                tolerances = tolerance_tables["image"]
+                flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
+                                     reference_image.variance is None and judged, shading_note, with_flip=flip != "off")
+                if reference_image.variance is not None:
+                    spp = metrics.deterministic_spp(frame.ids.size)
+                    _ztest(work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
+                           f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
+                pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
+                                                    flip_map))
+                pairings.append(_verdict(pairing))
+    except BaseException:
+        images.close(raise_errors=False)
+        raise
+    images.close()
     verdict = "fail" if any(p.verdict == "fail" for p in pairings) else "pass"
     return Result(
         scene=_scene_record(scene), effects=all_effects.as_dict(), pairings=pairings, runs=runs,
@@ -448,7 +453,8 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                   "trace_terms": trace_terms, "flip": flip,
                   "cache": None if cache is None else {"root": str(cache.root), "hits": cache.hits,
                                                        "misses": cache.misses}},
-        harness_seconds=work.total, harness_stages=dict(work.seconds), verdict=verdict,
+        harness_seconds=work.total, harness_stages=dict(work.seconds),
+        harness_background={"images": images.background_seconds}, verdict=verdict,
         wall_seconds=time.perf_counter() - started,
     )
 
@@ -485,33 +491,69 @@ def _verdict(pairing: Pairing) -> Pairing:
 
 
 class _Images:
-    """The images a comparison writes, if it has a folder; timed as harness work."""
+    """The images a comparison writes, if it has a folder.
+
+    File names are decided at once, so pairings can point at them; the encoding and
+    writing (PNG, EXR, heatmaps: most of the harness's own time, and no input to any
+    verdict) go to one background thread while the comparison renders on. `close()`
+    waits for them and raises the first error; the main thread's share (deciding,
+    then waiting at the end) is the "images" stage, the writer's own time is
+    `background_seconds`.
+    """
 
     def __init__(self, out_dir: Path | None, work: _Work):
         self.out_dir, self.work = out_dir, work
         self.written: dict[bytes, dict[str, str]] = {}  # error images by content of their inputs
         self.files: dict[str, dict[str, str]] = {}  # renderer name -> {"png", "exr", "ids", "depth"} file names
+        self.background_seconds = 0.0
+        self._pending = []
+        self._pool = None
+        if out_dir is not None:
+            from concurrent.futures import ThreadPoolExecutor
 
-    def _write(self, name: str, rgb8: np.ndarray) -> dict[str, str]:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="crossrender-images")
+
+    def _later(self, job: Callable[[], None]) -> None:
+        def timed():
+            clock = time.perf_counter()
+            try:
+                job()
+            finally:
+                self.background_seconds += time.perf_counter() - clock  # this thread's alone
+
+        self._pending.append(self._pool.submit(timed))
+
+    def close(self, raise_errors: bool = True) -> None:
+        """Wait for every image (after an error elsewhere too: none is left half-written)
+        and raise the first error a write met."""
+        if self._pool is None:
+            return
+        with self.work.stage("images"):
+            self._pool.shutdown(wait=True)
+        self._pool = None
+        for future in self._pending:
+            if raise_errors:
+                future.result()
+
+    def _png(self, name: str, rgb8: Callable[[], np.ndarray]) -> dict[str, str]:
         from reports.images import slug, write_png
 
         path = self.out_dir / f"{slug(name)}.png"
-        write_png(path, rgb8)
+        self._later(lambda: write_png(path, rgb8()))
         return {name: path.name}
 
     def frame(self, frame, name: str) -> None:
         if self.out_dir is None:
             return
-        from reports.images import slug, write_frame_images
+        from reports.images import frame_image_names, id_colours, slug, write_frame_images
 
         with self.work.stage("images"):
             if frame.radiance is not None:
-                written = write_frame_images(frame, self.out_dir, slug(name))
-                self.files[name] = {kind: Path(path).name for kind, path in written.items()}
+                stem = slug(name)
+                self.files[name] = frame_image_names(stem)
+                self._later(lambda: write_frame_images(frame, self.out_dir, stem))
             else:
-                from reports.images import id_colours
-
-                self.files[name] = {"ids": next(iter(self._write(f"{name} ids", id_colours(frame.ids)).values()))}
+                self.files[name] = {"ids": next(iter(self._png(f"{name} ids", lambda: id_colours(frame.ids)).values()))}
 
     def array(self, radiance: np.ndarray, name: str) -> None:
         """A reference given as an image: its EXR and PNG, like a Frame's."""
@@ -521,15 +563,19 @@ class _Images:
 
         with self.work.stage("images"):
             stem = slug(name)
-            write_exr(self.out_dir / f"{stem}.exr", radiance)
-            write_png(self.out_dir / f"{stem}.png", srgb8(radiance))
+
+            def write():
+                write_exr(self.out_dir / f"{stem}.exr", radiance)
+                write_png(self.out_dir / f"{stem}.png", srgb8(radiance))
+
+            self._later(write)
             self.files[name] = {"exr": f"{stem}.exr", "png": f"{stem}.png"}
 
     def classes(self, result, name: str) -> dict[str, str]:
         if self.out_dir is None:
             return {}
         with self.work.stage("images"):
-            return self._write(f"{name} visibility classes", visibility.class_image(result))
+            return self._png(f"{name} visibility classes", lambda: visibility.class_image(result))
 
     def errors(self, ours, ref, name: str, flip_map: np.ndarray | None) -> dict[str, str]:
         """Absolute and relative error heatmaps and the FLIP map; a pairing whose images
@@ -543,13 +589,19 @@ class _Images:
             key = _digest(ours, ref, np.zeros(0) if flip_map is None else flip_map)
             if key in self.written:
                 return {f"{name} {kind}": file for kind, file in zip(kinds, self.written[key].values())}
-            ours, ref = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
-            absolute = np.abs(ours - ref).max(axis=2)
-            relative = metrics.relative_error(ours, ref, metrics.radiance_floor(ref)).max(axis=2)
+
+            def absolute():
+                return heatmap(np.abs(np.asarray(ours, dtype=np.float64) - ref).max(axis=2))
+
+            def relative():
+                ours64, ref64 = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
+                return heatmap(metrics.relative_error(ours64, ref64, metrics.radiance_floor(ref64)).max(axis=2),
+                               log_floor=1e-6)
+
             written = {}
-            written.update(self._write(f"{name} abs error", heatmap(absolute)))
-            written.update(self._write(f"{name} rel error", heatmap(relative, log_floor=1e-6)))
+            written.update(self._png(f"{name} abs error", absolute))
+            written.update(self._png(f"{name} rel error", relative))
             if flip_map is not None:
-                written.update(self._write(f"{name} flip", heatmap(flip_map, vmax=1.0)))
+                written.update(self._png(f"{name} flip", lambda: heatmap(flip_map, vmax=1.0)))
             self.written[key] = written
             return written

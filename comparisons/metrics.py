@@ -203,12 +203,17 @@ def ciede2000(ours, ref) -> np.ndarray:
     _same_shape(ours, ref, "ours and ref")
     if ours.ndim < 1 or ours.shape[-1] != 3:
         raise ValueError(f"ours and ref: expected (..., 3) RGB, got shape {ours.shape}")
-    if ours.size == 0:
-        return np.zeros(ours.shape[:-1])
-    lab_ours = _linear_srgb_to_lab(ours)
-    lab_ref = _linear_srgb_to_lab(ref)
+    # identical colours differ by exactly 0: only the pixels that differ are converted
+    # (a background both sides share is often half the image)
+    differ = (ours[..., 0] != ref[..., 0]) | (ours[..., 1] != ref[..., 1]) | (ours[..., 2] != ref[..., 2])
+    delta_e = np.zeros(ours.shape[:-1])
+    if not differ.any():
+        return delta_e
+    lab_ours = _linear_srgb_to_lab(ours[differ])
+    lab_ref = _linear_srgb_to_lab(ref[differ])
     with colour.domain_range_scale("reference"):
-        return np.asarray(colour.delta_E(lab_ours, lab_ref, method="CIE 2000"), dtype=np.float64)
+        delta_e[differ] = np.asarray(colour.delta_E(lab_ours, lab_ref, method="CIE 2000"), dtype=np.float64)
+    return delta_e
 
 
 # --------------------------------------------------------------------------- FLIP

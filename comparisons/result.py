@@ -64,6 +64,8 @@ class Result:
     settings: dict
     harness_seconds: float = 0.0
     harness_stages: dict[str, float] = field(default_factory=dict)  # visibility, metrics, flip, images
+    # work done beside the comparison, not on its critical path: {"images": the image writer's seconds}
+    harness_background: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0  # the whole comparison, renders, warm-ups and harness
     verdict: str = "pass"
     error: str | None = None

@@ -7,6 +7,7 @@ folder and renamed into place, so an interrupted run never leaves a half-written
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 import warnings
@@ -73,7 +74,9 @@ def write_png(path, rgb8: np.ndarray) -> Path:
     from PIL import Image
 
     image = Image.fromarray(np.ascontiguousarray(rgb8))
-    return _atomic(path, lambda tmp: image.save(tmp, format="PNG"))
+    # zlib level 1: half the default's time; files 1.05x to 1.9x larger (measured on
+    # bundled scenes at 512x512), at most about 100 KB
+    return _atomic(path, lambda tmp: image.save(tmp, format="PNG", compress_level=1))
 
 
 def id_colours(ids: np.ndarray) -> np.ndarray:
@@ -109,15 +112,22 @@ def depth_grey(depth: np.ndarray) -> np.ndarray:
     return np.repeat(grey[..., None], 3, axis=-1)
 
 
+def frame_image_names(stem: str, radiance: bool = True) -> dict[str, str]:
+    """The files `write_frame_images` writes, by kind, before it writes them."""
+    names = {"exr": f"{stem}.exr", "png": f"{stem}.png"} if radiance else {}
+    return {**names, "ids": f"{stem}.ids.png", "depth": f"{stem}.depth.png"}
+
+
 def write_frame_images(frame, out_dir, stem: str) -> dict[str, Path]:
     """<stem>.exr (linear), <stem>.png (sRGB), <stem>.ids.png, <stem>.depth.png."""
     out_dir = Path(out_dir)
+    names = frame_image_names(stem, frame.radiance is not None)
     written = {}
     if frame.radiance is not None:
-        written["exr"] = write_exr(out_dir / f"{stem}.exr", frame.radiance)
-        written["png"] = write_png(out_dir / f"{stem}.png", srgb8(frame.radiance))
-    written["ids"] = write_png(out_dir / f"{stem}.ids.png", id_colours(frame.ids))
-    written["depth"] = write_png(out_dir / f"{stem}.depth.png", depth_grey(frame.depth))
+        written["exr"] = write_exr(out_dir / names["exr"], frame.radiance)
+        written["png"] = write_png(out_dir / names["png"], srgb8(frame.radiance))
+    written["ids"] = write_png(out_dir / names["ids"], id_colours(frame.ids))
+    written["depth"] = write_png(out_dir / names["depth"], depth_grey(frame.depth))
     return written
 
 
@@ -134,8 +144,6 @@ def heatmap(values: np.ndarray, vmax: float | None = None, log_floor: float | No
     Linear from 0 to `vmax` (default: the map's largest value), or, with `log_floor`,
     logarithmic from the floor to vmax, so that relative errors from 1e-6 to 1 all show.
     """
-    from matplotlib import colormaps
-
     values = np.nan_to_num(np.asarray(values, dtype=np.float64), nan=0.0, posinf=0.0)
     top = float(values.max()) if vmax is None else float(vmax)
     if log_floor is not None:
@@ -143,5 +151,20 @@ def heatmap(values: np.ndarray, vmax: float | None = None, log_floor: float | No
         scaled = (np.log10(np.maximum(values, log_floor)) - np.log10(log_floor)) / (np.log10(top) - np.log10(log_floor))
     else:
         scaled = values / top if top > 0 else np.zeros_like(values)
-    rgba = colormaps["magma"](np.clip(scaled, 0.0, 1.0))
-    return np.round(rgba[..., :3] * 255.0).astype(np.uint8)
+    return _magma_bytes()[_colormap_index(np.clip(scaled, 0.0, 1.0), len(_magma_bytes()))]
+
+
+@functools.cache
+def _magma_bytes() -> np.ndarray:
+    """matplotlib's 'magma' as an (N, 3) uint8 table, each entry rounded."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["magma"]
+    return np.round(cmap(np.arange(cmap.N))[:, :3] * 255.0).astype(np.uint8)
+
+
+def _colormap_index(scaled: np.ndarray, n: int) -> np.ndarray:
+    """The table entry matplotlib's Colormap picks for values in [0, 1]: floor(x N), 1.0
+    in the last entry. Indexing a uint8 table is several times faster than calling the
+    colormap, which builds float64 RGBA for every pixel."""
+    return np.minimum((scaled * n).astype(np.intp), n - 1)

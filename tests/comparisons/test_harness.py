@@ -206,3 +206,21 @@ def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
     assert off.harness_stages["flip"] == 0.0
     with pytest.raises(ValueError, match="flip must be one of"):
         compare(scene, methods=("zbuffer",), flip="sometimes")
+
+
+def test_images_are_written_beside_the_renders_and_a_failed_write_fails_the_comparison(tmp_path, monkeypatch):
+    scene = small("spheres-kd")
+    result = compare(scene, methods=("zbuffer",), references=("embree",), out=tmp_path / "ok")
+    assert result.harness_background["images"] > 0.0
+    files = [file for pairing in result.pairings for file in pairing.images.values()]
+    assert files and all((tmp_path / "ok" / file).stat().st_size > 0 for file in files)
+    assert not list((tmp_path / "ok").glob(".*"))  # no temporary file left behind
+
+    import reports.images
+
+    def full_disk(path, rgb8):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(reports.images, "write_png", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        compare(scene, methods=("zbuffer",), references=("embree",), out=tmp_path / "full")
