@@ -11,7 +11,8 @@
   overstate it). Where Mitsuba's built-in `direct` integrator computes exactly what the
   classic model asks for (no ambient, no transparency, every light casting shadows, no
   culled back face in view), the renders are `mi.render` with Mitsuba's `stratified`
-  sampler and `direct`; otherwise the same sampling drives the classic estimator.
+  sampler and `direct`; otherwise the same sampling drives the classic estimator (on
+  Dr.Jit arrays, wide_estimator.py, for opaque scenes in the llvm variant).
   Ids, depth and normals come from a pixel-centre pass.
 """
 
@@ -27,6 +28,7 @@ import numpy as np
 from scenes.frame import Frame, term_names
 
 from .backends import ScalarBackend, WideBackend
+from . import wide_estimator
 from .estimator import Estimator
 from .translate import translate
 from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
@@ -36,6 +38,8 @@ AREA_REPEATS = 4
 # The estimator is numpy-bound: batches whose temporaries stay near the caches measured
 # 2.3 s against 2.7 s for 1 << 20 (512x512 at 16 spp, spheres-ka-kd); 1 << 15 no better.
 RAYS_PER_BATCH = 1 << 17
+# The wide estimator keeps a batch in Dr.Jit: larger batches mean fewer kernel launches
+WIDE_RAYS_PER_BATCH = 1 << 20
 
 
 def _mitsuba(choice):
@@ -101,15 +105,21 @@ def _stratified(width, height, k, rng):
     return np.stack([x.ravel() / width, y.ravel() / height], axis=1)
 
 
-def _area_estimator(scene, estimator, backend, k, repeats, seed):
+def _area_estimator(scene, estimator, backend, k, repeats, seed, wide=None):
+    """The classic estimator's area average; `wide` (a WideEstimator) traces in its place."""
     camera = scene.camera
     pixels = camera.width * camera.height
     means, alphas = [], []
     rng = np.random.default_rng(seed)
     for _ in range(repeats):
-        parts = _trace_all(estimator, backend, _stratified(camera.width, camera.height, k, rng))
-        means.append(_mean_over_samples(np.concatenate([p.radiance for p in parts]).reshape(pixels, k * k, 3)))
-        alphas.append(_mean_over_samples(np.concatenate([p.alpha for p in parts]).reshape(pixels, k * k)))
+        film_xy = _stratified(camera.width, camera.height, k, rng)
+        if wide is not None:
+            parts = [wide.trace(film_xy[start:start + WIDE_RAYS_PER_BATCH])
+                     for start in range(0, len(film_xy), WIDE_RAYS_PER_BATCH)]
+        else:
+            parts = [(p.radiance, p.alpha) for p in _trace_all(estimator, backend, film_xy)]
+        means.append(_mean_over_samples(np.concatenate([p[0] for p in parts]).reshape(pixels, k * k, 3)))
+        alphas.append(_mean_over_samples(np.concatenate([p[1] for p in parts]).reshape(pixels, k * k)))
     return np.stack(means), np.mean(alphas, axis=0)
 
 
@@ -186,8 +196,12 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
             means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres)
             method = "mi.render: direct integrator, stratified sampler"
         else:
-            means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed)
-            method = "classic estimator at stratified jittered samples"
+            wide = None
+            if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
+                wide = wide_estimator.WideEstimator(scene, tr, mi, dr, effects)
+            means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed, wide)
+            method = ("classic estimator on Dr.Jit arrays (wide_estimator.py)" if wide is not None else
+                      "classic estimator") + " at stratified jittered samples"
         timings["area_samples"] = (time.perf_counter_ns() - clock) * 1e-9
         radiance = means.mean(axis=0)
         variance = means.var(axis=0, ddof=1) / repeats

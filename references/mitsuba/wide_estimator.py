@@ -1,0 +1,133 @@
+"""The classic estimator of opaque scenes on Dr.Jit arrays: the area mode's fast path.
+
+The same estimate as estimator.py (read its docstring): camera rays from Mitsuba's
+sensor, Mitsuba's `ray_intersect`, back-face hits on closed meshes skipped by going on
+along the ray, ka * I_a added, and every light summed with the emitter's
+`sample_direction`, a shadow ray and the BSDF's `eval`. What differs is where it runs:
+estimator.py brings every Mitsuba answer back to numpy and computes in float64, some
+fifty passes over each batch; here the whole batch stays in Dr.Jit (llvm_ad_rgb), each
+step is a fused kernel, and only radiance and alpha come back. Measured at 512x512 with
+16 samples per pixel (4.2M camera rays, spheres-ka-kd): about 10x less time.
+
+What it leaves to estimator.py: transparency (layers composited front to back and
+shadow rays re-cast past transparent surfaces, with kt multiplied), the per-term images
+and the scalar variant. `applies` says whether a scene's effects are within its reach.
+
+It rounds in float32 where estimator.py rounds in float64, so the two agree to about
+1e-6 relative at the same film positions, except where a decision made on a rounded
+value flips (N.L or a shadow ray grazing an edge): tests/references holds the two to
+that. The area mode averages many such samples, and is judged by Mitsuba's z-test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .backends import bsdf_contexts
+from .estimator import MAX_CULLED
+
+
+def applies(effects) -> bool:
+    """Whether this estimator computes the classic sum for these effects."""
+    return "transparency" not in set(effects)
+
+
+class WideEstimator:
+    """The translated scene's tables as Dr.Jit arrays, and the tracing of film positions."""
+
+    def __init__(self, scene, tr, mi, dr, effects):
+        if not applies(effects):
+            raise ValueError("the wide estimator renders opaque scenes only: transparency needs estimator.py")
+        self.scene, self.tr, self.mi, self.dr = scene, tr, mi, dr
+        self.effects = set(effects)
+        self.mi_scene = tr.mi_scene
+        self.sensor = tr.mi_scene.sensors()[0]
+        self.context = bsdf_contexts(mi)["all"]
+        materials = [scene.materials[m.material] for m in scene.meshes]
+        # Mitsuba numbers shapes in its registry; this table maps that number to the mesh
+        registry = [int(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(m))[0]) for m in tr.meshes]
+        mesh_of = np.full(max(registry, default=0) + 1, -1, dtype=np.int32)
+        mesh_of[registry] = np.arange(len(registry), dtype=np.int32)
+        self.mesh_of = mi.Int32(mesh_of)
+        # per mesh, and a last entry that a miss (mesh -1, read as the last index) picks
+        def table(values, kind):
+            return kind(np.asarray(list(values) + [0], dtype=np.float32 if kind is mi.Float else np.uint32))
+
+        self.cullable = table((int(m.closed) for m in scene.meshes), mi.UInt32)
+        self.has_normals = table((int(m.normals is not None) for m in scene.meshes), mi.UInt32)
+        self.two_sided = table((int(m.two_sided) for m in materials), mi.UInt32)
+        ambient = np.asarray(scene.ambient, dtype=np.float64)
+        ka_ia = [np.broadcast_to(np.asarray(m.ka, dtype=np.float64), 3) * ambient for m in materials]
+        self.ka_ia = [table((float(c[channel]) for c in ka_ia), mi.Float) for channel in range(3)]
+        self.background = mi.Color3f(*[float(c) for c in scene.render.background])
+
+    def _mesh(self, si, hit):
+        """Mesh index of each hit, -1 for a miss."""
+        mi, dr = self.mi, self.dr
+        registry = dr.reinterpret_array(mi.UInt32, si.shape)
+        return dr.select(hit, dr.gather(mi.Int32, self.mesh_of, registry, hit), -1)
+
+    def _per_mesh(self, table, mesh):
+        mi, dr = self.mi, self.dr
+        index = dr.select(mesh >= 0, mi.UInt32(mesh), dr.width(table) - 1)
+        return dr.gather(type(table), table, index)
+
+    def _first_counting_hit(self, ray):
+        """The first hit that counts: past back faces of closed meshes (estimator.py)."""
+        mi, dr = self.mi, self.dr
+        si = self.mi_scene.ray_intersect(ray)
+        hit = si.is_valid()
+        mesh = self._mesh(si, hit)
+        for _ in range(MAX_CULLED):
+            culled = hit & (dr.dot(si.n, ray.d) >= 0.0) & (self._per_mesh(self.cullable, mesh) != 0)
+            if not dr.any(culled):
+                break
+            # go on along the ray itself from just past the hit (backends.continue_past)
+            t = dr.dot(si.p - ray.o, ray.d)
+            magnitude = (dr.maximum(dr.maximum(dr.abs(si.p.x), dr.abs(si.p.y)), dr.abs(si.p.z)) + 1.0) * 2.0**-16
+            ray = mi.Ray3f(dr.select(culled, si.p + ray.d * magnitude, ray.o), ray.d,
+                           dr.select(culled, dr.maximum(ray.maxt - t - magnitude, 0.0), ray.maxt), ray.time,
+                           ray.wavelengths)
+            again = self.mi_scene.ray_intersect(ray, culled)
+            si = dr.select(culled, again, si)
+            hit = dr.select(culled, again.is_valid(), hit)
+            mesh = dr.select(culled, self._mesh(again, hit), mesh)
+        return si, hit, mesh
+
+    def _shade(self, si, hit, mesh, ray):
+        """I_refl of each hit, all lights summed (estimator.py's `shade`, opaque)."""
+        mi, dr, scene, effects = self.mi, self.dr, self.scene, self.effects
+        from_back = dr.dot(si.n, ray.d) > 0.0
+        normal = dr.select(self._per_mesh(self.has_normals, mesh) != 0, si.sh_frame.n, si.n)
+        normal = dr.select(from_back, -normal, normal)
+        black = hit & from_back & (self._per_mesh(self.two_sided, mesh) == 0)
+        radiance = mi.Color3f(0.0)
+        if "ambient" in effects:
+            radiance += mi.Color3f(*[self._per_mesh(channel, mesh) for channel in self.ka_ia])
+        if "diffuse" in effects or "specular" in effects:
+            for k, light in enumerate(scene.lights):
+                if not np.any(light.intensity > 0):
+                    continue
+                ds, value = self.tr.emitters[k].sample_direction(si, mi.Point2f(0.5, 0.5), hit)
+                lit = (hit & (ds.dist > 0.0) & (dr.dot(normal, ds.d) > 0.0) & ~black
+                       & ((value.x > 0.0) | (value.y > 0.0) | (value.z > 0.0)))
+                if "shadows" in effects and light.casts_shadows:
+                    shadow = si.spawn_ray(ds.d) if light.type == "directional" else si.spawn_ray_to(ds.p)
+                    lit &= ~self.mi_scene.ray_test(shadow, lit)
+                reflected = si.bsdf().eval(self.context, si, si.to_local(ds.d), lit)
+                radiance += dr.select(lit, value * reflected, 0.0)
+        return dr.select(hit & ~black, radiance, 0.0)
+
+    def trace(self, film_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Radiance (N, 3) float64 and alpha (N,) of camera rays through film positions
+        (N, 2) in [0, 1]^2, as estimator.py's `trace` gives them for an opaque scene."""
+        mi, dr = self.mi, self.dr
+        xy = np.asarray(film_xy, dtype=np.float32)
+        ray, _ = self.sensor.sample_ray(0.0, 0.0, mi.Point2f(xy[:, 0], xy[:, 1]), mi.Point2f(0.5, 0.5))
+        si, hit, mesh = self._first_counting_hit(ray)
+        radiance = dr.select(hit, self._shade(si, hit, mesh, ray), self.background)
+        alpha = dr.select(hit, 1.0, 0.0)
+        dr.eval(radiance, alpha)
+        rgb = np.asarray(radiance.numpy(), dtype=np.float64)
+        rgb = rgb.T if rgb.shape[0] == 3 and rgb.ndim == 2 else rgb.reshape(-1, 3)
+        return np.ascontiguousarray(np.broadcast_to(rgb, (len(xy), 3))), np.asarray(alpha.numpy(), dtype=np.float64)
