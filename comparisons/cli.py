@@ -49,11 +49,27 @@ def resolve_scene_path(scene: str) -> Path:
     return path
 
 
-def _load(scene: str):
+def _load(scene: str, settings: list[str] | None = None):
+    """The scene, with `KEY=VALUE` settings (dotted scene names, as a sweep's) applied."""
     import scenes
 
+    path = resolve_scene_path(scene)
     try:
-        return scenes.load(resolve_scene_path(scene))
+        if not settings:
+            return scenes.load(path)
+        from comparisons.sweep import SweepError, parse_vary
+
+        try:
+            overrides = {k: v[0] for k, v in parse_vary(settings).items()}
+        except SweepError as err:
+            _bad_input(str(err).replace("--vary", "--set").replace("V1,V2,...", "VALUE"))
+        if path.suffix.lower() == ".xml":
+            _bad_input(f"{path}: --set: applies to TOML scenes; a Mitsuba scene has no dotted settings")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as err:
+            _bad_input(f"{path}: cannot read the scene file: {err}")
+        return scenes.loads(text, base_dir=path.parent, path=path, overrides=overrides)
     except scenes.SceneError as err:
         _bad_input(str(err))
 
@@ -219,6 +235,8 @@ def compare(
         "on-failure", "--trace-terms",
         help="on-failure | always | never: render per-term images to find the term and light an error is in."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="A folder caching reference renders by content."),
+    settings_given: list[str] = typer.Option(
+        [], "--set", help="KEY=VALUE: a dotted scene setting, e.g. camera.width=512 (repeatable)."),
 ) -> None:
     """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -229,7 +247,7 @@ def compare(
     from reports.images import read_exr, slug
     from reports.json_result import write_result
 
-    loaded = _load(scene)
+    loaded = _load(scene, settings_given)
     method_list = _csv(methods, renderer.METHODS, "--methods")
     reference_list = _csv(against, DEFAULT_REFERENCES, "--against")
     if repeats < 1:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -175,6 +176,23 @@ def test_the_compare_command_prints_the_table_writes_the_result_and_exits_by_ver
     assert "failed zbuffer vs mitsuba: radiance_rel_max" in capsys.readouterr().out
     assert main(["compare", "spheres-kd", "--methods", "zbufer"]) == 2
     assert "--methods" in capsys.readouterr().err
+
+
+def test_compare_takes_dotted_scene_settings(tmp_path, capsys):
+    from comparisons.cli import main
+
+    out = tmp_path / "wide"
+    assert main(["compare", "spheres-kd", "--methods", "zbuffer", "--against", "embree", "--set", "camera.width=40",
+                 "--set", "camera.height=30", "--out", str(out)]) == 0
+    result = Result.from_json((out / "result.json").read_text())
+    assert result.scene["width"] == 40 and result.scene["height"] == 30
+    # the settings are part of what the Result's hash says was rendered
+    plain = hashlib.sha256((scenes.library_dir() / "spheres-kd.toml").read_text().encode("utf-8")).hexdigest()
+    assert result.scene["sha256"] != plain
+    for bad, said in ((["--set", "camera.widht=40"], "camera.widht"), (["--set", "camera.width"], "KEY=VALUE"),
+                      (["--set", "camera.width=0"], "camera.width")):
+        assert main(["compare", "spheres-kd", "--methods", "zbuffer", *bad]) == 2
+        assert said in capsys.readouterr().err
 
 
 def test_inspect_prints_every_renderer_for_one_pixel(capsys):
