@@ -88,18 +88,21 @@ def render(
     """Render one scene with the from-scratch renderer and write its images."""
     import renderer
     from renderer.abuffer import FragmentMemoryError
+    from renderer.shadows import ShadowMemoryError
     from reports.images import slug, write_frame_images
 
     loaded = _load(scene)
     overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
     try:
         frame = renderer.render(loaded, method, **overrides)
+    except FragmentMemoryError as err:  # a ValueError: caught first
+        _bad_input(f"{loaded.path}: render.fragment_memory: {err}")
+    except ShadowMemoryError as err:  # names its own setting
+        _bad_input(f"{loaded.path}: {err}")
     except (ValueError, TypeError) as err:
         _bad_input(f"{loaded.path}: render: {err}")
     except NotImplementedError as err:
         _bad_input(f"{loaded.path}: render.method: {err}")
-    except FragmentMemoryError as err:
-        _bad_input(f"{loaded.path}: render.fragment_memory: {err}")
     out_dir = out if out is not None else Path("out") / slug(loaded.name)
     written = write_frame_images(frame, out_dir, slug(loaded.name))
     _print_summary(loaded, frame, written)

@@ -35,6 +35,7 @@ a surface still has a map.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,21 @@ DEFAULT_SLOPE_BIAS = 0.0  # texels of depth per unit tan(theta)
 TRANSPARENT_SLOPE = 2.0
 DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
+# per texel: the opaque midpoint depth, the nearest depth and the transparent list head
+# kept for shading (3 x 8 bytes), and while a face renders its two nearest depths and
+# their midpoint (3 x 8 bytes more, for that face only)
+BYTES_PER_TEXEL = 24
+BYTES_PER_FACE_TEXEL = 24
+DEFAULT_SHADOW_MEMORY_GIB = 4.0
+
+
+class ShadowMemoryError(ValueError):
+    """The shadow maps would need more memory than their limit allows."""
+
+
+def shadow_memory_limit() -> int:
+    """Bytes the shadow maps may use: CROSSRENDER_SHADOW_MEMORY (GiB), or 4 GiB."""
+    return int(float(os.environ.get("CROSSRENDER_SHADOW_MEMORY", DEFAULT_SHADOW_MEMORY_GIB)) * 2**30)
 _CUBE_AXES = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
 
 
@@ -253,6 +269,14 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
     for f in faces:
         f[OFFSET] = offset
         offset += int(f[RESOLUTION]) ** 2
+    # refused before anything is allocated: a few large cube maps exceed this machine's memory
+    needed = offset * BYTES_PER_TEXEL + int(faces[:, RESOLUTION].max()) ** 2 * BYTES_PER_FACE_TEXEL
+    limit = shadow_memory_limit()
+    if needed > limit:
+        largest = int(faces[:, RESOLUTION].max())
+        raise ShadowMemoryError(
+            f"shadows.resolution: {len(faces)} map faces (up to {largest} x {largest} texels) need "
+            f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
     opaque_depth = np.full(offset, np.inf)
     nearest_all = np.full(offset, np.inf)
     head = np.full(offset, -1, dtype=np.int64)

@@ -197,7 +197,7 @@ class AmbientSpec(Spec):
 
 
 class ShadowsSpec(Spec):
-    resolution: Annotated[int, Field(ge=1)] = 1024
+    resolution: Annotated[int, Field(ge=1, le=32768)] = 1024
     bias: NonNegative | None = None  # None: chosen by the renderer
     slope_bias: NonNegative | None = None
     filter: Annotated[int, Field(ge=1), AfterValidator(_odd)] = 1
@@ -206,7 +206,7 @@ class ShadowsSpec(Spec):
 class ShadowOverrideSpec(Spec):
     """A light's `shadow = {...}`: the keys it sets override [shadows]."""
 
-    resolution: Annotated[int, Field(ge=1)] | None = None
+    resolution: Annotated[int, Field(ge=1, le=32768)] | None = None
     bias: NonNegative | None = None
     slope_bias: NonNegative | None = None
     filter: Annotated[int, Field(ge=1), AfterValidator(_odd)] | None = None

@@ -331,3 +331,30 @@ def test_a_point_light_lying_on_a_surface_still_gets_maps(make_scene):
     assert (frame.radiance[ball][:, 0] > 0.1 + 1e-3).sum() > 50
     floor = (frame.ids >> 32) == 1
     np.testing.assert_allclose(frame.radiance[floor][:, 0], 0.1, rtol=1e-6)  # N.L = 0 on the floor
+
+
+def test_maps_larger_than_the_memory_limit_are_refused_before_anything_is_allocated(make_scene, monkeypatch, tmp_path):
+    import time
+
+    import scenes
+    from comparisons.cli import main
+    from renderer.shadows import ShadowMemoryError
+
+    text = (scenes.library_dir() / "shadows-several-lights.toml").read_text()
+    assert "[shadows]\nresolution = 512\n" in text
+    huge = text.replace("[shadows]\nresolution = 512\n", "[shadows]\nresolution = 30000\n", 1)
+    scene = scenes.loads(huge, base_dir=scenes.library_dir())
+    started = time.perf_counter()
+    with pytest.raises(ShadowMemoryError, match=r"shadows\.resolution: .* GiB, more than the 4\.00 GiB"):
+        renderer.render(scene)
+    assert time.perf_counter() - started < 30  # refused, not attempted (about 20 GiB per cube map)
+    path = tmp_path / "huge.toml"
+    path.write_text(huge)
+    assert main(["render", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists()
+    # the limit is a setting of the machine, not of the scene
+    monkeypatch.setenv("CROSSRENDER_SHADOW_MEMORY", "1e-6")
+    with pytest.raises(ShadowMemoryError, match="CROSSRENDER_SHADOW_MEMORY"):
+        renderer.render(scenes.load(scenes.library_dir() / "shadows-several-lights.toml"))
+    with pytest.raises(scenes.SceneError, match=r"shadows\.resolution"):
+        scenes.loads(text.replace("[shadows]\nresolution = 512\n", "[shadows]\nresolution = 40000\n", 1))
