@@ -9,7 +9,8 @@ Dr.Jit's kernels apart). Then, interleaved per repeat, `compare` with FLIP on th
 primary pairings and with FLIP off, so that machine drift affects both alike. Printed
 per scene and policy: medians (and min-max) of the wall time, the renderers' time (the
 sum of every run's stages), the harness's own time split into visibility
-classification, metrics, FLIP and images, and the harness's share of the wall time.
+classification, metrics, FLIP and images (the time the comparison waited for them), the
+harness's share of the wall time, and the background image writer's own time.
 A measurement, never a test.
 """
 
@@ -48,7 +49,7 @@ def main() -> None:
     print(f"{os.cpu_count()} CPUs; {args.size}x{args.size}; methods {', '.join(methods)}; "
           f"median (min-max) of {args.repeats} after one warm-up comparison")
     header = (f"{'scene':<16} {'flip':<8} {'wall s':>16} {'renders s':>10} {'harness s':>10} {'share':>6}  "
-              "visibility / metrics / flip / images (s)")
+              "visibility / metrics / flip / images (s); image writer beside the renders (s)")
     print(header)
     with tempfile.TemporaryDirectory() as out:
         for name in args.scenes:
@@ -65,8 +66,9 @@ def main() -> None:
                 harness = np.median([r.harness_seconds for r in runs])
                 stages = " / ".join(f"{np.median([r.harness_stages[k] for r in runs]):.2f}"
                                     for k in ("visibility", "metrics", "flip", "images"))
+                background = np.median([r.harness_background.get("images", 0.0) for r in runs])
                 print(f"{name:<16} {policy:<8} {np.median(wall):6.2f} ({wall.min():.2f}-{wall.max():.2f}) "
-                      f"{renders:10.2f} {harness:10.2f} {harness / np.median(wall):6.0%}  {stages}")
+                      f"{renders:10.2f} {harness:10.2f} {harness / np.median(wall):6.0%}  {stages}; {background:.2f}")
 
 
 if __name__ == "__main__":
