@@ -285,8 +285,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     work = _Work()
     runs, pairings, rendered = [], [], {}
     out_dir = Path(out) if out is not None else None
-    images = _Images(out_dir, work)
-    try:
+    with _Images(out_dir, work) as images:
         all_effects = scene.effects()
 
         def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
@@ -437,10 +436,6 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
                                                     flip_map))
                 pairings.append(_verdict(pairing))
-    except BaseException:
-        images.close(raise_errors=False)
-        raise
-    images.close()
     verdict = "fail" if any(p.verdict == "fail" for p in pairings) else "pass"
     return Result(
         scene=_scene_record(scene), effects=all_effects.as_dict(), pairings=pairings, runs=runs,
@@ -523,6 +518,13 @@ class _Images:
 
         self._pending.append(self._pool.submit(timed))
 
+    def __enter__(self) -> "_Images":
+        return self
+
+    def __exit__(self, error_type, error, traceback) -> None:
+        # an error of the comparison's own goes on; a write's error is raised only without one
+        self.close(raise_errors=error_type is None)
+
     def close(self, raise_errors: bool = True) -> None:
         """Wait for every image (after an error elsewhere too: none is left half-written)
         and raise the first error a write met."""
@@ -531,8 +533,8 @@ class _Images:
         with self.work.stage("images"):
             self._pool.shutdown(wait=True)
         self._pool = None
-        for future in self._pending:
-            if raise_errors:
+        if raise_errors:
+            for future in self._pending:
                 future.result()
 
     def _png(self, name: str, rgb8: Callable[[], np.ndarray]) -> dict[str, str]:
