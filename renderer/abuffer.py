@@ -52,7 +52,7 @@ from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
 from .illumination import KT
-from .raster import covers, edge_value, setup_edge, triangle_edges
+from .raster import covers, edge_value, row_span, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import shade_sample, surface_point
 from .zbuffer import DEPTH_MODES, depth_key, plane_q
@@ -121,6 +121,16 @@ def _corner_key(plane, s, i, j, perspective, near, far, mode, nearest):
     x = i + 1.0 if (dq_dx > 0.0) == toward_larger_q else i * 1.0
     y = j + 1.0 if (dq_dy > 0.0) == toward_larger_q else j * 1.0
     return _key_at(plane, s, x, y, perspective, near, far, mode)
+
+
+@njit(cache=True, inline="always")
+def _one_centre_sample(offsets):
+    return offsets.shape[0] == 1 and offsets[0, 0] == 0.5 and offsets[0, 1] == 0.5
+
+
+@njit(cache=True, inline="always")
+def _corners_of(vertices, r):
+    return vertices[r, 0, 0], vertices[r, 0, 1], vertices[r, 1, 0], vertices[r, 1, 1], vertices[r, 2, 0], vertices[r, 2, 1]
 
 
 @njit(cache=True, inline="always")
@@ -256,8 +266,25 @@ def _cover_bounds(vertices, plane, width, height):
 
 @njit(cache=True, error_model="numpy")
 def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, perspective, near, far, mode):
-    """Per pixel, the farthest corner key of the nearest opaque fragment covering all of it."""
+    """Per pixel, the farthest corner key of the nearest opaque fragment covering all of it.
+
+    With one sample at the pixel centre the pixel is its sample: the bound is then the
+    nearest opaque key there, exactly the key the resolve compares, and the covered
+    pixels of a row come as one span (raster.row_span: the depth buffer's pixels).
+    """
     bound = np.full((height, width), np.inf)
+    if _one_centre_sample(offsets):
+        for r in range(vertices.shape[0]):
+            if not opaque[r]:
+                continue
+            xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
+            for j in range(bounds[r, 2], bounds[r, 3] + 1):
+                lo, hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
+                for i in range(lo, hi):
+                    key = _key_at(plane, r, i + 0.5, j + 0.5, perspective, near, far, mode)
+                    if key < bound[j, i]:
+                        bound[j, i] = key
+        return bound
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
@@ -287,20 +314,31 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     coverage = np.empty(capacity, dtype=np.uint64)
     link = np.empty(capacity, dtype=np.int64)
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    one_sample = _one_centre_sample(offsets)
     n = 0
     discarded = 0
     for r in range(vertices.shape[0]):
         edges = _edges_of(vertices, r)
+        xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
-            for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                mask = pixel_mask(edges, i, j, offsets, full)
-                if mask == 0:
-                    continue
-                if bound[j, i] < np.inf:
-                    near_key = _corner_key(plane, r, i, j, perspective, near, far, mode, True)
-                    if near_key > bound[j, i]:
-                        discarded += 1
+            i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
+            if one_sample:  # the covered pixels, without testing the others (opaque_prepass)
+                i_lo, i_hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
+            for i in range(i_lo, i_hi):
+                if one_sample:
+                    mask = full
+                    if _key_at(plane, r, i + 0.5, j + 0.5, perspective, near, far, mode) > bound[j, i]:
+                        discarded += 1  # behind the nearest opaque surface at the only sample
                         continue
+                else:
+                    mask = pixel_mask(edges, i, j, offsets, full)
+                    if mask == 0:
+                        continue
+                    if bound[j, i] < np.inf:
+                        near_key = _corner_key(plane, r, i, j, perspective, near, far, mode, True)
+                        if near_key > bound[j, i]:
+                            discarded += 1
+                            continue
                 if n == surface.shape[0]:
                     grown = min(2 * n + 1024, limit)
                     if grown <= n:

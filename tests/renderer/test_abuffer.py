@@ -285,3 +285,29 @@ def test_counters_and_the_opaque_prepass():
     assert c["samples"] == 16 and c["longest_list"] >= 3
     assert {"transparency", "antialiasing"} <= set(frame.effects["simulated"])
     assert frame.source["settings"]["shading_rate"] == "fragment"
+
+
+def _overlapping(count=120, size=96):
+    from benchmarks.workloads import overlapping_triangles
+
+    return overlapping_triangles(count, size)
+
+
+@pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane", "overlapping"])
+def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name, monkeypatch):
+    import renderer.abuffer as abuffer
+
+    scene = _overlapping() if name == "overlapping" else scenes.load(scenes.library_dir() / f"{name}.toml")
+    kept = renderer.render(scene, "abuffer", samples=1)
+    if name == "overlapping":
+        assert kept.counters["fragments_discarded"] > 5 * kept.counters["fragments_stored"]
+        z = renderer.render(scene, "zbuffer")  # opaque: exactly the depth buffer, at depth complexity ~30
+        np.testing.assert_array_equal(kept.ids, z.ids)
+        np.testing.assert_array_equal(kept.radiance, z.radiance)
+    monkeypatch.setattr(abuffer, "opaque_prepass", lambda vertices, bounds, plane, opaque, offsets, width, height,
+                        *rest: np.full((height, width), np.inf))
+    every = renderer.render(scene, "abuffer", samples=1)
+    assert every.counters["fragments_discarded"] == 0
+    assert every.counters["fragments_stored"] >= kept.counters["fragments_stored"]
+    for field in ("ids", "depth", "radiance", "normal", "alpha"):
+        np.testing.assert_array_equal(getattr(kept, field), getattr(every, field))
