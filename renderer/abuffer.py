@@ -167,19 +167,26 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     """The mask of pixel (i, j) from its three edges' corner states."""
     if state_a < 0 or state_b < 0 or state_c < 0:
         return np.uint64(0)
-    if state_a > 0 and state_b > 0 and state_c > 0:
-        return full
     edge_a, edge_b, edge_c = edges
-    # branch-free over the subsamples: about half of a partly covered pixel's
-    # subsamples pass, unpredictably
-    full_a, full_b, full_c = state_a > 0, state_b > 0, state_c > 0
+    # only the edges that cross the pixel are tested at its subsamples (an edge whose
+    # corners all pass passes everywhere in it): usually one edge of three
+    mask = full
+    if state_a == 0:
+        mask &= _edge_mask(edge_a, i, j, offsets)
+    if state_b == 0:
+        mask &= _edge_mask(edge_b, i, j, offsets)
+    if state_c == 0:
+        mask &= _edge_mask(edge_c, i, j, offsets)
+    return mask
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _edge_mask(edge, i, j, offsets):
+    """The subsamples of pixel (i, j) that pass one edge's test, as bits."""
+    # branch-free over the subsamples: about half of them pass, unpredictably
     mask = np.uint64(0)
     for k in range(offsets.shape[0]):
-        px = i + offsets[k, 0]
-        py = j + offsets[k, 1]
-        inside = ((full_a | _passes(edge_a, px, py)) & (full_b | _passes(edge_b, px, py))
-                  & (full_c | _passes(edge_c, px, py)))
-        mask |= np.uint64(inside) << np.uint64(k)
+        mask |= np.uint64(_passes(edge, i + offsets[k, 0], j + offsets[k, 1])) << np.uint64(k)
     return mask
 
 
