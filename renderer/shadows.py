@@ -67,10 +67,10 @@ TRANSPARENT_SLOPE = 2.0
 DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
 # per texel: the opaque midpoint depth, the nearest depth and the transparent list head
-# kept for shading (3 x 8 bytes), and while a face renders its two nearest depths and
-# their midpoint (3 x 8 bytes more, for that face only)
+# kept for shading (3 x 8 bytes); and the second-nearest depths of the face being
+# rendered, in one scratch buffer the size of the largest face
 BYTES_PER_TEXEL = 24
-BYTES_PER_FACE_TEXEL = 24
+BYTES_PER_FACE_TEXEL = 8
 DEFAULT_SHADOW_MEMORY_GIB = 4.0
 
 
@@ -168,16 +168,29 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
 
 
 @njit(cache=True, error_model="numpy")
-def two_nearest(screen, q, resolution, perspective):
+def _opaque_midpoints(first, second, opaque_depth, start):
+    """A face's opaque depths into the flat array: the midpoint of the two nearest
+    surfaces, +inf with fewer than two. One pass; numpy's where, ravel and slice
+    assignment took 10 ms a 1024^2 face."""
+    first_flat, second_flat = first.ravel(), second.ravel()
+    for k in range(first_flat.shape[0]):
+        s = second_flat[k]
+        opaque_depth[start + k] = 0.5 * (first_flat[k] + s) if np.isfinite(s) else np.inf
+
+
+@njit(cache=True, error_model="numpy")
+def two_nearest(screen, q, resolution, perspective, first, second):
     """The depth buffer with two depth fields: per texel the eye depths of the nearest and
-    the second-nearest opaque surface (+inf where there is none).
+    the second-nearest opaque surface (+inf where there is none), into `first` and
+    `second` (resolution x resolution, overwritten: the caller reuses them across faces,
+    since fresh buffers of this size cost their page faults on every face).
 
     The depth buffer's own predicate and interpolation (raster.py, as zbuffer.py uses
     them); both depths come from the same arithmetic, so a surface is never its own
     second.
     """
-    first = np.full((resolution, resolution), np.inf)
-    second = np.full((resolution, resolution), np.inf)
+    first[:, :] = np.inf
+    second[:, :] = np.inf
     for r in range(screen.shape[0]):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
@@ -197,7 +210,6 @@ def two_nearest(screen, q, resolution, perspective):
                     first[j, i] = z
                 elif z < second[j, i]:
                     second[j, i] = z
-    return first, second
 
 
 @njit(cache=True, error_model="numpy")
@@ -277,9 +289,11 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         raise ShadowMemoryError(
             f"shadows.resolution: {len(faces)} map faces (up to {largest} x {largest} texels) need "
             f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
-    opaque_depth = np.full(offset, np.inf)
-    nearest_all = np.full(offset, np.inf)
+    # every texel belongs to one face, and each face writes all of its texels
+    opaque_depth = np.empty(offset)
+    nearest_all = np.empty(offset)
     head = np.full(offset, -1, dtype=np.int64)
+    second_scratch = np.empty(int(faces[:, RESOLUTION].max()) ** 2)
     links, depths, tints = [], [], []
     entry_count = 0
     never_cull = np.zeros(len(soup.triangles), dtype=bool)
@@ -297,12 +311,12 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         is_transparent = transparent[source]
         keep = ~is_transparent
         start = int(f[OFFSET])
-        first, second = two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]),
-                                    resolution, perspective)
-        opaque_depth[start : start + resolution * resolution] = np.where(
-            np.isfinite(second), 0.5 * (first + second), np.inf
-        ).ravel()
-        nearest_all[start : start + resolution * resolution] = first.ravel()
+        # the nearest depths go straight into their slice of the flat array
+        first = nearest_all[start : start + resolution * resolution].reshape(resolution, resolution)
+        second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
+        two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]), resolution, perspective,
+                    first, second)
+        _opaque_midpoints(first, second, opaque_depth, start)
         texels += resolution * resolution
         if is_transparent.any():
             link, depth, tint = transparent_entries(
