@@ -82,6 +82,11 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
             clip_slot[r] = -1
             r += 1
             continue
+        # wholly in front of near or beyond far: what clip_triangle would find, without
+        # building the polygon (half of a cube map face's triangles are behind it)
+        if (d0 < near and d1 < near and d2 < near) or (d0 > far and d1 > far and d2 > far):
+            clipped_away += 1
+            continue
         n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
                           polygon, weights, scratch, scratch_weights)
         if n == 0:

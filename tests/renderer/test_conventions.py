@@ -287,3 +287,24 @@ def test_surface_ids_encode_mesh_and_triangle(make_scene):
     assert frame.ids.dtype == np.int64
     assert set(np.unique(frame.ids >> 32)) == {0, 1}
     assert set(np.unique(frame.ids & 0xFFFFFFFF)) <= {0, 1}
+
+
+def test_triangles_wholly_outside_near_or_far_are_clipped_away_as_the_clipper_would():
+    from renderer.clipping import clip_triangle
+
+    near, far = 1.0, 10.0
+    # eye depth is -z: in front of near, beyond far, straddling near, inside, touching near
+    depths = [(0.5, 0.2, 0.9), (11.0, 12.0, 30.0), (0.5, 2.0, 3.0), (2.0, 3.0, 4.0), (1.0, 0.5, 0.5)]
+    vertices = np.array([[x, y, -d] for ds in depths for x, y, d in zip((-1.0, 1.0, 0.0), (-1.0, -1.0, 1.0), ds)])
+    triangles = np.arange(len(vertices)).reshape(-1, 3)
+    screen, q, source, clip_slot, weights, facing, culled, clipped, clipped_away = geometry.geometry_stage(
+        vertices, triangles, np.zeros(len(triangles), dtype=bool), True, 1.0, 1.0, 64, 64, near, far)
+    expected_away = []
+    for t, tri in enumerate(triangles):
+        scratch = [np.empty((5, 3)) for _ in range(4)]
+        if clip_triangle(vertices[tri[0]], vertices[tri[1]], vertices[tri[2]], near, far, *scratch) == 0:
+            expected_away.append(t)
+    # the one touching near keeps its vertex on the plane (a zero-area remnant): not away
+    assert expected_away == [0, 1]
+    assert clipped_away == len(expected_away) and culled == 0
+    assert sorted(set(source.tolist())) == [2, 3, 4] and clipped == 2
