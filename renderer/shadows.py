@@ -66,11 +66,11 @@ DEFAULT_SLOPE_BIAS = 0.0  # texels of depth per unit tan(theta)
 TRANSPARENT_SLOPE = 2.0
 DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
-# per texel: the opaque midpoint depth, the nearest depth and the transparent list head
-# kept for shading (3 x 8 bytes); and the second-nearest depths of the face being
-# rendered, in one scratch buffer the size of the largest face
-BYTES_PER_TEXEL = 24
-BYTES_PER_FACE_TEXEL = 8
+# per texel: the opaque midpoint depth and the transparent list head kept for shading
+# (2 x 8 bytes); and the two nearest depths of the face being rendered, in two scratch
+# buffers the size of the largest face
+BYTES_PER_TEXEL = 16
+BYTES_PER_FACE_TEXEL = 16
 DEFAULT_SHADOW_MEMORY_GIB = 4.0
 
 
@@ -213,10 +213,12 @@ def two_nearest(screen, q, resolution, perspective, first, second):
 
 
 @njit(cache=True, error_model="numpy")
-def transparent_entries(screen, q, kt, opaque_depth, offset, resolution, perspective, head, capacity_hint):
+def transparent_entries(screen, q, kt, nearest, offset, resolution, perspective, head, capacity_hint):
     """Per texel of one face, the transparent surfaces in front of its nearest opaque one.
 
-    Returns (link, depth, kt) of the new entries; `head` (this face's slice) is updated.
+    `nearest` is this face's nearest opaque depths, flat (resolution^2,); `head` is every
+    face's, this face's from `offset`. Returns (link, depth, kt) of the new entries;
+    `head` (this face's slice) is updated.
     """
     link = np.empty(capacity_hint, dtype=np.int64)
     depth = np.empty(capacity_hint)
@@ -236,9 +238,9 @@ def transparent_entries(screen, q, kt, opaque_depth, offset, resolution, perspec
                     continue
                 qp = (ea * qa + eb * qb + ec * qc) / area2
                 z = 1.0 / qp if perspective else qp
-                texel = offset + j * resolution + i
-                if z >= opaque_depth[texel]:
+                if z >= nearest[j * resolution + i]:
                     continue
+                texel = offset + j * resolution + i
                 if n == link.shape[0]:
                     grown = 2 * n + 1024
                     link2 = np.empty(grown, dtype=np.int64)
@@ -289,10 +291,11 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         raise ShadowMemoryError(
             f"shadows.resolution: {len(faces)} map faces (up to {largest} x {largest} texels) need "
             f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
-    # every texel belongs to one face, and each face writes all of its texels
+    # every texel belongs to one face, and each face writes all of its texels; the two
+    # nearest depths live only while their face renders, in buffers every face reuses
     opaque_depth = np.empty(offset)
-    nearest_all = np.empty(offset)
     head = np.full(offset, -1, dtype=np.int64)
+    first_scratch = np.empty(int(faces[:, RESOLUTION].max()) ** 2)
     second_scratch = np.empty(int(faces[:, RESOLUTION].max()) ** 2)
     links, depths, tints = [], [], []
     entry_count = 0
@@ -311,8 +314,7 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         is_transparent = transparent[source]
         keep = ~is_transparent
         start = int(f[OFFSET])
-        # the nearest depths go straight into their slice of the flat array
-        first = nearest_all[start : start + resolution * resolution].reshape(resolution, resolution)
+        first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
         second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
         two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]), resolution, perspective,
                     first, second)
@@ -321,7 +323,8 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         if is_transparent.any():
             link, depth, tint = transparent_entries(
                 np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
-                np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), nearest_all, start, resolution,
+                np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],
+                start, resolution,
                 perspective, head, 1024,
             )
             # entries of this face were numbered from 0: shift them into the global list
