@@ -185,8 +185,8 @@ def two_nearest(screen, q, resolution, perspective, first, second):
     `second` (resolution x resolution, overwritten: the caller reuses them across faces,
     since fresh buffers of this size cost their page faults on every face).
 
-    The depth buffer's own predicate and interpolation (raster.py, as zbuffer.py uses
-    them); both depths come from the same arithmetic, so a surface is never its own
+    The depth buffer's own coverage predicate (raster.py) with barycentric interpolation
+    of q; both depths come from the same arithmetic, so a surface is never its own
     second.
     """
     first[:, :] = np.inf
