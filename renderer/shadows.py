@@ -42,7 +42,8 @@ import numpy as np
 from numba import njit
 
 from . import geometry
-from .raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
+from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
+from .zbuffer import NARROW, depth_plane
 
 # Columns of the face table: one row per map face.
 ROTATION = 0  # 9: rows u, v, w; face view = R (P - origin), the face looks down -w
@@ -185,9 +186,10 @@ def two_nearest(screen, q, resolution, perspective, first, second):
     `second` (resolution x resolution, overwritten: the caller reuses them across faces,
     since fresh buffers of this size cost their page faults on every face).
 
-    The depth buffer's own coverage predicate (raster.py) with barycentric interpolation
-    of q; both depths come from the same arithmetic, so a surface is never its own
-    second.
+    The depth buffer's own pixels and depth: the per-texel predicate (each row's span
+    from raster.row_span for wide triangles, the same texels to the bit) and q from the
+    triangle's plane (zbuffer.depth_plane, evaluated as zbuffer.plane_q is); both depths
+    come from the same arithmetic, so a surface is never its own second.
     """
     first[:, :] = np.inf
     second[:, :] = np.inf
@@ -195,15 +197,21 @@ def two_nearest(screen, q, resolution, perspective, first, second):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
             continue
+        q0, qx, qy = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, resolution, resolution)
+        # as in the depth buffer: a span costs more to find than a narrow row to test
+        narrow = i_hi - i_lo < NARROW
         edges = triangle_edges(xa, ya, xb, yb, xc, yc)
         for j in range(j_lo, j_hi + 1):
             py = j + 0.5
-            for i in range(i_lo, i_hi + 1):
-                inside, ea, eb, ec = sample_inside(edges, i + 0.5, py)
-                if not inside:
+            lo, hi = i_lo, i_hi + 1
+            if not narrow:
+                lo, hi = row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi)
+            q_row = q0 + qy * py  # plane_q's row part, hoisted
+            for i in range(lo, hi):
+                if narrow and not sample_inside(edges, i + 0.5, py)[0]:
                     continue
-                qp = (ea * qa + eb * qb + ec * qc) / area2
+                qp = q_row + qx * (i + 0.5)
                 z = 1.0 / qp if perspective else qp
                 if z < first[j, i]:
                     second[j, i] = first[j, i]
