@@ -7,7 +7,8 @@ along the ray, ka * I_a added, and every light summed with the emitter's
 estimator.py brings every Mitsuba answer back to numpy and computes in float64, some
 fifty passes over each batch; here the whole batch stays in Dr.Jit (llvm_ad_rgb), each
 step is a fused kernel, and only radiance and alpha come back. Measured at 512x512 with
-16 samples per pixel (4.2M camera rays, spheres-ka-kd): about 10x less time.
+16 samples per pixel (4.2M camera rays, spheres-ka-kd): the whole area pass, sampling
+and averaging included, takes 0.8 s this way and 1.9 s with estimator.py.
 
 What it leaves to estimator.py: transparency (layers composited front to back and
 shadow rays re-cast past transparent surfaces, with kt multiplied), the per-term images
