@@ -176,14 +176,24 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     clock = time.perf_counter_ns()
     backend = _backend(choice, mi, dr, tr)
     estimator = Estimator(scene, tr, backend, effects, with_terms=terms)
-    centre = _centre_pass(scene, estimator, backend)
+    wide = None
+    if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
+        wide = wide_estimator.WideEstimator(scene, tr, mi, dr, effects)
+    if wide is not None and not terms:
+        film_xy = pixel_centres(scene.camera.width, scene.camera.height)
+        parts = [wide.trace_first_hits(film_xy[start:start + WIDE_RAYS_PER_BATCH])
+                 for start in range(0, len(film_xy), WIDE_RAYS_PER_BATCH)]
+        centre = {name: np.concatenate([p[name] for p in parts]) for name in ("radiance", "alpha", "ids", "depth", "normal")}
+        centre.update(terms=None, layers=1)
+    else:  # the term images and transparency are the numpy estimator's
+        centre = _centre_pass(scene, estimator, backend)
     timings["pixel_centres"] = (time.perf_counter_ns() - clock) * 1e-9
     camera = scene.camera
     shape = (camera.height, camera.width)
     settings = {"mode": mode, "variant": choice.variant}
     radiance, alpha, variance = centre["radiance"], centre["alpha"], None
     counters = {"rays": int(len(centre["ids"])), "hits": int((centre["ids"] >= 0).sum()), "layers": centre["layers"]}
-    method = "pixel-centre estimator"
+    method = "pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide is not None and not terms else "")
     if mode == "area":
         spp = DEFAULT_AREA_SPP if spp is None else int(spp)
         k, repeats = split_spp(spp)
@@ -196,9 +206,6 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
             means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres)
             method = "mi.render: direct integrator, stratified sampler"
         else:
-            wide = None
-            if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
-                wide = wide_estimator.WideEstimator(scene, tr, mi, dr, effects)
             means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed, wide)
             method = ("classic estimator on Dr.Jit arrays (wide_estimator.py)" if wide is not None else
                       "classic estimator") + " at stratified jittered samples"

@@ -61,6 +61,8 @@ class WideEstimator:
         ka_ia = [np.broadcast_to(np.asarray(m.ka, dtype=np.float64), 3) * ambient for m in materials]
         self.ka_ia = [table((float(c[channel]) for c in ka_ia), mi.Float) for channel in range(3)]
         self.background = mi.Color3f(*[float(c) for c in scene.render.background])
+        forward = np.asarray(scene.camera.target, dtype=np.float64) - scene.camera.eye
+        self.forward = forward / np.linalg.norm(forward)
 
     def _mesh(self, si, hit):
         """Mesh index of each hit, -1 for a miss."""
@@ -96,7 +98,8 @@ class WideEstimator:
         return si, hit, mesh
 
     def _shade(self, si, hit, mesh, ray):
-        """I_refl of each hit, all lights summed (estimator.py's `shade`, opaque)."""
+        """I_refl of each hit, all lights summed, and the normal it used (estimator.py's
+        `shade`, opaque)."""
         mi, dr, scene, effects = self.mi, self.dr, self.scene, self.effects
         from_back = dr.dot(si.n, ray.d) > 0.0
         normal = dr.select(self._per_mesh(self.has_normals, mesh) != 0, si.sh_frame.n, si.n)
@@ -117,18 +120,45 @@ class WideEstimator:
                     lit &= ~self.mi_scene.ray_test(shadow, lit)
                 reflected = si.bsdf().eval(self.context, si, si.to_local(ds.d), lit)
                 radiance += dr.select(lit, value * reflected, 0.0)
-        return dr.select(hit & ~black, radiance, 0.0)
+        return dr.select(hit & ~black, radiance, 0.0), normal
 
-    def trace(self, film_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Radiance (N, 3) float64 and alpha (N,) of camera rays through film positions
-        (N, 2) in [0, 1]^2, as estimator.py's `trace` gives them for an opaque scene."""
+    def _traced(self, film_xy):
         mi, dr = self.mi, self.dr
         xy = np.asarray(film_xy, dtype=np.float32)
         ray, _ = self.sensor.sample_ray(0.0, 0.0, mi.Point2f(xy[:, 0], xy[:, 1]), mi.Point2f(0.5, 0.5))
         si, hit, mesh = self._first_counting_hit(ray)
-        radiance = dr.select(hit, self._shade(si, hit, mesh, ray), self.background)
+        shaded, normal = self._shade(si, hit, mesh, ray)
+        radiance = dr.select(hit, shaded, self.background)
         alpha = dr.select(hit, 1.0, 0.0)
-        dr.eval(radiance, alpha)
-        rgb = np.asarray(radiance.numpy(), dtype=np.float64)
-        rgb = rgb.T if rgb.shape[0] == 3 and rgb.ndim == 2 else rgb.reshape(-1, 3)
-        return np.ascontiguousarray(np.broadcast_to(rgb, (len(xy), 3))), np.asarray(alpha.numpy(), dtype=np.float64)
+        return len(xy), si, hit, mesh, normal, radiance, alpha
+
+    def trace(self, film_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Radiance (N, 3) float64 and alpha (N,) of camera rays through film positions
+        (N, 2) in [0, 1]^2, as estimator.py's `trace` gives them for an opaque scene."""
+        n, si, hit, mesh, normal, radiance, alpha = self._traced(film_xy)
+        self.dr.eval(radiance, alpha)
+        return _rows(radiance, n), np.asarray(alpha.numpy(), dtype=np.float64)
+
+    def trace_first_hits(self, film_xy: np.ndarray) -> dict:
+        """`trace` and what the pixel-centre mode reports besides: ids ((mesh << 32) |
+        triangle, -1 for background), eye depth (+inf) and the normal as shaded (0), with
+        the names estimator.py's centre pass uses."""
+        dr = self.dr
+        n, si, hit, mesh, normal, radiance, alpha = self._traced(film_xy)
+        dr.eval(radiance, alpha, si.p, si.prim_index, mesh, normal)
+        first_hit = np.asarray(hit.numpy(), dtype=bool).reshape(-1)
+        first_hit = np.broadcast_to(first_hit, (n,))
+        ids = (np.asarray(mesh.numpy(), dtype=np.int64) << 32) | np.asarray(si.prim_index.numpy(), dtype=np.int64)
+        # depth along the view axis in float64 from Mitsuba's float32 hit point, as estimator.py
+        depth = np.where(first_hit, _rows(si.p, n) @ self.forward, np.inf)
+        return {"radiance": _rows(radiance, n), "alpha": np.asarray(alpha.numpy(), dtype=np.float64),
+                "ids": np.where(first_hit, ids, -1), "depth": depth,
+                "normal": np.where(first_hit[:, None], _rows(normal, n), 0.0), "terms": None, "layers": 1}
+
+
+def _rows(value, n: int) -> np.ndarray:
+    """A Dr.Jit 3-vector array as numpy float64 (n, 3) (a value the same in every lane
+    comes back once)."""
+    array = np.asarray(value.numpy(), dtype=np.float64)
+    array = array.T if array.ndim == 2 and array.shape[0] == 3 else array.reshape(-1, 3)
+    return np.ascontiguousarray(np.broadcast_to(array, (n, 3)))

@@ -83,3 +83,21 @@ def test_transparency_stays_with_the_numpy_estimator():
     assert frame.source["method"] == "classic estimator at stratified jittered samples"
     opaque = render(scenes.load(OPAQUE[0]), mode="area", spp=4)
     assert "Dr.Jit" in opaque.source["method"]
+
+
+@pytest.mark.parametrize("path", OPAQUE, ids=lambda p: p.stem)
+def test_the_pixel_centre_mode_on_dr_jit_arrays_reports_what_the_numpy_estimator_does(path):
+    scene = scenes.load(path)
+    effects = set(renderer.render(scene, "zbuffer").effects["simulated"])
+    wide = render(scene, mode="center", spp=None, effects=effects)
+    numpy_side = render(scene, mode="center", spp=None, effects=effects, terms=True)  # terms: the numpy estimator
+    assert "Dr.Jit" in wide.source["method"] and "Dr.Jit" not in numpy_side.source["method"]
+    np.testing.assert_array_equal(wide.ids, numpy_side.ids)
+    np.testing.assert_array_equal(wide.depth, numpy_side.depth)
+    np.testing.assert_array_equal(wide.alpha, numpy_side.alpha)
+    # the normal as shaded: flipped toward the viewer by a float32 sign test here, float64 there
+    same_normal = np.all(wide.normal == numpy_side.normal, axis=2)
+    assert same_normal.mean() >= 0.9999, np.argwhere(~same_normal)[:5]
+    relative = np.abs(wide.radiance.astype(np.float64) - numpy_side.radiance) / np.maximum(
+        np.abs(numpy_side.radiance.astype(np.float64)), 1e-3)
+    assert np.mean(relative.max(axis=2) > 1e-5) <= 1e-4 and relative.max() < 1e-2
