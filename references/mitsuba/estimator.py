@@ -24,8 +24,8 @@ so each term is Mitsuba's own, not the total split by the estimator.
 
 Used by the pixel-centre mode (one ray through each pixel centre) and by the area mode
 (jittered stratified rays averaged per pixel), in either variant (backends.py); the
-area mode of an opaque scene in the llvm variant uses wide_estimator.py, the same
-estimate on Dr.Jit arrays.
+pixel-centre and area modes of an opaque scene in the llvm variant (without term
+images) use wide_estimator.py, the same estimate on Dr.Jit arrays.
 """
 
 from __future__ import annotations

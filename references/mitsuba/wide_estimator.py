@@ -1,4 +1,4 @@
-"""The classic estimator of opaque scenes on Dr.Jit arrays: the area mode's fast path.
+"""The classic estimator of opaque scenes on Dr.Jit arrays: both modes' fast path.
 
 The same estimate as estimator.py (read its docstring): camera rays from Mitsuba's
 sensor, Mitsuba's `ray_intersect`, back-face hits on closed meshes skipped by going on
@@ -17,7 +17,10 @@ and the scalar variant. `applies` says whether a scene's effects are within its 
 It rounds in float32 where estimator.py rounds in float64, so the two agree to about
 1e-6 relative at the same film positions, except where a decision made on a rounded
 value flips (N.L or a shadow ray grazing an edge): tests/references holds the two to
-that. The area mode averages many such samples, and is judged by Mitsuba's z-test.
+that. Ids and alpha are the same, and depth, computed from Mitsuba's hit point in
+float64 as estimator.py does, is the same on every bundled scene; a ray continued past
+a culled back face starts from an origin computed in float32 here, so its hit may
+differ in the last bits.
 """
 
 from __future__ import annotations
