@@ -60,9 +60,9 @@ def _load(scene: str, settings: list[str] | None = None):
         from comparisons.sweep import SweepError, parse_vary
 
         try:
-            overrides = {k: v[0] for k, v in parse_vary(settings).items()}
+            overrides = {k: v[0] for k, v in parse_vary(settings, "--set", "KEY=VALUE").items()}
         except SweepError as err:
-            _bad_input(str(err).replace("--vary", "--set").replace("V1,V2,...", "VALUE"))
+            _bad_input(str(err))
         if path.suffix.lower() == ".xml":
             _bad_input(f"{path}: --set: applies to TOML scenes; a Mitsuba scene has no dotted settings")
         try:

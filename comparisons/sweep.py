@@ -95,16 +95,16 @@ class SweepResult:
         return cls(**data)
 
 
-def parse_vary(items: list[str]) -> dict[str, list]:
+def parse_vary(items: list[str], option: str = "--vary", form: str = "KEY=V1,V2,...") -> dict[str, list]:
     """`KEY=V1,V2,...` items to {key: [values]}; values are TOML scalars where they parse
-    (1, 1e-3, true, "x"), else strings."""
+    (1, 1e-3, true, "x"), else strings. `option` and `form` name the items in errors."""
     import tomllib
 
     vary: dict[str, list] = {}
     for item in items:
         key, sep, values = item.partition("=")
         if not sep or not key.strip() or not values.strip():
-            raise SweepError(f"--vary {item!r}: expected KEY=V1,V2,...")
+            raise SweepError(f"{option} {item!r}: expected {form}")
         parsed = []
         for text in values.split(","):
             text = text.strip()

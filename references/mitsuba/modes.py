@@ -114,13 +114,17 @@ def _area_estimator(scene, estimator, backend, k, repeats, seed, wide=None):
     for _ in range(repeats):
         film_xy = _stratified(camera.width, camera.height, k, rng)
         if wide is not None:
-            parts = [wide.trace(film_xy[start:start + WIDE_RAYS_PER_BATCH])
-                     for start in range(0, len(film_xy), WIDE_RAYS_PER_BATCH)]
+            parts = _in_batches(wide.trace, film_xy)
         else:
             parts = [(p.radiance, p.alpha) for p in _trace_all(estimator, backend, film_xy)]
         means.append(_mean_over_samples(np.concatenate([p[0] for p in parts]).reshape(pixels, k * k, 3)))
         alphas.append(_mean_over_samples(np.concatenate([p[1] for p in parts]).reshape(pixels, k * k)))
     return np.stack(means), np.mean(alphas, axis=0)
+
+
+def _in_batches(trace, film_xy):
+    """A WideEstimator's answers for film positions, a batch at a time."""
+    return [trace(film_xy[start:start + WIDE_RAYS_PER_BATCH]) for start in range(0, len(film_xy), WIDE_RAYS_PER_BATCH)]
 
 
 def _mean_over_samples(values: np.ndarray) -> np.ndarray:
@@ -179,10 +183,9 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     wide = None
     if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
         wide = wide_estimator.WideEstimator(scene, tr, mi, dr, effects)
-    if wide is not None and not terms:
-        film_xy = pixel_centres(scene.camera.width, scene.camera.height)
-        parts = [wide.trace_first_hits(film_xy[start:start + WIDE_RAYS_PER_BATCH])
-                 for start in range(0, len(film_xy), WIDE_RAYS_PER_BATCH)]
+    wide_centre = wide is not None and not terms
+    if wide_centre:
+        parts = _in_batches(wide.trace_first_hits, pixel_centres(scene.camera.width, scene.camera.height))
         centre = {name: np.concatenate([p[name] for p in parts]) for name in ("radiance", "alpha", "ids", "depth", "normal")}
         centre.update(terms=None, layers=1)
     else:  # the term images and transparency are the numpy estimator's
@@ -193,7 +196,7 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     settings = {"mode": mode, "variant": choice.variant}
     radiance, alpha, variance = centre["radiance"], centre["alpha"], None
     counters = {"rays": int(len(centre["ids"])), "hits": int((centre["ids"] >= 0).sum()), "layers": centre["layers"]}
-    method = "pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide is not None and not terms else "")
+    method = "pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide_centre else "")
     if mode == "area":
         spp = DEFAULT_AREA_SPP if spp is None else int(spp)
         k, repeats = split_spp(spp)

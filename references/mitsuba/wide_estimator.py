@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backends import bsdf_contexts
+from .backends import _flat, _soa, bsdf_contexts
 from .estimator import MAX_CULLED
 
 
@@ -140,7 +140,7 @@ class WideEstimator:
         (N, 2) in [0, 1]^2, as estimator.py's `trace` gives them for an opaque scene."""
         n, si, hit, mesh, normal, radiance, alpha = self._traced(film_xy)
         self.dr.eval(radiance, alpha)
-        return _rows(radiance, n), np.asarray(alpha.numpy(), dtype=np.float64)
+        return _soa(radiance, n), _flat(alpha, n).astype(np.float64)
 
     def trace_first_hits(self, film_xy: np.ndarray) -> dict:
         """`trace` and what the pixel-centre mode reports besides: ids ((mesh << 32) |
@@ -149,19 +149,11 @@ class WideEstimator:
         dr = self.dr
         n, si, hit, mesh, normal, radiance, alpha = self._traced(film_xy)
         dr.eval(radiance, alpha, si.p, si.prim_index, mesh, normal)
-        first_hit = np.asarray(hit.numpy(), dtype=bool).reshape(-1)
-        first_hit = np.broadcast_to(first_hit, (n,))
-        ids = (np.asarray(mesh.numpy(), dtype=np.int64) << 32) | np.asarray(si.prim_index.numpy(), dtype=np.int64)
+        first_hit = _flat(hit, n).astype(bool)
+        ids = (_flat(mesh, n).astype(np.int64) << 32) | _flat(si.prim_index, n).astype(np.int64)
         # depth along the view axis in float64 from Mitsuba's float32 hit point, as estimator.py
-        depth = np.where(first_hit, _rows(si.p, n) @ self.forward, np.inf)
-        return {"radiance": _rows(radiance, n), "alpha": np.asarray(alpha.numpy(), dtype=np.float64),
+        depth = np.where(first_hit, _soa(si.p, n) @ self.forward, np.inf)
+        return {"radiance": _soa(radiance, n), "alpha": _flat(alpha, n).astype(np.float64),
                 "ids": np.where(first_hit, ids, -1), "depth": depth,
-                "normal": np.where(first_hit[:, None], _rows(normal, n), 0.0), "terms": None, "layers": 1}
+                "normal": np.where(first_hit[:, None], _soa(normal, n), 0.0), "terms": None, "layers": 1}
 
-
-def _rows(value, n: int) -> np.ndarray:
-    """A Dr.Jit 3-vector array as numpy float64 (n, 3) (a value the same in every lane
-    comes back once)."""
-    array = np.asarray(value.numpy(), dtype=np.float64)
-    array = array.T if array.ndim == 2 and array.shape[0] == 3 else array.reshape(-1, 3)
-    return np.ascontiguousarray(np.broadcast_to(array, (n, 3)))
