@@ -5,8 +5,9 @@ Run: `python benchmarks/bench_compare.py [--size 512] [--repeats 3] [--methods z
 
 Each bundled scene is resized to SIZE x SIZE and compared with both references, after
 one warm-up comparison in the same process (JIT compilation of the renderer and of
-Dr.Jit's kernels apart). Then, interleaved per repeat, `compare` with FLIP on the
-primary pairings and with FLIP off, so that machine drift affects both alike. Printed
+Dr.Jit's kernels apart). Then, interleaved per repeat, `compare` with the default
+`flip="auto"` (FLIP only where a tolerance judges it: nowhere in these scenes) and with
+FLIP on every primary pairing, so that machine drift affects both alike. Printed
 per scene and policy: medians (and min-max) of the wall time, the renderers' time (the
 sum of every run's stages), the harness's own time split into visibility
 classification, metrics, FLIP and images (the time the comparison waited for them), the
@@ -30,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import scenes  # noqa: E402
 from comparisons.harness import compare  # noqa: E402
 
-POLICIES = ("primary", "off")
+POLICIES = ("auto", "primary")
 
 
 def resized(name: str, size: int):

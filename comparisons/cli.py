@@ -232,8 +232,9 @@ def compare(
     reference_variance: Optional[Path] = typer.Option(
         None, "--reference-variance", help="Its per-sample variance EXR (enables Mitsuba's z-test)."),
     flip: str = typer.Option(
-        "primary", "--flip",
-        help="primary | all | off: which pairings get HDR-FLIP (primary: not the without-shadows companions)."),
+        "auto", "--flip",
+        help="auto | primary | all | off: which pairings get HDR-FLIP (auto: where a tolerance judges it; "
+             "primary: all but the without-shadows companions)."),
     trace_terms: str = typer.Option(
         "on-failure", "--trace-terms",
         help="on-failure | always | never: render per-term images to find the term and light an error is in."),
@@ -245,7 +246,7 @@ def compare(
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
     import renderer
-    from comparisons.harness import DEFAULT_REFERENCES, ImageReference
+    from comparisons.harness import DEFAULT_REFERENCES, FLIP_POLICIES, ImageReference
     from comparisons.harness import compare as run_compare
     from reports.images import read_exr, slug
     from reports.json_result import write_result
@@ -255,8 +256,8 @@ def compare(
     reference_list = _csv(against, DEFAULT_REFERENCES, "--against")
     if repeats < 1:
         _bad_input(f"--repeats: must be at least 1, got {repeats}")
-    if flip not in ("primary", "all", "off"):
-        _bad_input(f"--flip: choose primary, all or off, got {flip!r}")
+    if flip not in FLIP_POLICIES:
+        _bad_input(f"--flip: choose {', '.join(FLIP_POLICIES)}, got {flip!r}")
     if trace_terms not in ("on-failure", "always", "never"):
         _bad_input(f"--trace-terms: choose on-failure, always or never, got {trace_terms!r}")
     image = None
@@ -426,7 +427,7 @@ def suite(
     timeout: Optional[float] = typer.Option(None, "--timeout", help="Seconds per scene (default 900, or the suite file's)."),
     methods: Optional[str] = typer.Option(None, "--methods", help="Comma-separated methods (default: the suite's)."),
     against: Optional[str] = typer.Option(None, "--against", help="Comma-separated references (default: the suite's)."),
-    flip: Optional[str] = typer.Option(None, "--flip", help="primary | all | off (default: the suite's, else primary)."),
+    flip: Optional[str] = typer.Option(None, "--flip", help="auto | primary | all | off (default: the suite's, else primary)."),
     exposure: float = typer.Option(0.0, "--exposure", help="Exposure (stops) of the HTML report's images."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="A folder caching reference renders by content."),
     dask: Optional[str] = typer.Option(None, "--dask", help="A Dask scheduler address, or 'local' for a LocalCluster."),

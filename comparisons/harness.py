@@ -44,8 +44,25 @@ DEFAULT_REFERENCES = ("embree", "mitsuba")
 DEFAULT_AREA_SPP = 16
 JUDGED_SHADING = ("phong", "faceted")
 TRACE_TERMS = ("on-failure", "always", "never")
-FLIP_POLICIES = ("primary", "all", "off")
 ZTEST_MIN_SAMPLES = 64
+# "auto": FLIP only where a tolerance judges it. HDR-FLIP runs a full LDR-FLIP per
+# exposure (about 0.2 s each at 512x512 on two cores, 3 to 13 exposures on the bundled
+# scenes), more than all the other metrics of a comparison together; with no default
+# tolerance it decides nothing unless a scene asks, so by default it is opt-in.
+FLIP_POLICIES = ("auto", "primary", "all", "off")
+FLIP_SKIPPED = {
+    "auto": "FLIP not computed: --flip auto computes it only where a tolerance judges radiance_flip_mean "
+            "(--flip primary or all computes it anyway)",
+    "primary": "FLIP not computed for this pairing: --flip primary leaves out the pairings without shadows",
+    "off": "FLIP not computed: --flip off",
+}
+
+
+def _with_flip(policy: str, tolerances, primary: bool = True) -> bool:
+    """Whether a pairing gets HDR-FLIP under `policy`; companions without shadows are not primary."""
+    if policy == "auto":
+        return tolerances.get("radiance_flip_mean") is not None
+    return policy == "all" or (policy == "primary" and primary)
 
 
 class _Work:
@@ -60,7 +77,8 @@ class _Work:
 
     def __init__(self):
         self.seconds = dict.fromkeys(self.STAGES, 0.0)
-        self.radiance: dict = {}
+        self.radiance = _BitIdentical()
+        self.visibility = _BitIdentical()
 
     @contextlib.contextmanager
     def stage(self, name: str):
@@ -75,13 +93,42 @@ class _Work:
         return sum(self.seconds.values())
 
 
-def _digest(*arrays) -> bytes:
-    h = hashlib.blake2b(digest_size=16)
-    for array in arrays:
-        array = np.ascontiguousarray(array)
-        h.update(f"{array.dtype}{array.shape}".encode())
-        h.update(array.view(np.uint8).reshape(-1))
-    return h.digest()
+def _bits(array) -> np.ndarray:
+    array = np.ascontiguousarray(array)
+    return array.view(f"u{array.itemsize}") if array.dtype.kind in "fiub" and array.itemsize in (1, 2, 4, 8) \
+        else array
+
+
+def _identical(a, b) -> bool:
+    """Equal to the bit (so -0.0 is not 0.0, and a NaN is itself), shape and dtype too."""
+    if a is b:
+        return True
+    if a is None or b is None:
+        return False
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(_bits(a), _bits(b)))
+
+
+class _BitIdentical:
+    """Values computed from arrays, found again for arrays identical to the bit.
+
+    One comparison holds a handful of entries, so a lookup is a few array comparisons
+    (about 1 ms each at 512x512): several times cheaper than hashing the arrays. The
+    arrays are kept, not copied: Frames are not written to after they are rendered.
+    """
+
+    def __init__(self):
+        self._entries: list = []
+
+    def get(self, arrays, tag=None):
+        for stored, stored_tag, value in self._entries:
+            if stored_tag == tag and len(stored) == len(arrays) and all(map(_identical, stored, arrays)):
+                return value
+        return None
+
+    def put(self, arrays, value, tag=None):
+        self._entries.append((tuple(arrays), tag, value))
+        return value
 
 
 @dataclasses.dataclass
@@ -177,46 +224,48 @@ def _metric(name, value, tolerances, note="", judged=True) -> Metric:
 
 def _visibility(work, scene, pairing, ours, ref, tolerances, sample_offsets=None):
     with work.stage("visibility"):
-        return _classified(scene, pairing, ours, ref, tolerances, sample_offsets)
-
-
-def _classified(scene, pairing, ours, ref, tolerances, sample_offsets):
-    result = visibility.classify(scene, ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets=sample_offsets)
-    agree = ours.ids == ref.ids
-    pairing.visibility = {
-        "counts": result.counts, "strict": result.strict_agreement, "up_to_ties": result.agreement_up_to_ties,
-        "covered": result.covered, "tolerances": result.tolerances,
-    }
-    pairing.metrics.append(_metric("visibility_agreement", result.agreement_up_to_ties, tolerances))
-    pairing.metrics.append(_metric("visibility_strict", result.strict_agreement, tolerances))
-    depth = visibility.depth_error(ours.depth, ref.depth, agree & (ours.ids >= 0))
-    pairing.depth = depth
-    pairing.metrics.append(_metric("depth_rel_max", depth.get("max"), tolerances))
-    return result, agree & (ours.ids >= 0)
+        arrays = (ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets)
+        found = work.visibility.get(arrays, tag=id(scene))
+        if found is None:
+            result = visibility.classify(scene, ours.ids, ref.ids, sample_offsets=sample_offsets)
+            agree = ours.ids == ref.ids
+            covered_agree = agree & (ours.ids >= 0)
+            found = work.visibility.put(arrays, (result, visibility.depth_error(ours.depth, ref.depth, covered_agree),
+                                                 covered_agree), tag=id(scene))
+        result, depth, covered_agree = found
+        pairing.visibility = {
+            "counts": dict(result.counts), "strict": result.strict_agreement, "up_to_ties": result.agreement_up_to_ties,
+            "covered": result.covered, "tolerances": result.tolerances,
+        }
+        pairing.metrics.append(_metric("visibility_agreement", result.agreement_up_to_ties, tolerances))
+        pairing.metrics.append(_metric("visibility_strict", result.strict_agreement, tolerances))
+        pairing.depth = dict(depth)
+        pairing.metrics.append(_metric("depth_rel_max", depth.get("max"), tolerances))
+        return result, covered_agree
 
 
 OUTLIER_REL = 1e-2
 
 
 def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, judged, note, shadowed=False,
-              with_flip=True):
-    key = (_digest(ours_radiance, ref_radiance, agreeing), with_flip)
-    if key not in work.radiance:
+              flip="primary", primary=True):
+    with_flip = _with_flip(flip, tolerances, primary)
+    arrays = (ours_radiance, ref_radiance, agreeing)
+    found = work.radiance.get(arrays, tag=with_flip)
+    if found is None:
         flip_map = None
         if with_flip:
             with work.stage("flip"):
                 _, flip_map = metrics.flip(ours_radiance, ref_radiance)  # once: the slowest metric
         with work.stage("metrics"):
             eps = metrics.radiance_floor(ref_radiance)
-            delta_e = metrics.ciede2000(ours_radiance, ref_radiance)  # once for both masks
-            common = dict(eps=eps, flip_map=flip_map, with_flip=with_flip, delta_e_map=delta_e)
-            on_agreeing = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=agreeing, **common)
-            on_all = metrics.radiance_metrics(ours_radiance, ref_radiance, mask=None, **common)
-            rel = metrics.relative_error(np.asarray(ours_radiance, np.float64), np.asarray(ref_radiance, np.float64),
-                                         eps)
-            outliers = float((rel.max(axis=2) > OUTLIER_REL)[agreeing].mean()) if agreeing.any() else None
-        work.radiance[key] = (eps, on_agreeing, on_all, outliers, flip_map)
-    eps, on_agreeing, on_all, outliers, flip_map = work.radiance[key]
+            on_agreeing, on_all = metrics.radiance_metrics_by_mask(
+                ours_radiance, ref_radiance, [agreeing, None], eps=eps, flip_map=flip_map, with_flip=with_flip,
+                outlier_rel=OUTLIER_REL)
+            outliers = on_agreeing.pop("outlier_fraction")
+            del on_all["outlier_fraction"]
+        found = work.radiance.put(arrays, (eps, on_agreeing, on_all, outliers, flip_map), tag=with_flip)
+    eps, on_agreeing, on_all, outliers, flip_map = found
     pairing.radiance = {"agreeing": on_agreeing, "all": on_all, "eps": eps, "relmse_epsilon": metrics.RELMSE_EPSILON,
                         "outlier_rel": OUTLIER_REL}
     for key in ("rel_p50", "rel_p99", "rel_p999", "rel_max", "abs_mean", "abs_max", "rmse", "relmse", "psnr",
@@ -225,7 +274,7 @@ def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, 
         judged_here = judged and not (shadowed and key.startswith("rel_"))
         metric_note = note if judged_here or not shadowed else SHADOW_NOTE
         if key == "flip_mean" and not with_flip:
-            metric_note = "FLIP not computed for this pairing (the flip setting)"
+            metric_note = FLIP_SKIPPED[flip]
         pairing.metrics.append(_metric(f"radiance_{key}", source.get(key), tolerances, judged=judged_here,
                                        note=metric_note))
     pairing.metrics.append(_metric("radiance_outlier_fraction", outliers, tolerances, judged=False))
@@ -250,15 +299,16 @@ def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp,
 def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
             mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
             progress: Callable[[str], None] | None = None, render_settings: dict | None = None,
-            trace_terms: str = "on-failure", flip: str = "primary", cache=None) -> Result:
+            trace_terms: str = "on-failure", flip: str = "auto", cache=None) -> Result:
     """Render `scene` with each method and each reference, and measure where they agree.
 
     `out` (a folder) receives the images; `progress` is called with a short description
     before each step. `render_settings` are passed to `renderer.render` (e.g. samples,
     shading). `trace_terms` ("on-failure", "always", "never"): when to render the
     per-term images of a pixel-centre pairing with Mitsuba and find the term and light
-    its radiance error is in (terms.py). `flip` ("primary", "all", "off"): which pairings
-    get HDR-FLIP, the costliest metric; "primary" leaves out the companion pairings
+    its radiance error is in (terms.py). `flip` ("auto", "primary", "all", "off"): which
+    pairings get HDR-FLIP, the costliest metric; "auto" those whose tolerances judge
+    radiance_flip_mean (none by default), "primary" every pairing except the companions
     without shadows, whose purpose is the strict relative error. `cache` (a folder or a
     cache.ReferenceCache) reuses reference renders of identical content (cache.py);
     the Result's settings count its hits and misses. Raises ValueError for bad
@@ -388,14 +438,14 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                     result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
                     pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
                     flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
-                                         shadowed="shadows" in effects, with_flip=flip != "off")
+                                         shadowed="shadows" in effects, flip=flip)
                 else:
                     agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
                     # the area average is judged by Mitsuba's z-test; its relative errors are
                     # reported beside it (noise in the reference makes them no verdict)
                     flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
                                          f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test",
-                                         with_flip=flip != "off")
+                                         flip=flip)
                     pixels = frame.ids.size
                     spp = metrics.deterministic_spp(pixels)
                     per_sample = ref.variance.astype(np.float64) * mitsuba_spp
@@ -417,7 +467,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 if mode == "center" and "shadows" in effects:
                     pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
                                                      judged, shading_note, not_simulated, reference_frame, runs, repeats,
-                                                     trace, work, flip == "all", images, link))
+                                                     trace, work, flip, images, link))
             if reference_image is not None:
                 ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
                 if ref_radiance.shape != frame.radiance.shape:
@@ -428,7 +478,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 link(pairing, label, f"reference image {reference_image.name}")
                 tolerances = tolerance_tables["image"]
                 flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
-                                     reference_image.variance is None and judged, shading_note, with_flip=flip != "off")
+                                     reference_image.variance is None and judged, shading_note, flip=flip)
                 if reference_image.variance is not None:
                     spp = metrics.deterministic_spp(frame.ids.size)
                     _ztest(work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
@@ -455,7 +505,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
 
 
 def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
-                     not_simulated, reference_frame, runs, repeats, trace, work, with_flip, images, link) -> Pairing:
+                     not_simulated, reference_frame, runs, repeats, trace, work, flip, images, link) -> Pairing:
     """The same method and reference with shadows switched off on both sides: the
     illumination without the shadow maps' approximation, judged at the strict tolerance."""
     def unshadowed(s):
@@ -474,7 +524,7 @@ def _without_shadows(scene, method, label, render_settings, ref_scene, effects, 
                       {**not_simulated, "shadows": "switched off in this pairing on both sides"})
     link(pairing, name, "mitsuba center without shadows")
     _, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
-    _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note, with_flip=with_flip)
+    _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note, flip=flip, primary=False)
     _verdict(pairing)
     trace(pairing, method, unshadowed(scene), unshadowed(ref_scene), lit, agreeing)
     return pairing
@@ -498,7 +548,7 @@ class _Images:
 
     def __init__(self, out_dir: Path | None, work: _Work):
         self.out_dir, self.work = out_dir, work
-        self.written: dict[bytes, dict[str, str]] = {}  # error images by content of their inputs
+        self.written = _BitIdentical()  # error images, by their inputs
         self.files: dict[str, dict[str, str]] = {}  # renderer name -> {"png", "exr", "ids", "depth"} file names
         self.background_seconds = 0.0
         self._pending = []
@@ -588,9 +638,10 @@ class _Images:
 
         kinds = ("abs error", "rel error", "flip")
         with self.work.stage("images"):
-            key = _digest(ours, ref, np.zeros(0) if flip_map is None else flip_map)
-            if key in self.written:
-                return {f"{name} {kind}": file for kind, file in zip(kinds, self.written[key].values())}
+            arrays = (ours, ref, flip_map)
+            earlier = self.written.get(arrays)
+            if earlier is not None:
+                return {f"{name} {kind}": file for kind, file in zip(kinds, earlier.values())}
 
             def absolute():
                 return heatmap(np.abs(np.asarray(ours, dtype=np.float64) - ref).max(axis=2))
@@ -605,5 +656,4 @@ class _Images:
             written.update(self._png(f"{name} rel error", relative))
             if flip_map is not None:
                 written.update(self._png(f"{name} flip", lambda: heatmap(flip_map, vmax=1.0)))
-            self.written[key] = written
-            return written
+            return self.written.put(arrays, written)

@@ -1,4 +1,5 @@
-"""Image metrics for comparing a radiance image with a reference: pure numpy on arrays.
+"""Image metrics for comparing a radiance image with a reference: numpy on arrays, with
+the per-value error sums in one Numba pass (error_sums.py).
 
 Sources and conventions:
 
@@ -60,6 +61,20 @@ def _image(array, name: str, channels: int | None = 3) -> np.ndarray:
     if not np.all(np.isfinite(image)):
         raise ValueError(f"{name}: holds NaN or Inf")
     return image
+
+
+def _float_image(array, name: str) -> np.ndarray:
+    """`array` as a C-contiguous (H, W, 3) float32 or float64 image, not checked for
+    NaN or Inf (for callers that check it in their own pass)."""
+    try:
+        image = np.asarray(array)
+        if image.dtype not in (np.float32, np.float64):
+            image = image.astype(np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name}: not a numeric array ({err})") from None
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"{name}: expected an (H, W, 3) image, got shape {image.shape}")
+    return np.ascontiguousarray(image)
 
 
 def _same_shape(a: np.ndarray, b: np.ndarray, names: str) -> None:
@@ -184,6 +199,31 @@ def _linear_srgb_to_lab(rgb: np.ndarray) -> np.ndarray:
         return colour.XYZ_to_Lab(xyz, illuminant=illuminant)
 
 
+def _delta_e_2000(ours_rgb: np.ndarray, ref_rgb: np.ndarray) -> np.ndarray:
+    import colour
+
+    return np.asarray(colour.delta_E(_linear_srgb_to_lab(ours_rgb), _linear_srgb_to_lab(ref_rgb), method="CIE 2000"),
+                      dtype=np.float64)
+
+
+# colour-science computes with a dozen whole-array temporaries: in blocks that stay in
+# cache it runs about 1.3x faster, and numpy releases the GIL inside each operation, so
+# the blocks go to one thread per core (about 1.3x more on two cores). Every operation is
+# elementwise, so the result does not depend on the blocking.
+_CIEDE2000_BLOCK = 32768
+_POOL = None
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        import os
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="crossrender-metrics")
+    return _POOL
+
+
 def ciede2000(ours, ref) -> np.ndarray:
     """Per-pixel CIEDE2000 colour difference (Sharma, Wu, Dalal 2005) of two linear-sRGB images.
 
@@ -196,23 +236,40 @@ def ciede2000(ours, ref) -> np.ndarray:
     and HDR values above 1 are allowed (L* > 100 follows the same cube-root law). Returns
     float64 of shape (...). Raises ValueError for NaN/Inf or unequal shapes.
     """
-    import colour
-
     ours = _image(ours, "ours", channels=None)
     ref = _image(ref, "ref", channels=None)
     _same_shape(ours, ref, "ours and ref")
     if ours.ndim < 1 or ours.shape[-1] != 3:
         raise ValueError(f"ours and ref: expected (..., 3) RGB, got shape {ours.shape}")
-    # identical colours differ by exactly 0: only the pixels that differ are converted
-    # (a background both sides share is often half the image)
+    return _ciede2000(ours, ref)
+
+
+def _ciede2000(ours: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """`ciede2000` of finite (..., 3) float arrays of one shape, unchecked."""
+    import colour
+
+    # identical colours differ by exactly 0: where at most half the pixels differ (a
+    # background both sides share is often half the image) only those are converted;
+    # otherwise gathering them costs more than converting the rest
     differ = (ours[..., 0] != ref[..., 0]) | (ours[..., 1] != ref[..., 1]) | (ours[..., 2] != ref[..., 2])
     delta_e = np.zeros(ours.shape[:-1])
-    if not differ.any():
+    count = int(np.count_nonzero(differ))
+    if count == 0:
         return delta_e
-    lab_ours = _linear_srgb_to_lab(ours[differ])
-    lab_ref = _linear_srgb_to_lab(ref[differ])
+    if 2 * count <= differ.size:
+        ours_rgb, ref_rgb = ours[differ], ref[differ]
+    else:
+        ours_rgb, ref_rgb = ours.reshape(-1, 3), ref.reshape(-1, 3)
+    starts = range(0, len(ours_rgb), _CIEDE2000_BLOCK)
+    # colour's scale is one global: set once here, never entered and left by the workers
     with colour.domain_range_scale("reference"):
-        delta_e[differ] = np.asarray(colour.delta_E(lab_ours, lab_ref, method="CIE 2000"), dtype=np.float64)
+        blocks = list(_pool().map(lambda i: _delta_e_2000(ours_rgb[i:i + _CIEDE2000_BLOCK],
+                                                          ref_rgb[i:i + _CIEDE2000_BLOCK]), starts))
+    if 2 * count <= differ.size:
+        delta_e[differ] = np.concatenate(blocks)
+    else:
+        delta_e = np.concatenate(blocks).reshape(delta_e.shape)
+        delta_e[~differ] = 0.0
     return delta_e
 
 
@@ -316,7 +373,7 @@ def flip(ours, ref) -> tuple[float, np.ndarray]:
 
 
 def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_map=None, with_flip: bool = True,
-                     delta_e_map=None) -> dict[str, float | int | None]:
+                     delta_e_map=None, outlier_rel=None) -> dict[str, float | int | None]:
     """Every radiance metric of `ours` against the reference `ref` over the pixels `mask` selects.
 
     ours, ref: (H, W, 3) linear RGB, finite. mask: (H, W) bool, None for every pixel.
@@ -342,59 +399,98 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
       `with_flip=False` (and no map) leaves "flip_mean" None, for callers that skip the
       slowest metric (about 0.2 s per exposure at 512x512 on two cores).
     - `delta_e_map`, an (H, W) map from an earlier `ciede2000(ours, ref)`, is used the same
-      way (a caller asking for several masks converts to Lab once).
+      way.
+    - "outlier_fraction", only when `outlier_rel` is given: the share of selected pixels
+      whose largest channel's relative error exceeds outlier_rel.
 
     Values are Python floats (JSON-ready). With no pixel selected, "pixels" is 0 and every
     other value is None. Raises ValueError for NaN/Inf, unequal or non-(H, W, 3) shapes, a
     mask that is not (H, W) bool, or an eps that is not finite and > 0.
     """
-    ours = _image(ours, "ours")
-    ref = _image(ref, "ref")
+    return radiance_metrics_by_mask(ours, ref, [mask], eps, data_range, flip_map=flip_map, with_flip=with_flip,
+                                    delta_e_map=delta_e_map, outlier_rel=outlier_rel)[0]
+
+
+def radiance_metrics_by_mask(ours, ref, masks, eps=None, data_range=None, *, flip_map=None, with_flip: bool = True,
+                             delta_e_map=None, outlier_rel=None) -> list[dict[str, float | int | None]]:
+    """`radiance_metrics` over each mask of `masks` (None: every pixel), in that order.
+
+    The per-value errors, CIEDE2000 and FLIP are computed once for all the masks; each
+    dict equals what `radiance_metrics` returns for its mask alone.
+    """
+    from .error_sums import (COLUMNS, MAX_ABS, MAX_RELATIVE, OUTLIER_PIXELS, SUM_ABS, SUM_RELATIVE_SQUARED,
+                             SUM_SQUARED, VALUES, error_pass)
+
+    ours, ref = _float_image(ours, "ours"), _float_image(ref, "ref")
     _same_shape(ours, ref, "ours and ref")
     height, width = ref.shape[:2]
-    if mask is None:
-        selected = np.ones((height, width), dtype=bool)
+    layers = []
+    for mask in masks:
+        if mask is None:
+            mask = np.ones((height, width), dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (height, width):
+                raise ValueError(f"mask: expected ({height}, {width}) bool, got {mask.shape} {mask.dtype}")
+        layers.append(mask)
+    if eps is None:
+        for name, image in (("ours", ours), ("ref", ref)):
+            if not np.isfinite(image).all():
+                raise ValueError(f"{name}: holds NaN or Inf")
+        eps = radiance_floor(ref)
     else:
-        selected = np.asarray(mask)
-        if selected.dtype != np.bool_ or selected.shape != (height, width):
-            raise ValueError(f"mask: expected ({height}, {width}) bool, got {selected.shape} {selected.dtype}")
-    eps = radiance_floor(ref) if eps is None else _positive(eps, "eps")
-    peak = float(np.max(ref)) if (data_range is None and ref.size) else data_range
-    if peak is not None and not math.isfinite(float(peak)):
-        raise ValueError(f"data_range must be finite, got {peak}")
+        eps = _positive(eps, "eps")
     for name, given in (("flip_map", flip_map), ("delta_e_map", delta_e_map)):
         if given is not None:
             given = np.asarray(given, dtype=np.float64)
             if given.shape != (height, width) or not np.all(np.isfinite(given)):
                 raise ValueError(f"{name}: expected a finite ({height}, {width}) map, got {given.shape}")
+    selections = np.ascontiguousarray(np.stack(layers)) if layers else np.zeros((0, height, width), dtype=bool)
+    relative = np.empty((len(layers), 3 * height * width))
+    table = np.empty((len(layers), COLUMNS))
+    failed = error_pass(ours, ref, eps, selections, RELMSE_EPSILON,
+                        np.inf if outlier_rel is None else float(outlier_rel), relative, table)
+    if failed:
+        raise ValueError(f"{('ours', 'ref')[failed - 1]}: holds NaN or Inf")
+    peak = float(np.max(ref)) if (data_range is None and ref.size) else data_range
+    if peak is not None and not math.isfinite(float(peak)):
+        raise ValueError(f"data_range must be finite, got {peak}")
 
-    pixels = int(np.count_nonzero(selected))
     keys = ("rel_p50", "rel_p99", "rel_p999", "rel_max", "abs_mean", "abs_max", "rmse", "relmse", "psnr",
-            "ciede2000_mean", "ciede2000_max", "flip_mean")
-    result: dict[str, float | int | None] = {"pixels": pixels}
-    if pixels == 0:
-        result.update(dict.fromkeys(keys))
-        return result
-
-    ours_sel, ref_sel = ours[selected], ref[selected]
-    diff = ours_sel - ref_sel
-    absolute = np.abs(diff)
-    relative = absolute / np.maximum(np.abs(ref_sel), eps)
-    p50, p99, p999 = np.percentile(relative, [50.0, 99.0, 99.9])
-    mse = float(np.mean(diff * diff))
-    delta_e = ciede2000(ours_sel, ref_sel) if delta_e_map is None else np.asarray(delta_e_map, np.float64)[selected]
+            "ciede2000_mean", "ciede2000_max", "flip_mean") + (("outlier_fraction",) if outlier_rel is not None else ())
+    counts = [int(table[m, VALUES]) // 3 for m in range(len(layers))]
+    results: list[dict[str, float | int | None]] = [{"pixels": n} for n in counts]
+    if not any(counts):
+        for result in results:
+            result.update(dict.fromkeys(keys))
+        return results
+    delta_e = _ciede2000(ours, ref) if delta_e_map is None else np.asarray(delta_e_map, np.float64)
     if flip_map is None and with_flip:
         _, flip_map = flip(ours, ref)
-    result.update({
-        "rel_p50": float(p50), "rel_p99": float(p99), "rel_p999": float(p999), "rel_max": float(relative.max()),
-        "abs_mean": float(absolute.mean()), "abs_max": float(absolute.max()),
-        "rmse": math.sqrt(mse),
-        "relmse": float(np.mean(diff * diff / (ref_sel * ref_sel + RELMSE_EPSILON))),
-        "psnr": _psnr(mse, float(peak)),
-        "ciede2000_mean": float(delta_e.mean()), "ciede2000_max": float(delta_e.max()),
-        "flip_mean": None if flip_map is None else float(np.asarray(flip_map, dtype=np.float64)[selected].mean()),
-    })
-    return result
+    flip_values = None if flip_map is None else np.asarray(flip_map, dtype=np.float64)
+
+    for m, (mask, pixels, result) in enumerate(zip(layers, counts, results)):
+        if pixels == 0:
+            result.update(dict.fromkeys(keys))
+            continue
+        values = 3 * pixels
+        # the buffer is ours: partitioned in place instead of copied
+        p50, p99, p999 = np.percentile(relative[m, :values], [50.0, 99.0, 99.9], overwrite_input=True)
+        mse = table[m, SUM_SQUARED] / values
+        de = delta_e[mask]
+        result.update({
+            "rel_p50": float(p50), "rel_p99": float(p99), "rel_p999": float(p999),
+            "rel_max": float(table[m, MAX_RELATIVE]),
+            "abs_mean": float(table[m, SUM_ABS] / values), "abs_max": float(table[m, MAX_ABS]),
+            "rmse": math.sqrt(mse),
+            "relmse": float(table[m, SUM_RELATIVE_SQUARED] / values),
+            "psnr": _psnr(float(mse), float(peak)),
+            "ciede2000_mean": float(de.mean()), "ciede2000_max": float(de.max()),
+            "flip_mean": None if flip_values is None else float(flip_values[mask].mean()),
+        })
+        if outlier_rel is not None:
+            result["outlier_fraction"] = float(table[m, OUTLIER_PIXELS] / pixels)
+    return results
 
 
 # --------------------------------------------------------------------------- z-test

@@ -207,11 +207,11 @@ def test_inspect_prints_every_renderer_for_one_pixel(capsys):
 
 def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
     scene = small("shadows-several-lights")
-    result = compare(scene, methods=("zbuffer", "scanline"), references=("mitsuba",), out=tmp_path)
+    result = compare(scene, methods=("zbuffer", "scanline"), references=("mitsuba",), out=tmp_path, flip="primary")
     by_method = {p.method: p for p in result.pairings}
     assert metric(result, "zbuffer", "mitsuba", "radiance_flip_mean").value is not None
     companion = next(m for m in by_method["zbuffer without shadows"].metrics if m.name == "radiance_flip_mean")
-    assert companion.value is None and "FLIP not computed" in companion.note
+    assert companion.value is None and "--flip primary leaves out" in companion.note
     # the two methods render the same image here: the second pairing reuses the first's numbers and files
     zbuffer, scanline = by_method["zbuffer"], by_method["scanline"]
     assert [m.value for m in zbuffer.metrics] == [m.value for m in scanline.metrics]
@@ -224,6 +224,21 @@ def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
     assert off.harness_stages["flip"] == 0.0
     with pytest.raises(ValueError, match="flip must be one of"):
         compare(scene, methods=("zbuffer",), flip="sometimes")
+
+
+def test_flip_by_default_only_where_a_tolerance_judges_it():
+    scene = small("spheres-kd")
+    default = compare(scene, methods=("zbuffer",), references=("mitsuba",))
+    skipped = metric(default, "zbuffer", "mitsuba", "radiance_flip_mean")
+    assert default.settings["flip"] == "auto" and default.harness_stages["flip"] == 0.0
+    assert skipped.value is None and skipped.passed is None and "--flip auto" in skipped.note
+    # a scene that sets a FLIP tolerance gets FLIP, judged, without asking on the command line
+    strict = dataclasses.replace(scene, tolerances={"mitsuba": {"radiance_flip_mean": 1e-9}})
+    judged = compare(strict, methods=("zbuffer",), references=("mitsuba",))
+    flip_metric = metric(judged, "zbuffer", "mitsuba", "radiance_flip_mean")
+    assert flip_metric.value is not None and flip_metric.value > 1e-9
+    assert flip_metric.passed is False and judged.verdict == "fail"
+    assert judged.harness_stages["flip"] > 0.0
 
 
 def test_images_are_written_beside_the_renders_and_a_failed_write_fails_the_comparison(tmp_path, monkeypatch):

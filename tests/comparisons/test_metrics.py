@@ -251,6 +251,67 @@ def test_radiance_metrics_refuses_bad_input():
         metrics.radiance_metrics(ref[..., :2], ref[..., :2])
 
 
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_metrics_by_mask_equal_the_numpy_formulas_mask_by_mask(dtype):
+    # the one-pass kernel against the definitions written out in numpy, per mask
+    rng = np.random.default_rng(7)
+    ref = (rng.random((37, 53, 3)) ** 3).astype(dtype)
+    ours = (ref * (1 + 1e-3 * rng.standard_normal(ref.shape))).astype(dtype)
+    ours[3, 4] = ref[3, 4]  # a pixel equal on both sides
+    ours[10, 10, 1] += 0.5  # an outlier
+    masks = [None, rng.random((37, 53)) < 0.3, np.zeros((37, 53), dtype=bool)]
+    eps = metrics.radiance_floor(ref)
+    results = metrics.radiance_metrics_by_mask(ours, ref, masks, eps=eps, with_flip=False, outlier_rel=1e-2)
+    o, r = ours.astype(np.float64), ref.astype(np.float64)
+    relative = np.abs(o - r) / np.maximum(np.abs(r), eps)
+    delta_e = metrics.ciede2000(o, r)
+    for mask, result in zip(masks, results):
+        selected = np.ones((37, 53), dtype=bool) if mask is None else mask
+        assert result == metrics.radiance_metrics(ours, ref, mask=mask, eps=eps, with_flip=False, outlier_rel=1e-2)
+        assert result["pixels"] == int(selected.sum())
+        if not selected.any():
+            assert all(v is None for k, v in result.items() if k != "pixels")
+            continue
+        rel, diff = relative[selected].ravel(), (o - r)[selected].ravel()
+        assert [result["rel_p50"], result["rel_p99"], result["rel_p999"]] == list(np.percentile(rel, [50, 99, 99.9]))
+        assert result["rel_max"] == rel.max() and result["abs_max"] == np.abs(diff).max()
+        assert result["abs_mean"] == pytest.approx(np.abs(diff).mean(), rel=1e-12)
+        assert result["rmse"] == pytest.approx(math.sqrt(np.mean(diff ** 2)), rel=1e-12)
+        assert result["relmse"] == pytest.approx(np.mean(diff ** 2 / (r[selected].ravel() ** 2 + 1e-2)), rel=1e-12)
+        assert result["ciede2000_max"] == delta_e[selected].max()
+        assert result["ciede2000_mean"] == pytest.approx(delta_e[selected].mean(), rel=1e-12)
+        assert result["outlier_fraction"] == np.mean(relative.max(axis=2)[selected] > 1e-2)
+    assert results[0]["outlier_fraction"] > 0
+
+
+@pytest.mark.parametrize("share", [0.25, 0.75])
+def test_ciede2000_converts_the_differing_pixels_or_all_alike(share):
+    # below half the pixels differing only those are converted, above it all are: same map
+    import colour
+
+    rng = np.random.default_rng(11)
+    ref = rng.random((40, 30, 3))
+    ours = ref.copy()
+    differ = rng.random((40, 30)) < share
+    ours[differ] *= 1.05
+    expected = np.zeros((40, 30))
+    with colour.domain_range_scale("reference"):
+        expected[differ] = colour.delta_E(metrics._linear_srgb_to_lab(ours[differ]),
+                                          metrics._linear_srgb_to_lab(ref[differ]), method="CIE 2000")
+    np.testing.assert_allclose(metrics.ciede2000(ours, ref), expected, rtol=1e-12, atol=0)
+    assert np.all(metrics.ciede2000(ours, ref)[~differ] == 0.0)
+
+
+def test_metrics_by_mask_name_the_image_holding_nan():
+    ref = np.ones((4, 4, 3), dtype=np.float32)
+    bad = ref.copy()
+    bad[2, 3, 0] = np.nan
+    for ours, image, name in ((bad, ref, "ours"), (ref, bad, "ref")):
+        for eps in (None, 1e-3):
+            with pytest.raises(ValueError, match=f"^{name}: holds NaN or Inf"):
+                metrics.radiance_metrics_by_mask(ours, image, [None], eps=eps, with_flip=False)
+
+
 # --------------------------------------------------------------------------- FLIP
 
 
