@@ -122,12 +122,16 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 @njit(cache=True, error_model="numpy", inline="always")
 def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     # The default float64 key gets copies with the mode and projection constant, so the
-    # loop carries no branch on them (30% faster on the overlapping triangles); the
-    # quantised modes, for studies of depth precision rather than speed, share one copy.
+    # loop carries no branch on them (30% faster on the overlapping triangles), and so
+    # does float32 in perspective, the mode the float32 depth-test target is set in;
+    # the other quantised modes, for studies of depth precision rather than speed,
+    # share one copy.
     if mode == DEPTH_FLOAT64:
         if perspective:
             return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
         return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT64)
+    if mode == DEPTH_FLOAT32 and perspective:
+        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT32)
     return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
@@ -152,14 +156,22 @@ def _bin_by_band(bounds, height):
     return start, listed
 
 
-@njit(cache=True, error_model="numpy")
 def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     """Scan-convert every raster triangle into a depth buffer and a surface buffer.
 
     screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
     Returns (depth buffer (H, W) of keys, winner (H, W) int32 raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles).
+    The buffer is float64 for DEPTH_FLOAT64 and float32 for the other modes, whose keys
+    (float32 values, whole numbers below 2^24, negated float32 values) it holds
+    exactly: the same comparisons with half the depth traffic.
     """
+    depth = np.full((height, width), np.inf, dtype=np.float64 if mode == DEPTH_FLOAT64 else np.float32)
+    return _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, mode)
+
+
+@njit(cache=True, error_model="numpy")
+def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, mode):
     count = screen.shape[0]
     bounds = np.empty((count, 4), dtype=np.int64)
     planes = np.empty((count, 3))
@@ -173,7 +185,6 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height)
-    depth = np.full((height, width), np.inf)
     winner = np.full((height, width), -1, dtype=np.int32)  # half the span loop's traffic of int64
     fragments = 0
     writes = 0
