@@ -211,17 +211,20 @@ def _delta_e_2000(ours_rgb: np.ndarray, ref_rgb: np.ndarray) -> np.ndarray:
 # the blocks go to one thread per core (about 1.3x more on two cores). Every operation is
 # elementwise, so the result does not depend on the blocking.
 _CIEDE2000_BLOCK = 32768
-_POOL = None
+_POOL = None  # (the process id it was made in, the pool)
 
 
 def _pool():
+    import os
+
     global _POOL
-    if _POOL is None:
-        import os
+    # a forked child (a suite's worker) inherits the pool object but not its threads
+    if _POOL is None or _POOL[0] != os.getpid():
         from concurrent.futures import ThreadPoolExecutor
 
-        _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="crossrender-metrics")
-    return _POOL
+        _POOL = (os.getpid(), ThreadPoolExecutor(max_workers=os.cpu_count() or 1,
+                                                 thread_name_prefix="crossrender-metrics"))
+    return _POOL[1]
 
 
 def ciede2000(ours, ref) -> np.ndarray:

@@ -480,3 +480,15 @@ def test_z_test_refuses_bad_input():
     nan[0, 0, 0] = np.nan
     with pytest.raises(ValueError):
         metrics.z_test(nan, image, image, 4)
+
+
+def test_ciede2000_works_in_a_child_forked_after_the_parent_used_it():
+    # a suite's worker forked from a process whose metric threads exist only in the parent
+    import multiprocessing
+
+    rng = np.random.default_rng(5)
+    ours, ref = rng.random((70, 1000, 3)), rng.random((70, 1000, 3))  # several blocks
+    expected = metrics.ciede2000(ours, ref)
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        got = pool.apply_async(metrics.ciede2000, (ours, ref)).get(timeout=120)
+    np.testing.assert_array_equal(got, expected)
