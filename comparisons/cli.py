@@ -124,7 +124,10 @@ def _print_summary(scene, frame, written) -> None:
     )
     covered = f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
     if "fragments" in c:
-        say(f"depth buffer: {c['fragments']:,} fragments, {c['depth_writes']:,} depth writes, {covered}")
+        say(
+            f"depth buffer: {c['fragments']:,} fragments ({c['fragments_bounded']:,} rejected by a chunk's depth "
+            f"bound), {c['depth_writes']:,} depth writes, {covered}"
+        )
     if "fragments_stored" in c:
         say(
             f"A-buffer: {c['samples']} samples per pixel, shading per {frame.source['settings']['shading_rate']}; "

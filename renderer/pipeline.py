@@ -197,10 +197,10 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
             span_splits=int(splits),
         )
     else:
-        _, winner, fragments, writes, degenerate = zbuffer.depth_buffer(
+        _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer(
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
         )
-        visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes))
+        visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes), fragments_bounded=int(bounded))
     clock.lap("visibility")
 
     visible = geometry.visible_sources(winner, prep.source, len(prep.soup.triangles))

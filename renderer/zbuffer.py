@@ -31,7 +31,10 @@ order (so each pixel still sees the triangles in the same order); a wide triangl
 rows are filled span by span (raster.row_span gives exactly the per-pixel predicate's
 pixels) by a branch-free loop that the compiler vectorises (for the default float64
 key, one copy per projection with no branch on the mode); a narrow triangle tests its
-bounding box pixel by pixel.
+bounding box pixel by pixel. Before a wide triangle's span is tested pixel by pixel,
+each 64-column piece of it is tested at once against a bound of the depths stored
+there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993, in
+one level): behind many surfaces, most pieces are rejected without reading a pixel.
 """
 
 from __future__ import annotations
@@ -47,6 +50,12 @@ _FIXED24_MAX = float(2**24 - 1)
 # Rows per band: 16 rows of a 1024-pixel buffer (depth and winner) are ~200 KB, well
 # inside a core's L2; measured at 8, 16, 32, 64 rows within noise of each other.
 BAND_ROWS = 16
+# Columns per depth-bound chunk: the nearest-possible key of a span's piece is tested
+# against the farthest key stored in its chunk of a row before any pixel is. Measured
+# on the 1000 overlapping triangles: 16, 32, 64, 128, 256 columns took 45, 35, 27, 26,
+# 29 ms (float64; 56 ms without the test): a wider chunk rejects a little less, and a
+# narrower one spends more on its two keys and its bound.
+HIZ_COLUMNS = 64
 # Triangles whose bounding box is narrower than this many pixels test each pixel of it
 # (a span set-up costs about as much as testing a dozen pixels).
 NARROW = 16
@@ -135,6 +144,84 @@ def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near
     return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _farthest_key(depth, j, a, b):
+    """max(depth[j, a:b]) (b > a), in four chains: the compiler may not reorder a
+    floating-point max, so one chain would wait on every comparison."""
+    m0 = depth[j, a]
+    m1, m2, m3 = m0, m0, m0
+    t = a + 1
+    while t + 4 <= b:
+        v0, v1, v2, v3 = depth[j, t], depth[j, t + 1], depth[j, t + 2], depth[j, t + 3]
+        m0 = v0 if v0 > m0 else m0
+        m1 = v1 if v1 > m1 else m1
+        m2 = v2 if v2 > m2 else m2
+        m3 = v3 if v3 > m3 else m3
+        t += 4
+    while t < b:
+        v0 = depth[j, t]
+        m0 = v0 if v0 > m0 else m0
+        t += 1
+    m0 = m1 if m1 > m0 else m0
+    m2 = m3 if m3 > m2 else m2
+    return m2 if m2 > m0 else m0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    """_fill_span over [lo, hi), skipping each chunk piece that no pixel of can pass.
+
+    Exact, not a heuristic: along a row the key is a monotone function of the pixel's
+    x in floating point too (q_row + qx * px rounds monotonically, and so does every
+    step of depth_key), so its smallest value on a piece is at one of the piece's two
+    ends; where that is not below the farthest key stored in the chunk, the strict
+    test would fail at every pixel of the piece. A NaN key is never skipped here, and
+    never written by the test either. The pieces that may pass are filled as one run,
+    so a row that passes everywhere keeps one long vectorised loop.
+
+    farthest[j, c] is an upper bound of row j's keys in chunk c, or NaN where this
+    method wrote there since it was last computed: it is computed again only when a
+    later triangle asks (a chunk written and never revisited costs nothing).
+    Returns (writes, pixels skipped).
+    """
+    writes = 0
+    skipped = 0
+    width = depth.shape[1]
+    c = lo // HIZ_COLUMNS
+    run_lo = -1
+    run_c = c
+    while True:
+        at_end = lo >= hi
+        end = min(hi, (c + 1) * HIZ_COLUMNS)
+        accept = False
+        if not at_end:
+            key_first = depth_key(q_row + qx * (lo + 0.5), perspective, near, far, mode)
+            key_last = depth_key(q_row + qx * ((end - 1) + 0.5), perspective, near, far, mode)
+            bound = farthest[j, c]
+            if bound != bound:
+                bound = _farthest_key(depth, j, c * HIZ_COLUMNS, min(width, (c + 1) * HIZ_COLUMNS))
+                farthest[j, c] = bound
+            accept = not (key_first >= bound and key_last >= bound)
+        if accept:
+            if run_lo < 0:
+                run_lo = lo
+                run_c = c
+        else:
+            if run_lo >= 0:
+                taken = _fill_span_by_mode(depth, winner, j, r, run_lo, lo, q_row, qx, perspective, near, far, mode)
+                if taken:
+                    writes += taken
+                    for cc in range(run_c, c):
+                        farthest[j, cc] = np.nan
+                run_lo = -1
+            if at_end:
+                break
+            skipped += end - lo
+        lo = end
+        c += 1
+    return writes, skipped
+
+
 @njit(cache=True, error_model="numpy")
 def _bin_by_band(bounds, height):
     """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order."""
@@ -161,7 +248,8 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
 
     screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
     Returns (depth buffer (H, W) of keys, winner (H, W) int32 raster index or -1,
-    fragments (samples inside some triangle), depth writes, degenerate triangles).
+    fragments (samples inside some triangle), depth writes, degenerate triangles,
+    fragments whose test a chunk's depth bound decided without reading their pixels).
     The buffer is float64 for DEPTH_FLOAT64 and float32 for the other modes, whose keys
     (float32 values, whole numbers below 2^24, negated float32 values) it holds
     exactly: the same comparisons with half the depth traffic.
@@ -186,8 +274,12 @@ def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, 
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height)
     winner = np.full((height, width), -1, dtype=np.int32)  # half the span loop's traffic of int64
+    # The narrow path's writes leave these stale, which only makes them larger: still
+    # bounds, so they reject less there and never wrongly.
+    farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf, dtype=depth.dtype)
     fragments = 0
     writes = 0
+    bounded = 0
     for band in range(start.shape[0] - 1):
         for n in range(start[band], start[band + 1]):
             r = listed[n]
@@ -212,5 +304,9 @@ def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, 
                 else:
                     lo, hi = row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi)
                     fragments += hi - lo
-                    writes += _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
-    return depth, winner, fragments, writes, degenerate
+                    taken, skipped = _fill_span_bounded(
+                        depth, winner, farthest, j, r, lo, hi, q_row, qx, perspective, near, far, mode,
+                    )
+                    writes += taken
+                    bounded += skipped
+    return depth, winner, fragments, writes, degenerate, bounded

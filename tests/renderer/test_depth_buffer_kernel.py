@@ -78,7 +78,8 @@ def test_the_fast_depth_buffer_is_the_textbook_one_to_the_bit(mode, perspective,
         got = zbuffer.depth_buffer(*args)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
-        assert got[2:] == expected[2:]
+        assert got[2:5] == expected[2:]
+        assert 0 <= got[5] <= got[2]
         assert got[2] > 0 and got[4] >= 2  # the workload did reach pixels and degenerate cases
 
 
@@ -89,3 +90,37 @@ def test_bands_and_spans_are_exercised():
     heights = screen[..., 1].max(axis=1) - screen[..., 1].min(axis=1)
     assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW).sum() > 20
     assert (heights > 2 * zbuffer.BAND_ROWS).sum() > 10
+
+
+@pytest.mark.parametrize("perspective", [True, False], ids=["perspective", "orthographic"])
+@pytest.mark.parametrize("mode", sorted(DEPTH_MODES))
+def test_the_chunk_depth_bound_rejects_only_what_the_test_would(mode, perspective):
+    """Deep stacks of wide triangles, so that most chunk pieces are skipped by their
+    bound: the buffers still equal the textbook loop's, ties included (every fifth
+    triangle repeats an earlier one exactly, and must lose to it)."""
+    width, height = 3 * zbuffer.HIZ_COLUMNS + 17, 40
+    rng = np.random.default_rng(7)
+    count = 150
+    centre = rng.uniform([0, 0], [width, height], (count, 1, 2))
+    screen = centre + rng.uniform(0.6, 1.5) * width * rng.uniform(-1, 1, (count, 3, 2))
+    q = rng.uniform(0.5, 50.0, (count, 3))
+    if perspective:
+        q = 1.0 / q
+    screen[5::5], q[5::5] = screen[: len(screen[5::5])], q[: len(q[5::5])]
+    screen, q = np.ascontiguousarray(screen), np.ascontiguousarray(q)
+    args = (screen, q, width, height, perspective, 0.5, 50.0, DEPTH_MODES[mode])
+    expected = textbook_depth_buffer(*args)
+    got = zbuffer.depth_buffer(*args)
+    np.testing.assert_array_equal(got[0], expected[0])
+    np.testing.assert_array_equal(got[1], expected[1])
+    assert got[2:5] == expected[2:]
+    assert got[5] > 0.5 * got[2], "the bound rejected too little for this workload to test it"
+
+
+def test_the_chunk_bound_is_the_maximum_of_every_pixel_of_the_chunk():
+    rng = np.random.default_rng(11)
+    depth = rng.random((3, 2 * zbuffer.HIZ_COLUMNS + 5)).astype(np.float32)
+    for j in range(3):
+        for a in range(0, 9):
+            for b in range(a + 1, depth.shape[1] + 1, 7):
+                assert zbuffer._farthest_key(depth, j, a, b) == depth[j, a:b].max(), (j, a, b)
