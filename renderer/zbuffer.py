@@ -28,8 +28,8 @@ the A-buffer then compute the same key at the same sample to the bit.
 Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands that
 stay in the core's L2 cache, every triangle listed in the bands it touches in drawing
 order (so each pixel still sees the triangles in the same order); a wide triangle's
-rows are filled span by span (raster.row_span gives exactly the per-pixel predicate's
-pixels) by a branch-free loop that the compiler vectorises (for the default float64
+rows are filled span by span (raster.band_spans gives exactly the per-pixel
+predicate's pixels, for a band's rows at once) by a branch-free loop that the compiler vectorises (for the default float64
 key, one copy per projection with no branch on the mode); a narrow triangle tests its
 bounding box pixel by pixel. Before a wide triangle's span is tested pixel by pixel,
 each 64-column piece of it is tested at once against a bound of the depths stored
@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
+from .raster import band_spans, oriented_triangle, pixel_bounds, sample_inside, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -173,17 +173,28 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
 
     Exact, not a heuristic: along a row the key is a monotone function of the pixel's
     x in floating point too (q_row + qx * px rounds monotonically, and so does every
-    step of depth_key), so its smallest value on a piece is at one of the piece's two
-    ends; where that is not below the farthest key stored in the chunk, the strict
-    test would fail at every pixel of the piece. A NaN key is never skipped here, and
-    never written by the test either. The pieces that may pass are filled as one run,
-    so a row that passes everywhere keeps one long vectorised loop.
+    step of depth_key), so on a piece [a, b) it is no smaller than the smaller of its
+    values at a and b (b, the next piece's first pixel, so that neighbours share one
+    key); where that is not below the farthest key stored in the chunk, the strict
+    test would fail at every pixel of the piece. The whole span is first tested so at
+    once, against every chunk it crosses. A NaN key is never skipped here, and never
+    written by the test either. The pieces that may pass are filled as one run, so a
+    row that passes everywhere keeps one long vectorised loop.
 
     farthest[j, c] is an upper bound of row j's keys in chunk c, or NaN where this
     method wrote there since it was last computed: it is computed again only when a
     later triangle asks (a chunk written and never revisited costs nothing).
     Returns (writes, pixels skipped).
     """
+    if hi <= lo:
+        return 0, 0
+    key_next = depth_key(q_row + qx * (lo + 0.5), perspective, near, far, mode)
+    key_span = min(key_next, depth_key(q_row + qx * ((hi - 1) + 0.5), perspective, near, far, mode))
+    behind_all = True
+    for c in range(lo // HIZ_COLUMNS, (hi - 1) // HIZ_COLUMNS + 1):
+        behind_all &= key_span >= farthest[j, c]  # no branch: the loop runs on vectors
+    if behind_all:
+        return 0, hi - lo
     writes = 0
     skipped = 0
     width = depth.shape[1]
@@ -195,13 +206,13 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
         end = min(hi, (c + 1) * HIZ_COLUMNS)
         accept = False
         if not at_end:
-            key_first = depth_key(q_row + qx * (lo + 0.5), perspective, near, far, mode)
-            key_last = depth_key(q_row + qx * ((end - 1) + 0.5), perspective, near, far, mode)
+            key_first = key_next
+            key_next = depth_key(q_row + qx * (end + 0.5), perspective, near, far, mode)
             bound = farthest[j, c]
             if bound != bound:
                 bound = _farthest_key(depth, j, c * HIZ_COLUMNS, min(width, (c + 1) * HIZ_COLUMNS))
                 farthest[j, c] = bound
-            accept = not (key_first >= bound and key_last >= bound)
+            accept = not (key_first >= bound and key_next >= bound)
         if accept:
             if run_lo < 0:
                 run_lo = lo
@@ -243,6 +254,7 @@ def _bin_by_band(bounds, height):
     return start, listed
 
 
+@njit(cache=True, error_model="numpy")
 def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     """Scan-convert every raster triangle into a depth buffer and a surface buffer.
 
@@ -250,16 +262,12 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     Returns (depth buffer (H, W) of keys, winner (H, W) int32 raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles,
     fragments whose test a chunk's depth bound decided without reading their pixels).
-    The buffer is float64 for DEPTH_FLOAT64 and float32 for the other modes, whose keys
-    (float32 values, whole numbers below 2^24, negated float32 values) it holds
-    exactly: the same comparisons with half the depth traffic.
+    The buffer is float64 in every mode: it holds every mode's keys exactly. (A
+    float32 buffer for the quantised modes, kept for a while, gave about 1.1x before
+    the chunk bound and nothing measurable after it, on 1000 overlapping triangles,
+    and it cost a second compilation of this function, some 5 s cold.)
     """
-    depth = np.full((height, width), np.inf, dtype=np.float64 if mode == DEPTH_FLOAT64 else np.float32)
-    return _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, mode)
-
-
-@njit(cache=True, error_model="numpy")
-def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, mode):
+    depth = np.full((height, width), np.inf)
     count = screen.shape[0]
     bounds = np.empty((count, 4), dtype=np.int64)
     planes = np.empty((count, 3))
@@ -280,6 +288,9 @@ def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, 
     fragments = 0
     writes = 0
     bounded = 0
+    span_lo = np.empty(BAND_ROWS, dtype=np.int64)
+    span_hi = np.empty(BAND_ROWS, dtype=np.int64)
+    unsettled = np.empty(BAND_ROWS, dtype=np.bool_)
     for band in range(start.shape[0] - 1):
         for n in range(start[band], start[band + 1]):
             r = listed[n]
@@ -288,10 +299,12 @@ def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, 
             i_lo, i_hi = bounds[r, 0], bounds[r, 1]
             narrow = i_hi - i_lo < NARROW
             edges = triangle_edges(xa, ya, xb, yb, xc, yc)
-            for j in range(max(bounds[r, 2], band * BAND_ROWS), min(bounds[r, 3], band * BAND_ROWS + BAND_ROWS - 1) + 1):
-                py = j + 0.5
-                q_row = q0 + qy * py
-                if narrow:
+            j0 = max(bounds[r, 2], band * BAND_ROWS)
+            j1 = min(bounds[r, 3], band * BAND_ROWS + BAND_ROWS - 1)
+            if narrow:
+                for j in range(j0, j1 + 1):
+                    py = j + 0.5
+                    q_row = q0 + qy * py
                     for i in range(i_lo, i_hi + 1):
                         if not sample_inside(edges, i + 0.5, py)[0]:
                             continue
@@ -301,12 +314,14 @@ def _depth_buffer_into(depth, screen, q, width, height, perspective, near, far, 
                             depth[j, i] = key
                             winner[j, i] = r
                             writes += 1
-                else:
-                    lo, hi = row_span(xa, ya, xb, yb, xc, yc, py, i_lo, i_hi)
-                    fragments += hi - lo
-                    taken, skipped = _fill_span_bounded(
-                        depth, winner, farthest, j, r, lo, hi, q_row, qx, perspective, near, far, mode,
-                    )
-                    writes += taken
-                    bounded += skipped
+                continue
+            band_spans(xa, ya, xb, yb, xc, yc, j0, j1 - j0 + 1, i_lo, i_hi, span_lo, span_hi, unsettled)
+            for j in range(j0, j1 + 1):
+                lo, hi = span_lo[j - j0], span_hi[j - j0]
+                fragments += hi - lo
+                taken, skipped = _fill_span_bounded(
+                    depth, winner, farthest, j, r, lo, hi, q0 + qy * (j + 0.5), qx, perspective, near, far, mode,
+                )
+                writes += taken
+                bounded += skipped
     return depth, winner, fragments, writes, degenerate, bounded

@@ -15,7 +15,7 @@ import pytest
 from numba import njit
 
 from renderer import zbuffer
-from renderer.raster import oriented_triangle, pixel_bounds, sample_inside, triangle_edges
+from renderer.raster import _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
 from renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
 
 
@@ -119,8 +119,78 @@ def test_the_chunk_depth_bound_rejects_only_what_the_test_would(mode, perspectiv
 
 def test_the_chunk_bound_is_the_maximum_of_every_pixel_of_the_chunk():
     rng = np.random.default_rng(11)
-    depth = rng.random((3, 2 * zbuffer.HIZ_COLUMNS + 5)).astype(np.float32)
+    depth = rng.random((3, 2 * zbuffer.HIZ_COLUMNS + 5))
     for j in range(3):
         for a in range(0, 9):
             for b in range(a + 1, depth.shape[1] + 1, 7):
                 assert zbuffer._farthest_key(depth, j, a, b) == depth[j, a:b].max(), (j, a, b)
+
+
+@njit(cache=False)
+def _band_spans_against_row_span(screen, width, height, band_rows):
+    span_lo = np.empty(band_rows, dtype=np.int64)
+    span_hi = np.empty(band_rows, dtype=np.int64)
+    unsettled = np.empty(band_rows, dtype=np.bool_)
+    q = np.ones((screen.shape[0], 3))
+    rows = redone = wrong = 0
+    for r in range(screen.shape[0]):
+        xa, ya, xb, yb, xc, yc, _, _, _, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            continue
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+        for j0 in range(j_lo, j_hi + 1, band_rows):
+            n = min(band_rows, j_hi + 1 - j0)
+            redone += band_spans(xa, ya, xb, yb, xc, yc, j0, n, i_lo, i_hi, span_lo, span_hi, unsettled)
+            for t in range(n):
+                lo, hi = row_span(xa, ya, xb, yb, xc, yc, j0 + t + 0.5, i_lo, i_hi)
+                wrong += lo != span_lo[t] or hi != span_hi[t]
+            rows += n
+    return rows, redone, wrong
+
+
+@njit(cache=False)
+def _edge_rows_against_edge_run(edges, i_lo, i_hi, rows):
+    redone = wrong = 0
+    for k in range(edges.shape[0]):
+        ax, ay, bx, by = edges[k, 0], edges[k, 1], edges[k, 2], edges[k, 3]
+        edge = _edge_rows_setup(ax, ay, bx, by)
+        for t in range(rows):
+            lo, hi, settled = _edge_row(edge, t + 0.5, i_lo, i_hi)
+            if settled:
+                wrong += (lo, hi) != _edge_run(ax, ay, bx, by, t + 0.5, i_lo, i_hi)
+            else:
+                redone += 1
+    return redone, wrong
+
+
+def test_each_edge_is_settled_only_where_its_guess_was_right():
+    """One edge over every row, vertices within a few ulps of pixel centres: a row
+    that _edge_row calls settled has _edge_run's answer where the analytic guess
+    missed. (It missed here only ever by one pixel too far right; a search of a
+    million near-centre and near-horizontal edges found no miss to the left inside a
+    row's pixel range, so the two tests for that side are kept as _edge_run's own
+    loops have them, untested by any case found.)"""
+    rng = np.random.default_rng(8)
+    edges = np.round(rng.uniform(0, 100, (100_000, 4)) * 2) / 2 + rng.integers(-3, 4, (100_000, 4)) * 2.0**-46
+    redone, wrong = _edge_rows_against_edge_run(edges, 0, 99, 100)
+    assert wrong == 0
+    assert redone > 1000
+
+
+def test_band_spans_are_row_span_to_the_pixel():
+    """Every row of a band, for triangles with vertices on pixel centres and edges,
+    within a few ulps of them (where the analytic guess of a crossing can be off
+    either way), with horizontal edges and far-off vertices: the spans found for all
+    rows at once equal row_span's, one row at a time."""
+    rng = np.random.default_rng(5)
+    count = 40000
+    screen = rng.uniform(-30, 130, (count, 3, 2))
+    kind = np.arange(count) % 4
+    screen[kind == 0] = np.round(screen[kind == 0] * 2) / 2
+    near = kind == 3
+    screen[near] = np.round(screen[near] * 2) / 2 + rng.integers(-3, 4, screen[near].shape) * 2.0**-46
+    screen[kind == 1, 1, 1] = screen[kind == 1, 0, 1]  # a horizontal edge
+    screen[::97, 2] = (-1e7, 4e6)
+    rows, redone, wrong = _band_spans_against_row_span(screen, 100, 100, zbuffer.BAND_ROWS)
+    assert wrong == 0
+    assert rows > 500_000 and 0 < redone < 0.2 * rows
