@@ -267,7 +267,9 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     the chunk bound and nothing measurable after it, on 1000 overlapping triangles,
     and it cost a second compilation of this function, some 5 s cold.)
     """
-    depth = np.full((height, width), np.inf)
+    # both buffers are cleared a band at a time, just before the band is drawn, so the
+    # clearing writes stay in cache instead of making a pass of their own through memory
+    depth = np.empty((height, width))
     count = screen.shape[0]
     bounds = np.empty((count, 4), dtype=np.int64)
     planes = np.empty((count, 3))
@@ -281,7 +283,7 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height)
-    winner = np.full((height, width), -1, dtype=np.int32)  # half the span loop's traffic of int64
+    winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf, dtype=depth.dtype)
@@ -292,6 +294,10 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     span_hi = np.empty(BAND_ROWS, dtype=np.int64)
     unsettled = np.empty(BAND_ROWS, dtype=np.bool_)
     for band in range(start.shape[0] - 1):
+        for j in range(band * BAND_ROWS, min(height, band * BAND_ROWS + BAND_ROWS)):
+            for i in range(width):
+                depth[j, i] = np.inf
+                winner[j, i] = -1
         for n in range(start[band], start[band + 1]):
             r = listed[n]
             xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
