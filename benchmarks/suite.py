@@ -140,7 +140,7 @@ def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
         f"embree trace, {os.cpu_count()} threads": lambda: embree.render(scene).timings["tracing"],
     }
     if scene.name.startswith("overlapping"):
-        # the issue's depth-test rate is asked of the float32 buffer too
+        # the issue asks its depth-test rate of render.depth = "float32" too (float32 keys)
         float32 = renderer.render(scene, "zbuffer", depth="float32")
         verified["zbuffer float32"] = _agreement(scene, float32.ids, reference.ids, float32.depth, reference.depth) == 1.0
         sides["zbuffer float32"] = lambda: _visibility_seconds(renderer.render(scene, "zbuffer", depth="float32"))
