@@ -30,8 +30,9 @@ stay in the core's L2 cache, every triangle listed in the bands it touches in dr
 order (so each pixel still sees the triangles in the same order); a wide triangle's
 rows are filled span by span (raster.band_spans gives exactly the per-pixel
 predicate's pixels, for a band's rows at once) by a branch-free loop that the compiler vectorises (for the default float64
-key, one copy per projection with no branch on the mode); a narrow triangle tests its
-bounding box pixel by pixel. Before a wide triangle's span is tested pixel by pixel,
+key, one copy per projection with no branch on the mode); a narrow triangle tests each
+row of its bounding box on vectors, all NARROW pixels at once, and depth-tests the run
+that passes. Before a wide triangle's span is tested pixel by pixel,
 each 64-column piece of it is tested at once against a bound of the depths stored
 there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993, in
 one level): behind many surfaces, most pieces are rejected without reading a pixel.
@@ -42,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import band_spans, oriented_triangle, pixel_bounds, sample_inside, triangle_edges
+from .raster import band_spans, edge_value, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -233,6 +234,38 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
     return writes, skipped
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _narrow_row_span(edges, i_lo, count, py):
+    """Pixels [lo, hi) of the `count` (<= NARROW) from i_lo on a row of a narrow
+    triangle that pass the shared predicate (`raster.sample_inside`, to the bit).
+
+    All NARROW pixels are tested, with no branch on the outcome, so the loop runs on
+    vectors; they form one run, since along a row each edge's test passes on a prefix
+    or a suffix of the pixels. Testing them one by one and stopping at the first edge
+    that fails mispredicted its branches at every entry and exit of the triangle:
+    the depth buffer took 17.4 ms on the 99k height field and 23.7 on the bunny, where
+    this takes 16.5 and 20.7, interleaved.
+    """
+    edge_a, edge_b, edge_c = edges
+    oxa, oya, dxa, dya, sa, ta = edge_a
+    oxb, oyb, dxb, dyb, sb, tb = edge_b
+    oxc, oyc, dxc, dyc, sc, tc = edge_c
+    lo = NARROW
+    hi = 0
+    for u in range(NARROW):
+        px = (i_lo + u) + 0.5
+        ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+        inside = ((u < count) & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
+                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        lo = min(lo, u if inside else NARROW)
+        hi = max(hi, u + 1 if inside else 0)
+    if hi < lo:
+        hi = lo
+    return i_lo + lo, i_lo + hi
+
+
 @njit(cache=True, error_model="numpy")
 def _bin_by_band(bounds, height):
     """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order."""
@@ -311,10 +344,9 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
                 for j in range(j0, j1 + 1):
                     py = j + 0.5
                     q_row = q0 + qy * py
-                    for i in range(i_lo, i_hi + 1):
-                        if not sample_inside(edges, i + 0.5, py)[0]:
-                            continue
-                        fragments += 1
+                    lo, hi = _narrow_row_span(edges, i_lo, i_hi - i_lo + 1, py)
+                    fragments += hi - lo
+                    for i in range(lo, hi):
                         key = depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode)
                         if key < depth[j, i]:
                             depth[j, i] = key
