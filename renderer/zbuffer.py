@@ -27,15 +27,16 @@ the A-buffer then compute the same key at the same sample to the bit.
 
 Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands that
 stay in the core's L2 cache, every triangle listed in the bands it touches in drawing
-order (so each pixel still sees the triangles in the same order); a wide triangle's
-rows are filled span by span (raster.band_spans gives exactly the per-pixel
-predicate's pixels, for a band's rows at once) by a branch-free loop that the compiler vectorises (for the default float64
-key, one copy per projection with no branch on the mode); a narrow triangle tests each
-row of its bounding box on vectors, all NARROW pixels at once, and depth-tests the run
-that passes. Before a wide triangle's span is tested pixel by pixel,
-each 64-column piece of it is tested at once against a bound of the depths stored
-there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993, in
-one level): behind many surfaces, most pieces are rejected without reading a pixel.
+order (so each pixel still sees the triangles in the same order), and cleared a band
+at a time. A wide triangle's rows are filled span by span (raster.band_spans gives
+exactly the per-pixel predicate's pixels, for a band's rows at once) by a branch-free
+loop that the compiler vectorises (for the default float64 key, one copy per
+projection with no branch on the mode). Before a span is tested pixel by pixel, it and
+then each 64-column piece of it are tested at once against a bound of the depths
+stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993,
+in one level): behind many surfaces, most pieces are rejected without reading a pixel.
+A narrow triangle tests each row of its bounding box on vectors, NARROW pixels at once,
+and depth-tests the run that passes.
 """
 
 from __future__ import annotations
@@ -57,8 +58,9 @@ BAND_ROWS = 16
 # 29 ms (float64; 56 ms without the test): a wider chunk rejects a little less, and a
 # narrower one spends more on its two keys and its bound.
 HIZ_COLUMNS = 64
-# Triangles whose bounding box is narrower than this many pixels test each pixel of it
-# (a span set-up costs about as much as testing a dozen pixels).
+# Triangles whose bounding box is narrower than this many pixels test all of a box row
+# at once (_narrow_row_span): through the span path instead, the 99k height field took
+# 1.2x to 2x longer (a band's span set-up costs more than a small box).
 NARROW = 16
 
 
@@ -296,9 +298,10 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     fragments (samples inside some triangle), depth writes, degenerate triangles,
     fragments whose test a chunk's depth bound decided without reading their pixels).
     The buffer is float64 in every mode: it holds every mode's keys exactly. (A
-    float32 buffer for the quantised modes, kept for a while, gave about 1.1x before
-    the chunk bound and nothing measurable after it, on 1000 overlapping triangles,
-    and it cost a second compilation of this function, some 5 s cold.)
+    float32 buffer for the quantised modes, kept for a while, gave about 1.1x on 1000
+    overlapping triangles before the chunk bound; after it, float32 there was 1.03x to
+    1.09x faster on this buffer, and at most 7% slower on the other workloads, and the
+    second buffer type cost a second compilation of this function, some 5 s cold.)
     """
     # both buffers are cleared a band at a time, just before the band is drawn, so the
     # clearing writes stay in cache instead of making a pass of their own through memory
@@ -319,7 +322,7 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
-    farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf, dtype=depth.dtype)
+    farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)
     fragments = 0
     writes = 0
     bounded = 0

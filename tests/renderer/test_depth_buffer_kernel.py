@@ -15,7 +15,10 @@ import pytest
 from numba import njit
 
 from renderer import zbuffer
-from renderer.raster import _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
+from renderer.raster import (
+    _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside,
+    triangle_edges,
+)
 from renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
 
 
@@ -179,8 +182,8 @@ def test_each_edge_is_settled_only_where_its_guess_was_right():
 
 def test_band_spans_are_row_span_to_the_pixel():
     """Every row of a band, for triangles with vertices on pixel centres and edges,
-    within a few ulps of them (where the analytic guess of a crossing can be off
-    either way), with horizontal edges and far-off vertices: the spans found for all
+    within a few ulps of them (where the analytic guess of a crossing can be off),
+    with horizontal edges and far-off vertices: the spans found for all
     rows at once equal row_span's, one row at a time."""
     rng = np.random.default_rng(5)
     count = 40000
