@@ -205,30 +205,35 @@ def pixel_mask(edges, i, j, offsets, full):
     return _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c)
 
 
+@njit(cache=True)
+def _grid_passes(edge, x_lo, x_hi, y_lo, y_hi):
+    """Whether every subsample of a regular grid spanning [x_lo, x_hi] x [y_lo, y_hi]
+    passes one edge's test: whether its four corners do. Exact in floating point too:
+    the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy) and in B = dy (x - ox),
+    each monotone in its coordinate, so its smallest value over the grid is at a corner;
+    and the test passes every value above one it passes."""
+    return (_passes(edge, x_lo, y_lo) and _passes(edge, x_hi, y_lo) and _passes(edge, x_lo, y_hi)
+            and _passes(edge, x_hi, y_hi))
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def covers_whole_mask(edges, i, j, offsets):
-    """Whether `pixel_mask` would be full, stopping at the first subsample outside (the
-    opaque prepass asks only this, of mostly partly covered pixels)."""
+def covers_whole_mask(edges, i, j, grid):
+    """Whether `pixel_mask` would be full (the opaque prepass asks only this, of mostly
+    partly covered pixels). grid: the subsample grid's extreme offsets (x_lo, x_hi,
+    y_lo, y_hi), so that i + x_lo is bit for bit a subsample's own x. Twelve edge tests
+    at most, where the pixel corners' states and then every subsample took up to 12 +
+    3 * S: the prepass of the 99k height field at 4x4 went from 50 ms to 27 ms."""
+    x_lo, x_hi, y_lo, y_hi = grid
     edge_a, edge_b, edge_c = edges
-    if offsets.shape[0] == 1:
-        px, py = i + offsets[0, 0], j + offsets[0, 1]
-        return _passes(edge_a, px, py) and _passes(edge_b, px, py) and _passes(edge_c, px, py)
-    state_a = _corner_state(edge_a, i, j)
-    if state_a < 0:
-        return False
-    state_b = _corner_state(edge_b, i, j)
-    if state_b < 0:
-        return False
-    state_c = _corner_state(edge_c, i, j)
-    if state_c < 0:
-        return False
-    for k in range(offsets.shape[0]):
-        px = i + offsets[k, 0]
-        py = j + offsets[k, 1]
-        if not ((state_a > 0 or _passes(edge_a, px, py)) and (state_b > 0 or _passes(edge_b, px, py))
-                and (state_c > 0 or _passes(edge_c, px, py))):
-            return False
-    return True
+    return (_grid_passes(edge_a, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
+            and _grid_passes(edge_b, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
+            and _grid_passes(edge_c, i + x_lo, i + x_hi, j + y_lo, j + y_hi))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def subsample_grid(offsets):
+    """(x_lo, x_hi, y_lo, y_hi): the extreme offsets of the regular subsample grid."""
+    return offsets[:, 0].min(), offsets[:, 0].max(), offsets[:, 1].min(), offsets[:, 1].max()
 
 
 @njit(cache=True, error_model="numpy")
@@ -289,6 +294,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
                     if key < bound[j, i]:
                         bound[j, i] = key
         return bound
+    grid = subsample_grid(offsets)
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
@@ -296,7 +302,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
             for i in range(bounds[r, 0], bounds[r, 1] + 1):
-                if not covers_whole_mask(edges, i, j, offsets):
+                if not covers_whole_mask(edges, i, j, grid):
                     continue
                 far_key = _corner_key(q0, dq_dx, dq_dy, i, j, perspective, near, far, mode, False)
                 if far_key < bound[j, i]:

@@ -7,13 +7,15 @@ import dataclasses
 
 import numpy as np
 import pytest
+from numba import njit
 
 import renderer
 import scenes
-from renderer import geometry
+from renderer import abuffer, geometry
 from renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
 from renderer.camera import view_of
 from renderer.pipeline import triangle_soup
+from renderer.raster import triangle_edges
 from renderer.scanline import polygon_table
 
 from .conftest import ortho_camera, toml_array
@@ -311,3 +313,38 @@ def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name,
     assert every.counters["fragments_stored"] >= kept.counters["fragments_stored"]
     for field in ("ids", "depth", "radiance", "normal", "alpha"):
         np.testing.assert_array_equal(getattr(kept, field), getattr(every, field))
+
+
+@njit(cache=False)
+def _whole_coverage_disagreements(screen, offsets, size):
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    grid = abuffer.subsample_grid(offsets)
+    whole = disagree = 0
+    for r in range(screen.shape[0]):
+        edges = triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
+                               screen[r, 2, 0], screen[r, 2, 1])
+        for j in range(size):
+            for i in range(size):
+                by_mask = abuffer.pixel_mask(edges, i, j, offsets, full) == full
+                whole += by_mask
+                disagree += by_mask != abuffer.covers_whole_mask(edges, i, j, grid)
+    return whole, disagree
+
+
+@pytest.mark.parametrize("samples", SAMPLES)
+def test_whole_coverage_from_the_grid_corners_is_the_full_mask(samples):
+    """The opaque prepass asks whether a pixel's mask is full by testing only the four
+    corners of the subsample grid against each edge: the same answer as the mask
+    itself, with vertices and edges on subsample positions, where ties decide."""
+    rng = np.random.default_rng(samples)
+    nx, ny = GRIDS[samples]
+    screen = rng.uniform(-2, 14, (300, 3, 2))
+    screen[::2, :, 0] = np.round(screen[::2, :, 0] * nx * 2) / (nx * 2)  # on subsample columns
+    screen[::2, :, 1] = np.round(screen[::2, :, 1] * ny * 2) / (ny * 2)
+    # clockwise on screen (y down), as every method orients them
+    area2 = ((screen[:, 1, 0] - screen[:, 0, 0]) * (screen[:, 2, 1] - screen[:, 0, 1])
+             - (screen[:, 1, 1] - screen[:, 0, 1]) * (screen[:, 2, 0] - screen[:, 0, 0]))
+    screen[area2 < 0, 1], screen[area2 < 0, 2] = screen[area2 < 0, 2].copy(), screen[area2 < 0, 1].copy()
+    whole, disagree = _whole_coverage_disagreements(np.ascontiguousarray(screen), subsample_offsets(samples), 12)
+    assert disagree == 0
+    assert whole > 500
