@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import platform
+import threading
 import time
 from dataclasses import dataclass, replace
 
@@ -125,6 +126,28 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
     }
 
 
+_scratch = threading.local()
+# frames up to this size keep their depth buffer pair for the next frame of that size
+_REUSED_PIXELS = 2048 * 2048
+
+
+def _depth_buffers(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The depth buffer's two buffers, reused by this thread's next frame of the same
+    size: neither outlives the frame (the winner is read by the shading and dropped),
+    and fresh ones cost a page fault every 4 KiB on first touch: 3000 faults and
+    about 2.5 ms a frame at 1024x1024 on this machine. Measured in a render loop,
+    before and after: cornell-box's visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height
+    field's 32.5-33.1 to 29.6-29.8 ms, the overlapping triangles' 20.7 to 18.1-18.4.
+    (Keeping all freed memory in the allocator instead, by mallopt, made a whole render
+    of the height field 25% slower: calloc then clears what fresh pages gave zeroed.)"""
+    kept = getattr(_scratch, "depth_buffers", None)
+    if kept is not None and kept[0].shape == (height, width):
+        return kept
+    buffers = (np.empty((height, width)), np.empty((height, width), dtype=np.int32))
+    _scratch.depth_buffers = buffers if height * width <= _REUSED_PIXELS else None
+    return buffers
+
+
 class _Clock:
     def __init__(self):
         self.timings: dict[str, float] = {}
@@ -197,7 +220,8 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
             span_splits=int(splits),
         )
     else:
-        _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer(
+        _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer_into(
+            *_depth_buffers(view.height, view.width),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
         )
         visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes), fragments_bounded=int(bounded))

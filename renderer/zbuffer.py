@@ -303,9 +303,19 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     1.09x faster on this buffer, and at most 7% slower on the other workloads, and the
     second buffer type cost a second compilation of this function, some 5 s cold.)
     """
+    depth = np.empty((height, width))
+    winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
+    return depth_buffer_into(depth, winner, screen, q, width, height, perspective, near, far, mode)
+
+
+@njit(cache=True, error_model="numpy")
+def depth_buffer_into(depth, winner, screen, q, width, height, perspective, near, far, mode):
+    """`depth_buffer` into buffers the caller owns, (height, width) float64 and int32,
+    whatever they hold: the pipeline reuses one pair from frame to frame, since fresh
+    ones cost a page fault every 4 KiB on first touch (3000 of them at 1024x1024,
+    about 2.5 ms on this machine; see pipeline._depth_buffers)."""
     # both buffers are cleared a band at a time, just before the band is drawn, so the
     # clearing writes stay in cache instead of making a pass of their own through memory
-    depth = np.empty((height, width))
     count = screen.shape[0]
     bounds = np.empty((count, 4), dtype=np.int64)
     planes = np.empty((count, 3))
@@ -319,7 +329,6 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height)
-    winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)

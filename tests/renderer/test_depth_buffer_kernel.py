@@ -10,6 +10,8 @@ degenerate triangles.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numba import njit
@@ -197,3 +199,38 @@ def test_band_spans_are_row_span_to_the_pixel():
     rows, redone, wrong = _band_spans_against_row_span(screen, 100, 100, zbuffer.BAND_ROWS)
     assert wrong == 0
     assert rows > 500_000 and 0 < redone < 0.2 * rows
+
+
+def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
+    """depth_buffer_into clears what it is given, NaN and stale winners included."""
+    width, height = 97, 41
+    screen, q = workload(2, 120, width, height, True)
+    args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES["float64"])
+    fresh = zbuffer.depth_buffer(*args)
+    depth = np.full((height, width), np.nan)
+    winner = np.full((height, width), 7, dtype=np.int32)
+    reused = zbuffer.depth_buffer_into(depth, winner, *args)
+    assert reused[0] is depth and reused[1] is winner
+    np.testing.assert_array_equal(reused[0], fresh[0])
+    np.testing.assert_array_equal(reused[1], fresh[1])
+    assert reused[2:] == fresh[2:]
+
+
+def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers():
+    """The pipeline hands the depth buffer the same pair of buffers frame after frame
+    (same size, same thread): a frame rendered after another scene equals itself
+    rendered first."""
+    import renderer
+    import scenes
+
+    cornell = scenes.load(scenes.library_dir() / "cornell-box.toml")
+    other = scenes.load(scenes.library_dir() / "spheres-kd.toml")
+    other = dataclasses.replace(other, camera=dataclasses.replace(other.camera, width=cornell.camera.width,
+                                                                  height=cornell.camera.height))
+    first = renderer.render(cornell, "zbuffer")
+    between = renderer.render(other, "zbuffer")
+    again = renderer.render(cornell, "zbuffer")
+    assert not np.array_equal(between.ids, first.ids)
+    np.testing.assert_array_equal(again.ids, first.ids)
+    np.testing.assert_array_equal(again.radiance, first.radiance)
+    np.testing.assert_array_equal(again.depth, first.depth)
