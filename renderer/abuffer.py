@@ -222,7 +222,8 @@ def covers_whole_mask(edges, i, j, grid):
     partly covered pixels). grid: the subsample grid's extreme offsets (x_lo, x_hi,
     y_lo, y_hi), so that i + x_lo is bit for bit a subsample's own x. Twelve edge tests
     at most, where the pixel corners' states and then every subsample took up to 12 +
-    3 * S: the prepass of the 99k height field at 4x4 went from 50 ms to 27 ms."""
+    3 * S: the prepass of the 99k height field at 4x4, alone, went from 55-63 ms to
+    27-28 ms (cornell-box, mostly inside pixels, 3-8% slower)."""
     x_lo, x_hi, y_lo, y_hi = grid
     edge_a, edge_b, edge_c = edges
     return (_grid_passes(edge_a, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
