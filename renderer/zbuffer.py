@@ -349,10 +349,10 @@ def depth_buffer_into(depth, winner, screen, q, width, height, perspective, near
             q0, qx, qy = planes[r, 0], planes[r, 1], planes[r, 2]
             i_lo, i_hi = bounds[r, 0], bounds[r, 1]
             narrow = i_hi - i_lo < NARROW
-            edges = triangle_edges(xa, ya, xb, yb, xc, yc)
             j0 = max(bounds[r, 2], band * BAND_ROWS)
             j1 = min(bounds[r, 3], band * BAND_ROWS + BAND_ROWS - 1)
             if narrow:
+                edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
                 for j in range(j0, j1 + 1):
                     py = j + 0.5
                     q_row = q0 + qy * py
