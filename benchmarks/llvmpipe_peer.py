@@ -1,20 +1,28 @@
 """Mesa's llvmpipe as a peer: the same meshes drawn into depth + primitive-id buffers,
 and the same deferred shading.
 
-Run by benchmarks/suite.py in a subprocess, with LP_NUM_THREADS=0 for one thread:
-llvmpipe links its own LLVM, which must not share a process with Mitsuba's.
+It runs in a process of its own (llvmpipe links its own LLVM, which must not share a
+process with Mitsuba's), with LP_NUM_THREADS=0 for one thread. Two drawings:
 
-- `python -m benchmarks.llvmpipe_peer WORKLOAD.npz REPEATS`: visibility. The camera and
-  the triangles come from the renderer's own camera (renderer.camera.view_of), so both
-  sides rasterise the same projected geometry; writes the id buffer beside the workload
-  as ids.npy (our id convention: mesh << 32 | triangle, -1 for background).
-- `python -m benchmarks.llvmpipe_peer shade GBUFFER.npz REPEATS`: the shading pass
-  alone. Our depth buffer's visible surfaces (camera-relative position, the normal as
-  used) are uploaded as float textures and one full-screen draw evaluates the same
-  illumination model (DESIGN.md: ambient, and per point light f(d) I (kd N.L + ks spec),
-  spec = 0 where N.L <= 0) in float32; writes the radiance beside it as radiance.npy.
+- visibility: the camera and the triangles come from the renderer's own camera
+  (renderer.camera.view_of), so both sides rasterise the same projected geometry; saves
+  the id buffer beside the workload as ids.npy (our id convention: mesh << 32 |
+  triangle, -1 for background).
+- shading: the shading pass alone. Our depth buffer's visible surfaces (camera-relative
+  position, the normal as used) are uploaded as float textures and one full-screen draw
+  evaluates the same illumination model (DESIGN.md: ambient, and per point light
+  f(d) I (kd N.L + ks spec), spec = 0 where N.L <= 0) in float32; saves the radiance
+  beside the G-buffer as radiance.npy.
 
-Each prints one JSON line: median, min, max seconds per frame, and the GL renderer.
+`python -m benchmarks.llvmpipe_peer serve` is the peer that benchmarks/suite.py drives,
+so that llvmpipe's draws are interleaved with the other sides' runs (A B A B) rather than
+timed in a spell of their own. It reads one JSON request a line and answers one JSON
+line each: {"load": "visibility" | "shading", "path": P} (answers the GL renderer and
+the warm-up draw's seconds), {"draw": true} (the seconds of one draw, to glFinish),
+{"save": true}; end of input ends it. A request that fails answers {"error": why}.
+
+`python -m benchmarks.llvmpipe_peer [shade] PATH REPEATS` times REPEATS draws alone,
+saves, and prints median, min and max seconds and the GL renderer as one JSON line.
 """
 
 from __future__ import annotations
@@ -92,7 +100,8 @@ void main() { gl_Position = clip_from_eye * vec4(position, 1.0); }
 FRAGMENT = """
 #version 330
 out int primitive;
-void main() { primitive = gl_PrimitiveID; }
+// plus one, so that the frame is cleared to background with zeros: glClear takes floats
+void main() { primitive = gl_PrimitiveID + 1; }
 """
 
 
@@ -140,92 +149,137 @@ void main() {
 """ % (MAX_LIGHTS, MAX_LIGHTS, MAX_LIGHTS)
 
 
-def _timed(ctx, draw, repeats: int) -> dict:
-    def once() -> float:
+class _Drawing:
+    """One workload loaded into a standalone EGL context of its own."""
+
+    def __init__(self, path: str):
+        import moderngl
+
+        self.moderngl = moderngl
+        self.path = Path(path)
+        self.ctx = moderngl.create_standalone_context(backend="egl")
+        self.renderer = self.ctx.info["GL_RENDERER"]
+
+    def draw(self) -> float:
         start = time.perf_counter()
-        draw()
-        ctx.finish()
+        self._draw()
+        self.ctx.finish()
         return time.perf_counter() - start
 
-    once()  # warm-up: shader compilation
-    times = [once() for _ in range(repeats)]
-    return {"median": float(np.median(times)), "min": float(min(times)), "max": float(max(times)),
-            "renderer": ctx.info["GL_RENDERER"]}
+    def release(self) -> None:
+        self.ctx.release()
 
 
-def shade(path: str, repeats: int) -> None:
-    import moderngl
+class Visibility(_Drawing):
+    def __init__(self, path: str):
+        super().__init__(path)
+        moderngl, ctx = self.moderngl, self.ctx
+        data = np.load(path)
+        self.ids = data["ids"]
+        self.width, self.height = int(data["width"]), int(data["height"])
+        program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
+        program["clip_from_eye"].write(np.ascontiguousarray(data["matrix"].T, dtype=np.float32).tobytes())
+        buffer = ctx.buffer(np.ascontiguousarray(data["vertices"], dtype=np.float32).tobytes())
+        self.array = ctx.vertex_array(program, [(buffer, "3f", "position")])
+        self.target = ctx.texture((self.width, self.height), 1, dtype="i4")
+        depth = ctx.depth_renderbuffer((self.width, self.height))
+        self.frame = ctx.framebuffer(color_attachments=[self.target], depth_attachment=depth)
+        self.frame.use()
+        ctx.enable(moderngl.DEPTH_TEST)
 
-    data = np.load(path)
-    positions, normals = data["positions"], data["normals"]
-    height, width = positions.shape[:2]
-    ctx = moderngl.create_standalone_context(backend="egl")
-    program = ctx.program(vertex_shader=FULL_SCREEN, fragment_shader=SHADE)
-    for name in ("ka", "kd", "ks", "ambient"):
-        program[name].value = tuple(float(x) for x in data[name])
-    program["shininess"].value = float(data["shininess"])
-    program["blinn"].value = int(bool(data["blinn"]))
-    count = len(data["light_position"])
-    program["n_lights"].value = count
-    for name in ("light_position", "light_intensity", "light_attenuation"):
-        values = np.zeros((MAX_LIGHTS, 3), dtype=np.float32)
-        values[:count] = data[name]
-        program[name].write(values.tobytes())
-    # GL's rows run bottom to top
-    textures = []
-    for unit, (name, image) in enumerate((("positions", positions), ("normals", normals))):
-        texture = ctx.texture((width, height), 4, np.ascontiguousarray(image[::-1]).tobytes(), dtype="f4")
-        texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        texture.use(unit)
-        program[name].value = unit
-        textures.append(texture)
-    target = ctx.texture((width, height), 4, dtype="f4")
-    frame = ctx.framebuffer(color_attachments=[target])
-    frame.use()
-    triangle = ctx.vertex_array(program, [])
-    answer = _timed(ctx, lambda: triangle.render(moderngl.TRIANGLES, vertices=3), repeats)
-    radiance = np.frombuffer(target.read(), dtype=np.float32).reshape(height, width, 4)[::-1, :, :3]
-    np.save(Path(path).with_name("radiance.npy"), radiance)
-    print(json.dumps(answer))
+    def _draw(self) -> None:
+        self.frame.clear(red=0.0, depth=1.0)
+        self.array.render(self.moderngl.TRIANGLES)
+
+    def save(self) -> Path:
+        # GL's rows run bottom to top
+        primitive = np.frombuffer(self.target.read(), dtype=np.int32).reshape(self.height, self.width)[::-1] - 1
+        path = self.path.with_name("ids.npy")
+        np.save(path, np.where(primitive >= 0, self.ids[np.maximum(primitive, 0)], -1))
+        return path
 
 
-def main() -> None:
-    import moderngl
+class Shading(_Drawing):
+    def __init__(self, path: str):
+        super().__init__(path)
+        moderngl, ctx = self.moderngl, self.ctx
+        data = np.load(path)
+        positions, normals = data["positions"], data["normals"]
+        self.height, self.width = positions.shape[:2]
+        program = ctx.program(vertex_shader=FULL_SCREEN, fragment_shader=SHADE)
+        for name in ("ka", "kd", "ks", "ambient"):
+            program[name].value = tuple(float(x) for x in data[name])
+        program["shininess"].value = float(data["shininess"])
+        program["blinn"].value = int(bool(data["blinn"]))
+        count = len(data["light_position"])
+        program["n_lights"].value = count
+        for name in ("light_position", "light_intensity", "light_attenuation"):
+            values = np.zeros((MAX_LIGHTS, 3), dtype=np.float32)
+            values[:count] = data[name]
+            program[name].write(values.tobytes())
+        for unit, (name, image) in enumerate((("positions", positions), ("normals", normals))):
+            texture = ctx.texture((self.width, self.height), 4, np.ascontiguousarray(image[::-1]).tobytes(),
+                                  dtype="f4")
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            texture.use(unit)
+            program[name].value = unit
+        self.target = ctx.texture((self.width, self.height), 4, dtype="f4")
+        ctx.framebuffer(color_attachments=[self.target]).use()
+        self.triangle = ctx.vertex_array(program, [])
 
-    if sys.argv[1] == "shade":
-        shade(sys.argv[2], int(sys.argv[3]))
+    def _draw(self) -> None:
+        self.triangle.render(self.moderngl.TRIANGLES, vertices=3)
+
+    def save(self) -> Path:
+        radiance = np.frombuffer(self.target.read(), dtype=np.float32).reshape(self.height, self.width, 4)
+        path = self.path.with_name("radiance.npy")
+        np.save(path, radiance[::-1, :, :3])
+        return path
+
+
+DRAWINGS = {"visibility": Visibility, "shading": Shading}
+
+
+def serve(requests=sys.stdin, answers=sys.stdout) -> None:
+    drawing = None
+
+    def answer(message: dict) -> None:
+        answers.write(json.dumps(message) + "\n")
+        answers.flush()
+
+    for line in requests:
+        try:
+            request = json.loads(line)
+            if "load" in request:
+                if drawing is not None:
+                    drawing.release()
+                    drawing = None
+                drawing = DRAWINGS[request["load"]](request["path"])
+                answer({"renderer": drawing.renderer, "warmup": drawing.draw()})  # shader compilation
+            elif drawing is None:
+                answer({"error": "nothing loaded"})
+            elif "draw" in request:
+                answer({"seconds": drawing.draw()})
+            elif "save" in request:
+                answer({"saved": str(drawing.save())})
+            else:
+                answer({"error": f"unknown request {sorted(request)}"})
+        except Exception as err:  # the driver reports it and goes on without llvmpipe
+            answer({"error": f"{type(err).__name__}: {err}"})
+
+
+def main(arguments: list[str]) -> None:
+    if arguments[0] == "serve":
+        serve()
         return
-
-    data = np.load(sys.argv[1])
-    repeats = int(sys.argv[2])
-    width, height = int(data["width"]), int(data["height"])
-    ctx = moderngl.create_standalone_context(backend="egl")
-    program = ctx.program(vertex_shader=VERTEX, fragment_shader=FRAGMENT)
-    program["clip_from_eye"].write(np.ascontiguousarray(data["matrix"].T, dtype=np.float32).tobytes())
-    buffer = ctx.buffer(np.ascontiguousarray(data["vertices"], dtype=np.float32).tobytes())
-    array = ctx.vertex_array(program, [(buffer, "3f", "position")])
-    target = ctx.texture((width, height), 1, dtype="i4")
-    depth = ctx.depth_renderbuffer((width, height))
-    frame = ctx.framebuffer(color_attachments=[target], depth_attachment=depth)
-    frame.use()
-    ctx.enable(moderngl.DEPTH_TEST)
-
-    def draw() -> float:
-        start = time.perf_counter()
-        frame.clear(depth=1.0)
-        target.write(np.full((height, width), -1, dtype=np.int32).tobytes())
-        array.render(moderngl.TRIANGLES)
-        ctx.finish()
-        return time.perf_counter() - start
-
-    draw()  # warm-up: shader compilation
-    times = [draw() for _ in range(repeats)]
-    primitive = np.frombuffer(target.read(), dtype=np.int32).reshape(height, width)[::-1]
-    ids = np.where(primitive >= 0, data["ids"][np.maximum(primitive, 0)], -1)
-    np.save(Path(sys.argv[1]).with_name("ids.npy"), ids)
+    kind, arguments = ("shading", arguments[1:]) if arguments[0] == "shade" else ("visibility", arguments)
+    drawing = DRAWINGS[kind](arguments[0])
+    drawing.draw()  # warm-up: shader compilation
+    times = [drawing.draw() for _ in range(int(arguments[1]))]
+    drawing.save()
     print(json.dumps({"median": float(np.median(times)), "min": float(min(times)), "max": float(max(times)),
-                      "renderer": ctx.info["GL_RENDERER"]}))
+                      "renderer": drawing.renderer}))
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -10,6 +10,22 @@ def _ms(stats) -> str:
     return f"{stats['median'] * 1e3:.2f} ({stats['min'] * 1e3:.2f}-{stats['max'] * 1e3:.2f})"
 
 
+def _llvmpipe_lines(entry: dict, key: str, what: str) -> list[str]:
+    peers = entry.get(key)
+    if not peers:
+        return []
+    if "skipped" in peers:
+        return [f"\nllvmpipe {what}: skipped ({peers['skipped']})"]
+    lines = []
+    for label, stats in peers.items():
+        check = (f"ids agree up to ties on {stats['agreement_up_to_ties']:.4%}" if "agreement_up_to_ties" in stats
+                 else f"{stats['ms_per_megapixel']:.4g} ms per megapixel, radiance relative error p99.9 "
+                      f"{stats['radiance_rel_p999']:.2e}")
+        lines.append(f"\nllvmpipe {what}, {label} ({stats['renderer']}), the side `{stats['side']}` above: {check}"
+                     + ("" if stats["verified"] else " (UNVERIFIED: not a result)"))
+    return lines
+
+
 def markdown(report: dict) -> str:
     m = report["machine"]
     lines = ["# crossrender benchmarks" + (" (quick)" if report["quick"] else ""), "",
@@ -38,24 +54,8 @@ def markdown(report: dict) -> str:
                 if entry.get(key) is not None:
                     value = entry[key]
                     lines.append(f"\n{key}: {value * 1e3:.2f} ms" if key == "embree_bvh_build" else f"\n{key}: {value:.4g}")
-            lp = entry.get("llvmpipe")
-            if lp:
-                if "skipped" in lp:
-                    lines.append(f"\nllvmpipe: skipped ({lp['skipped']})")
-                else:
-                    for label, stats in lp.items():
-                        lines.append(f"\nllvmpipe {label} ({stats['renderer']}): {_ms(stats)} ms, ids agree up to "
-                                     f"ties on {stats['agreement_up_to_ties']:.4%}")
-            shading = entry.get("llvmpipe_shading")
-            if shading:
-                if "skipped" in shading:
-                    lines.append(f"\nllvmpipe shading: skipped ({shading['skipped']})")
-                else:
-                    for label, stats in shading.items():
-                        lines.append(f"\nllvmpipe deferred shading, {label} ({stats['renderer']}): {_ms(stats)} ms, "
-                                     f"{stats['ms_per_megapixel']:.4g} ms per megapixel, radiance relative error "
-                                     f"p99.9 {stats['radiance_rel_p999']:.2e}"
-                                     + ("" if stats["verified"] else " (UNVERIFIED: not a result)"))
+            for key, what in (("llvmpipe", "visibility"), ("llvmpipe_shading", "deferred shading")):
+                lines += _llvmpipe_lines(entry, key, what)
             lines.append("")
     lines += ["## Scaling", "", "| curve | side | growth exponent |", "|---|---|---|"]
     for curve, fits in report["scaling"]["exponents"].items():

@@ -11,9 +11,11 @@ Threads: the renderer's kernels are serial (one core). Embree is timed with one
 thread and with all cores; Mitsuba's llvm variant with `dr.set_thread_count(1)` and
 with its default pool. The report says which is which.
 
-Mesa's llvmpipe (moderngl, EGL) runs in a subprocess (benchmarks/llvmpipe_peer.py:
+Mesa's llvmpipe (moderngl, EGL) runs in two peer processes (benchmarks/llvmpipe_peer.py:
 its LLVM must not meet Mitsuba's in one process), single-threaded (LP_NUM_THREADS=0)
-and default; where moderngl or EGL is missing the report says so and goes on.
+and default, kept alive for the whole run and asked for one draw at a time, so that
+they are interleaved like every other side; where moderngl or EGL is missing the report
+says so and goes on.
 """
 
 from __future__ import annotations
@@ -116,7 +118,7 @@ def _visibility_seconds(frame) -> float:
     return t["setup"] + t["geometry"] + t["visibility"]
 
 
-def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
+def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
     import renderer
     from references import embree
 
@@ -150,14 +152,15 @@ def bench_visibility(scene, repeats: int, llvmpipe: bool) -> dict:
     if mitsuba.available:
         sides["mitsuba ray_intersect, 1 thread"] = lambda: mitsuba.intersect(1)
         sides[f"mitsuba ray_intersect, default threads ({mitsuba.dr.thread_count()})"] = lambda: mitsuba.intersect()
+    if llvmpipe is not None:
+        result["llvmpipe"], peer_sides = llvmpipe_visibility(llvmpipe, scene, ours["zbuffer"])
+        sides.update(peer_sides)
     result["times"] = interleaved(sides, repeats)
     result["embree_bvh_build"] = float(np.median([embree.render(scene).timings["bvh build"] for _ in range(3)]))
-    if llvmpipe:
-        result["llvmpipe"] = run_llvmpipe(scene, ours["zbuffer"], repeats)
     return result
 
 
-def bench_illumination(scene, repeats: int, llvmpipe: bool = True) -> dict:
+def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
     import renderer
     from comparisons import metrics
     from references import mitsuba
@@ -175,15 +178,27 @@ def bench_illumination(scene, repeats: int, llvmpipe: bool = True) -> dict:
         verified = outliers <= 0.01
     else:
         outliers, verified = None, rel is not None and rel <= tolerance
-    sides = {"zbuffer (one core)": lambda: renderer.render(scene, "zbuffer").timings["total"],
+    shading = []  # the shading pass of each timed depth-buffer render, beside llvmpipe's
+
+    def zbuffer() -> float:
+        timings = renderer.render(scene, "zbuffer").timings
+        shading.append(timings["shading"])
+        return timings["total"]
+
+    sides = {"zbuffer (one core)": zbuffer,
              "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
              "mitsuba pixel-centre estimator": lambda: mitsuba.render(scene, effects=effects).timings["total"]}
     result = {"workload": scene.name, "effects": sorted(effects), "verified": {"radiance": bool(verified)},
-              "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers, "times": interleaved(sides, repeats),
-              "shading_ms_per_megapixel": 1e3 * float(np.median([renderer.render(scene).timings["shading"]
-                                                                 for _ in range(3)])) / (frame.ids.size / 1e6)}
-    if llvmpipe:
-        result["llvmpipe_shading"] = run_llvmpipe_shading(scene, frame, repeats)
+              "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers}
+    if llvmpipe is not None:
+        result["llvmpipe_shading"], peer_sides = llvmpipe_shading(llvmpipe, scene, frame)
+        sides.update(peer_sides)
+    result["times"] = interleaved(sides, repeats)
+    megapixels = frame.ids.size / 1e6
+    result["shading_ms_per_megapixel"] = 1e3 * float(np.median(shading[1:])) / megapixels  # [0]: the warm-up
+    for stats in (result.get("llvmpipe_shading") or {}).values():
+        if isinstance(stats, dict) and "side" in stats:
+            stats["ms_per_megapixel"] = 1e3 * result["times"][stats["side"]]["median"] / megapixels
     return result
 
 
@@ -242,84 +257,145 @@ def bench_antialiasing(scene, repeats: int, spps=(4, 16, 64)) -> dict:
             "verified": {"matched": errors[chosen] <= ours_error}, "times": interleaved(sides, repeats)}
 
 
-def _llvmpipe_runs(arguments: list[str]):
-    """`benchmarks.llvmpipe_peer ARGUMENTS` in a subprocess, single-threaded
-    (LP_NUM_THREADS=0) then with llvmpipe's default threads: yields (label, its JSON
-    answer), or (why it did not run, None) and stops."""
-    for label, threads in (("1 thread", "0"), ("default threads", None)):
+class _Peer:
+    """One `benchmarks.llvmpipe_peer serve` process, asked one request at a time."""
+
+    def __init__(self, threads: str | None, timeout: float = 600.0):
+        import tempfile
+
         env = {**os.environ}
         if threads is not None:
             env["LP_NUM_THREADS"] = threads
         else:
             env.pop("LP_NUM_THREADS", None)
-        run = subprocess.run([sys.executable, "-m", "benchmarks.llvmpipe_peer", *arguments],
-                             capture_output=True, text=True, env=env, cwd=Path(__file__).resolve().parents[1],
-                             timeout=600)
-        if run.returncode != 0:
-            yield f"llvmpipe did not run: {run.stderr.strip().splitlines()[-1:]}", None
+        self.timeout = timeout
+        self.errors = tempfile.TemporaryFile(mode="w+")  # Mesa's warnings; read when the peer fails
+        self.process = subprocess.Popen([sys.executable, "-m", "benchmarks.llvmpipe_peer", "serve"],
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.errors,
+                                        text=True, env=env, cwd=Path(__file__).resolve().parents[1])
+
+    def ask(self, **request) -> dict:
+        import select
+
+        try:
+            self.process.stdin.write(json.dumps(request) + "\n")
+            self.process.stdin.flush()
+        except BrokenPipeError:
+            pass  # it has ended: the read below says why
+        ready, _, _ = select.select([self.process.stdout], [], [], self.timeout)
+        line = self.process.stdout.readline() if ready else ""
+        if not line:
+            self.process.kill()
+            self.errors.seek(0)
+            last = (self.errors.read().strip().splitlines() or ["no output"])[-1]
+            raise RuntimeError(f"the llvmpipe peer {'ended' if ready else 'did not answer'}: {last}")
+        answer = json.loads(line)
+        if "error" in answer:
+            raise RuntimeError(answer["error"])
+        return answer
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.stdin.close()
+            try:
+                self.process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+        self.errors.close()
+
+
+class Llvmpipe:
+    """Mesa's llvmpipe for a whole bench run: two peer processes, single-threaded
+    (LP_NUM_THREADS=0) and with llvmpipe's default threads, kept alive so that their
+    draws are timed interleaved with the other sides' runs. `skipped` says why not, where
+    moderngl is missing or a peer fails to load."""
+
+    LABELS = (("1 thread", "0"), ("default threads", None))
+
+    def __init__(self):
+        import tempfile
+
+        self.peers: dict[str, _Peer] = {}
+        self.skipped = None
+        self._folder = tempfile.TemporaryDirectory()
+        self.folder = Path(self._folder.name)
+        try:
+            import moderngl  # noqa: F401
+        except ImportError:
+            self.skipped = "moderngl is not installed (pip install 'crossrender[bench]')"
             return
-        yield label, json.loads(run.stdout.strip().splitlines()[-1])
+        self.peers = {label: _Peer(threads) for label, threads in self.LABELS}
+
+    def load(self, kind: str, path: Path, check: Callable[[Path], dict]) -> tuple[dict, dict]:
+        """Load `path` into both peers and `check` what each drew (the saved file's path ->
+        {"verified": bool, ...}), before anything is timed. Returns (each label's
+        renderer and check, or {"skipped": why}; the timed sides for `interleaved`)."""
+        if self.skipped:
+            return {"skipped": self.skipped}, {}
+        info, sides = {}, {}
+        try:
+            for label, peer in self.peers.items():
+                loaded = peer.ask(load=kind, path=str(path))
+                saved = Path(peer.ask(save=True)["saved"])
+                side = f"llvmpipe, {label}"
+                info[label] = {"side": side, "renderer": loaded["renderer"], **check(saved)}
+                sides[side] = lambda peer=peer: peer.ask(draw=True)["seconds"]
+        except (RuntimeError, OSError, ValueError) as err:
+            return {"skipped": f"llvmpipe did not run: {err}"}, {}
+        return info, sides
+
+    def close(self) -> None:
+        for peer in self.peers.values():
+            peer.close()
+        self._folder.cleanup()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-def run_llvmpipe_shading(scene, ours_frame, repeats: int) -> dict:
-    """Mesa's llvmpipe in a subprocess: the shading pass alone, the same illumination
-    model over our depth buffer's visible surfaces, single-threaded and default;
-    verified against our radiance (99.9th percentile of the relative error <= 1e-4)."""
-    import tempfile
-
-    try:
-        import moderngl  # noqa: F401
-    except ImportError:
-        return {"skipped": "moderngl is not installed (pip install 'crossrender[bench]')"}
+def llvmpipe_shading(llvmpipe: Llvmpipe, scene, ours_frame) -> tuple[dict, dict]:
+    """The shading pass alone in llvmpipe: the same illumination model over our depth
+    buffer's visible surfaces, verified against our radiance (99.9th percentile of the
+    relative error <= 1e-4)."""
     from .llvmpipe_peer import export_shading
 
-    with tempfile.TemporaryDirectory() as folder:
-        data = Path(folder) / "gbuffer.npz"
-        try:
-            export_shading(scene, ours_frame, data)
-        except ValueError as err:
-            return {"skipped": str(err)}
-        covered = ours_frame.ids >= 0
-        ours = ours_frame.radiance.astype(np.float64)[covered]
-        out = {}
-        for label, answer in _llvmpipe_runs(["shade", str(data), str(repeats)]):
-            if answer is None:
-                return {"skipped": label}
-            theirs = np.load(Path(folder) / "radiance.npy").astype(np.float64)[covered]
-            relative = np.abs(theirs - ours) / np.maximum(np.abs(ours), 1e-3)
-            p999 = float(np.quantile(relative, 0.999)) if relative.size else 0.0
-            megapixels = ours_frame.ids.size / 1e6
-            out[label] = {"median": answer["median"], "min": answer["min"], "max": answer["max"],
-                          "ms_per_megapixel": 1e3 * answer["median"] / megapixels, "renderer": answer["renderer"],
-                          "radiance_rel_p999": p999, "verified": p999 <= 1e-4}
-        return out
-
-
-def run_llvmpipe(scene, ours_frame, repeats: int) -> dict:
-    """Mesa's llvmpipe in a subprocess: visibility (depth + primitive id) single-threaded
-    and default, verified against our ids up to ties."""
-    import tempfile
-
+    if llvmpipe.skipped:
+        return {"skipped": llvmpipe.skipped}, {}
+    data = llvmpipe.folder / "gbuffer.npz"
     try:
-        import moderngl  # noqa: F401
-    except ImportError:
-        return {"skipped": "moderngl is not installed (pip install 'crossrender[bench]')"}
-    with tempfile.TemporaryDirectory() as folder:
-        data = Path(folder) / "workload.npz"
-        from .llvmpipe_peer import export_workload
+        export_shading(scene, ours_frame, data)
+    except ValueError as err:
+        return {"skipped": str(err)}, {}
+    covered = ours_frame.ids >= 0
+    ours = ours_frame.radiance.astype(np.float64)[covered]
 
-        export_workload(scene, data)
-        out = {}
-        for label, answer in _llvmpipe_runs([str(data), str(repeats)]):
-            if answer is None:
-                return {"skipped": label}
-            ids = np.load(Path(folder) / "ids.npy")
-            agreement = _agreement(scene, ours_frame.ids, ids, None, None)
-            # llvmpipe rasterises in float32 fixed point: a few edge pixels beyond our 1e-3 px tie
-            out[label] = {"median": answer["median"], "min": answer["min"], "max": answer["max"],
-                          "renderer": answer["renderer"], "agreement_up_to_ties": agreement,
-                          "verified": agreement >= 0.999}
-        return out
+    def check(saved: Path) -> dict:
+        theirs = np.load(saved).astype(np.float64)[covered]
+        relative = np.abs(theirs - ours) / np.maximum(np.abs(ours), 1e-3)
+        p999 = float(np.quantile(relative, 0.999)) if relative.size else 0.0
+        return {"radiance_rel_p999": p999, "verified": p999 <= 1e-4}
+
+    return llvmpipe.load("shading", data, check)
+
+
+def llvmpipe_visibility(llvmpipe: Llvmpipe, scene, ours_frame) -> tuple[dict, dict]:
+    """Visibility (depth + primitive id) in llvmpipe, verified against our ids up to ties."""
+    from .llvmpipe_peer import export_workload
+
+    if llvmpipe.skipped:
+        return {"skipped": llvmpipe.skipped}, {}
+    data = llvmpipe.folder / "workload.npz"
+    export_workload(scene, data)
+
+    def check(saved: Path) -> dict:
+        agreement = _agreement(scene, ours_frame.ids, np.load(saved), None, None)
+        # llvmpipe rasterises in float32 fixed point: a few edge pixels beyond our 1e-3 px tie
+        return {"agreement_up_to_ties": agreement, "verified": agreement >= 0.999}
+
+    return llvmpipe.load("visibility", data, check)
 
 
 def fit_exponent(x, y) -> float | None:
@@ -426,17 +502,17 @@ def run(quick: bool, out, progress: Callable[[str], None] | None = None) -> dict
     say = progress or (lambda text: None)
     repeats = 3 if quick else 9
     report = {"quick": quick, "machine": machine(), "repeats": repeats, "sections": {}}
-    llvmpipe = True
     workloads = WORKLOADS(quick)
     say("first-call costs")
     report["first_call"] = first_call_costs(cold=not quick)
     report["sections"]["visibility"] = []
-    for name, scene in workloads["visibility"]:
-        say(f"visibility: {name}")
-        report["sections"]["visibility"].append(bench_visibility(scene, repeats, llvmpipe))
-    report["unverified"] = []
-    say("illumination")
-    report["sections"]["illumination"] = [bench_illumination(s, repeats) for _, s in workloads["illumination"]]
+    with Llvmpipe() as llvmpipe:
+        for name, scene in workloads["visibility"]:
+            say(f"visibility: {name}")
+            report["sections"]["visibility"].append(bench_visibility(scene, repeats, llvmpipe))
+        say("illumination")
+        report["sections"]["illumination"] = [bench_illumination(s, repeats, llvmpipe)
+                                              for _, s in workloads["illumination"]]
     say("shadows")
     report["sections"]["shadows"] = [bench_shadows(s, repeats) for _, s in workloads["shadows"]]
     say("antialiasing and transparency")
@@ -473,9 +549,10 @@ def targets(report) -> list[dict]:
             rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x Mitsuba ray_intersect (1 thread)",
                          "measured": ours / mitsuba_1, "met": ours / mitsuba_1 <= 0.5})
         lp = (entry.get("llvmpipe") or {}).get("1 thread")
-        if lp:
+        if lp and lp.get("verified"):
+            theirs = times[lp["side"]]["median"]
             rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x llvmpipe (1 thread)",
-                         "measured": ours / lp["median"], "met": ours / lp["median"] <= 0.5})
+                         "measured": ours / theirs, "met": ours / theirs <= 0.5})
         if entry["workload"].startswith("terrain") and entry["size"] == "1024x1024" and entry["triangles"] < 200_000:
             rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 15 ms",
                          "measured": ours * 1e3, "met": ours * 1e3 <= 15.0})
