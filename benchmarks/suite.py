@@ -7,9 +7,10 @@ numbers are medians with their min and max. Before anything is timed, each pair 
 verified to compute the same thing (ids up to ties, radiance within tolerance): a
 side that disagrees is reported as unverified and its time is not a result.
 
-Threads: the renderer's kernels are serial (one core). Embree is timed with one
-thread and with all cores; Mitsuba's llvm variant with `dr.set_thread_count(1)` and
-with its default pool. The report says which is which.
+Threads: the renderer's kernels are serial (one core). Embree (tracing and shadow
+rays) is timed with one thread and with all cores; Mitsuba's llvm variant
+(`ray_intersect`, and every render: illumination, shadows, the area mode) with
+`dr.set_thread_count(1)` and with its default pool. The names say which is which.
 
 Mesa's llvmpipe (moderngl, EGL) runs in two peer processes (benchmarks/llvmpipe_peer.py:
 its LLVM must not meet Mitsuba's in one process), single-threaded (LP_NUM_THREADS=0)
@@ -59,6 +60,23 @@ def interleaved(sides: dict[str, Callable[[], float | None]], repeats: int) -> d
         times = stats["times"]
         stats.update(median=float(np.median(times)), min=float(min(times)), max=float(max(times)))
     return out
+
+
+def with_threads(name: str, run: Callable[[], float | None]) -> dict[str, Callable[[], float | None]]:
+    """Two sides of one Mitsuba (Dr.Jit) run: with one thread, then with Dr.Jit's default
+    pool, each named so."""
+    import drjit as dr
+
+    default = dr.thread_count()
+
+    def single() -> float | None:
+        dr.set_thread_count(1)
+        try:
+            return run()
+        finally:
+            dr.set_thread_count(default)
+
+    return {f"{name}, 1 thread": single, f"{name}, default threads ({default})": run}
 
 
 def _agreement(scene, ids_a, ids_b, depth_a, depth_b) -> float:
@@ -187,7 +205,8 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
 
     sides = {"zbuffer (one core)": zbuffer,
              "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
-             "mitsuba pixel-centre estimator": lambda: mitsuba.render(scene, effects=effects).timings["total"]}
+             **with_threads("mitsuba pixel-centre estimator",
+                            lambda: mitsuba.render(scene, effects=effects).timings["total"])}
     result = {"workload": scene.name, "effects": sorted(effects), "verified": {"radiance": bool(verified)},
               "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers}
     if llvmpipe is not None:
@@ -212,16 +231,18 @@ def bench_shadows(scene, repeats: int) -> dict:
     normals = frame.normal.astype(np.float64)
     shadowing = [l for l in scene.lights if l.casts_shadows]
 
-    def embree_rays():
+    def embree_rays(threads: int | None) -> float:
         start = time.perf_counter()
         for light in shadowing:
-            embree.shadow_factor(scene, points[hit], light, normals=normals[hit])
+            embree.shadow_factor(scene, points[hit], light, normals=normals[hit], threads=threads)
         return time.perf_counter() - start
 
     effects = set(frame.effects["simulated"])
     sides = {"zbuffer with shadow maps (one core)": lambda: renderer.render(scene, "zbuffer").timings["total"],
-             "embree shadow rays (all cores)": embree_rays,
-             "mitsuba estimator with shadows": lambda: mitsuba.render(scene, effects=effects).timings["total"]}
+             "embree shadow rays, 1 thread": lambda: embree_rays(1),
+             f"embree shadow rays, {os.cpu_count()} threads": lambda: embree_rays(None),
+             **with_threads("mitsuba estimator with shadows",
+                            lambda: mitsuba.render(scene, effects=effects).timings["total"])}
     from comparisons.sweep import shadow_errors
 
     import dataclasses
@@ -251,8 +272,8 @@ def bench_antialiasing(scene, repeats: int, spps=(4, 16, 64)) -> dict:
             chosen = spp
     chosen = chosen or max(spps)
     sides = {"abuffer 4x8 (one core)": lambda: renderer.render(scene, "abuffer", samples=32).timings["total"],
-             f"mitsuba area {chosen} spp": lambda: mitsuba.render(scene, mode="area", spp=chosen,
-                                                                  seed=1).timings["total"]}
+             **with_threads(f"mitsuba area {chosen} spp",
+                            lambda: mitsuba.render(scene, mode="area", spp=chosen, seed=1).timings["total"])}
     return {"workload": scene.name, "abuffer_rmse": ours_error, "mitsuba_rmse_by_spp": errors, "matched_spp": chosen,
             "verified": {"matched": errors[chosen] <= ours_error}, "times": interleaved(sides, repeats)}
 
@@ -570,8 +591,10 @@ def targets(report) -> list[dict]:
                          "measured": ratio, "met": ratio <= 10.0})
     for entry in report["sections"]["illumination"]:
         times = entry["times"]
-        ours, ref = times["zbuffer (one core)"]["median"], times["mitsuba pixel-centre estimator"]["median"]
-        rows.append({"workload": entry["workload"], "target": "full illumination <= Mitsuba's pixel-centre estimator",
+        ours = times["zbuffer (one core)"]["median"]
+        ref = next(v["median"] for k, v in times.items() if k.startswith("mitsuba pixel-centre estimator, default"))
+        rows.append({"workload": entry["workload"],
+                     "target": "full illumination <= Mitsuba's pixel-centre estimator (default threads)",
                      "measured": ours / ref, "met": ours <= ref})
         lp = (entry.get("llvmpipe_shading") or {}).get("1 thread")
         if lp and lp.get("verified"):

@@ -280,7 +280,8 @@ def _first_visible(embree, origins, directions, tfar, camera, threads):
     return geom, prim, t, ng, recasts
 
 
-def shadow_factor(scene, points, light, normals=None, embree=None, origin=None) -> np.ndarray:
+def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
+                  threads: int | None = None) -> np.ndarray:
     """S_i of DESIGN.md at world points (N, 3): RGB, the product of kt of the transparent
     surfaces strictly between each point and the light, 0 behind anything opaque.
 
@@ -289,6 +290,7 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None) 
     lights: rays from the point toward the light, the origin offset along the geometric
     normal (`normals`, required) by an amount scaled to the magnitude of the coordinates
     (Ray Tracing Gems, ch. 6). Transparent hits are passed by re-casting past them.
+    `threads`: as `EmbreeScene.intersect` (default all cores).
     """
     points = np.asarray(points, dtype=np.float64)
     if origin is None:
@@ -320,7 +322,8 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None) 
     for _ in range(256):
         if len(active) == 0:
             break
-        g, p, t, _ = embree.intersect(start[active], directions[active], limit[active] - travelled[active])
+        g, p, t, _ = embree.intersect(start[active], directions[active], limit[active] - travelled[active],
+                                      threads)
         hit = g >= 0
         active, g, t = active[hit], g[hit], t[hit]
         if len(active) == 0:

@@ -23,6 +23,13 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
         for entry in entries:
             for stats in entry["times"].values():
                 assert stats["min"] <= stats["median"] <= stats["max"] and len(stats["times"]) == report["repeats"]
+            # every reference is timed single-threaded and with all its threads, and says which
+            references = {}
+            for side in entry["times"]:
+                if side.startswith(("embree", "mitsuba", "llvmpipe")):
+                    base, _, threads = side.rpartition(", ")
+                    references.setdefault(base, set()).add(threads.split(" ")[0])
+            assert references and all(len(counts) == 2 and "1" in counts for counts in references.values()), references
     # the shading pass beside llvmpipe's, the same model over our visible surfaces (or a
     # stated reason it did not run)
     shading = report["sections"]["illumination"][0]["llvmpipe_shading"]
