@@ -6,6 +6,9 @@ import json
 from pathlib import Path
 
 
+REFERENCE_SIDES = ("embree", "mitsuba", "llvmpipe")
+
+
 def _ms(stats) -> str:
     return f"{stats['median'] * 1e3:.2f} ({stats['min'] * 1e3:.2f}-{stats['max'] * 1e3:.2f})"
 
@@ -63,12 +66,16 @@ def markdown(report: dict) -> str:
             lines.append(f"| {curve} | {side} | {'-' if exponent is None else f'{exponent:.2f}'} |")
     for curve, rows in report["scaling"]["curves"].items():
         sides = [k for k in rows[0] if k != "x"]
-        lines += ["", f"{curve}:", "", "| x | " + " | ".join(f"{s} ms" for s in sides) + " | ratio ours/reference |",
-                  "|" + "---|" * (len(sides) + 2)]
+        references = [s for s in sides if s.startswith(REFERENCE_SIDES)]
+        ours = [s for s in sides if s not in references]
+        reference = references[0] if references else None
+        ratios = [f"{side} / {reference}" for side in ours] if reference else []
+        lines += ["", f"{curve}:", "", "| x | " + " | ".join([f"{s} ms" for s in sides] + ratios) + " |",
+                  "|" + "---|" * (len(sides) + len(ratios) + 1)]
         for row in rows:
-            ratio = row[sides[0]] / row[sides[1]] if len(sides) > 1 and row[sides[1]] else None
-            lines.append(f"| {row['x']:,} | " + " | ".join(f"{row[s] * 1e3:.2f}" for s in sides)
-                         + f" | {'-' if ratio is None else f'{ratio:.3g}'} |")
+            cells = [f"{row[s] * 1e3:.2f}" for s in sides]
+            cells += [f"{row[s] / row[reference]:.3g}" if row[reference] else "-" for s in ours] if reference else []
+            lines.append(f"| {row['x']:,} | " + " | ".join(cells) + " |")
     lines += ["", "## Targets (measured, not asserted)", "", "| workload | target | measured | met |", "|---|---|---|---|"]
     for row in report["targets"]:
         lines.append(f"| {row['workload']} | {row['target']} | {row['measured']:.3g} | {'yes' if row['met'] else 'no'} |")

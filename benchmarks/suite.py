@@ -62,21 +62,27 @@ def interleaved(sides: dict[str, Callable[[], float | None]], repeats: int) -> d
     return out
 
 
-def with_threads(name: str, run: Callable[[], float | None]) -> dict[str, Callable[[], float | None]]:
-    """Two sides of one Mitsuba (Dr.Jit) run: with one thread, then with Dr.Jit's default
-    pool, each named so."""
+def one_thread(run: Callable[[], float | None]) -> Callable[[], float | None]:
+    """`run` with Dr.Jit's pool (Mitsuba's llvm variant) set to one thread while it runs."""
     import drjit as dr
 
-    default = dr.thread_count()
-
     def single() -> float | None:
+        default = dr.thread_count()
         dr.set_thread_count(1)
         try:
             return run()
         finally:
             dr.set_thread_count(default)
 
-    return {f"{name}, 1 thread": single, f"{name}, default threads ({default})": run}
+    return single
+
+
+def with_threads(name: str, run: Callable[[], float | None]) -> dict[str, Callable[[], float | None]]:
+    """Two sides of one Mitsuba run: with one thread, then with Dr.Jit's default pool,
+    each named so."""
+    import drjit as dr
+
+    return {f"{name}, 1 thread": one_thread(run), f"{name}, default threads ({dr.thread_count()})": run}
 
 
 def _agreement(scene, ids_a, ids_b, depth_a, depth_b) -> float:
@@ -427,9 +433,30 @@ def fit_exponent(x, y) -> float | None:
     return float(np.polyfit(np.log(x[keep]), np.log(y[keep]), 1)[0])
 
 
-def scaling(quick: bool, repeats: int) -> dict:
+def _visibility_sides(scene) -> dict[str, Callable[[], float | None]]:
+    """The scaling curves' visibility sides: our three methods and both references, one
+    thread each (our kernels are serial)."""
     import renderer
-    from references import embree, mitsuba
+    from references import embree
+
+    sides = {"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
+             "scanline": lambda: _visibility_seconds(renderer.render(scene, "scanline")),
+             "abuffer 1 sample": lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=1)),
+             "embree trace (1 thread)": lambda: embree.render(scene, threads=1).timings["tracing"]}
+    mitsuba = _Mitsuba(scene)
+    if mitsuba.available:
+        sides["mitsuba ray_intersect (1 thread)"] = lambda: mitsuba.intersect(1)
+    return sides
+
+
+def scaling(quick: bool, repeats: int) -> dict:
+    """Time against triangle count, pixels, depth complexity (visibility: our three
+    methods, Embree and Mitsuba), lights (full illumination: the depth buffer and the
+    scan-line method against Mitsuba's estimator) and transparent layers (the A-buffer
+    against Mitsuba's estimator); every side on one thread, with a fitted growth
+    exponent each."""
+    import renderer
+    from references import mitsuba
 
     curves = {}
     counts = [1_000, 10_000, 100_000] + ([] if quick else [1_000_000])
@@ -437,22 +464,19 @@ def scaling(quick: bool, repeats: int) -> dict:
     rows = []
     for grid in grids:
         scene = terrain(256 if quick else 1024, grid)
-        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
-                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        t = interleaved(_visibility_sides(scene), repeats)
         rows.append({"x": scene.triangle_count, **{k: v["median"] for k, v in t.items()}})
     curves["triangles"] = rows
     rows = []
     for size in ([128, 256, 512] if quick else [256, 512, 1024, 2048]):
         scene = terrain(size, 100)
-        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
-                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        t = interleaved(_visibility_sides(scene), repeats)
         rows.append({"x": size * size, **{k: v["median"] for k, v in t.items()}})
     curves["pixels"] = rows
     rows = []
     for count in ([10, 100] if quick else [10, 100, 1000]):
         scene = overlapping_triangles(count, 256 if quick else 1024)
-        t = interleaved({"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
-                         "embree": lambda: embree.render(scene).timings["tracing"]}, repeats)
+        t = interleaved(_visibility_sides(scene), repeats)
         rows.append({"x": count, **{k: v["median"] for k, v in t.items()}})
     curves["depth_complexity"] = rows
     rows = []
@@ -460,7 +484,10 @@ def scaling(quick: bool, repeats: int) -> dict:
         scene = lit(terrain(128 if quick else 512, 60), n)
         effects = set(renderer.render(scene).effects["simulated"])
         t = interleaved({"zbuffer": lambda: renderer.render(scene).timings["total"],
-                         "mitsuba": lambda: mitsuba.render(scene, effects=effects).timings["total"]}, repeats)
+                         "scanline": lambda: renderer.render(scene, "scanline").timings["total"],
+                         "mitsuba estimator (1 thread)": one_thread(
+                             lambda: mitsuba.render(scene, effects=effects).timings["total"])},
+                        repeats)
         rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
     curves["lights"] = rows
     rows = []
@@ -468,7 +495,9 @@ def scaling(quick: bool, repeats: int) -> dict:
         scene = layered_panes(n, 64 if quick else 256)
         effects = set(renderer.render(scene).effects["simulated"])
         t = interleaved({"abuffer": lambda: renderer.render(scene, "abuffer", samples=1).timings["total"],
-                         "mitsuba": lambda: mitsuba.render(scene, effects=effects).timings["total"]}, repeats)
+                         "mitsuba estimator (1 thread)": one_thread(
+                             lambda: mitsuba.render(scene, effects=effects).timings["total"])},
+                        repeats)
         rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
     curves["transparent_layers"] = rows
     fits = {}

@@ -36,5 +36,8 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
     assert "skipped" in shading or all(stats["verified"] for stats in shading.values())
     assert set(report["scaling"]["exponents"]) == {"triangles", "pixels", "depth_complexity", "lights",
                                                    "transparent_layers"}
+    for curve in ("triangles", "pixels", "depth_complexity"):  # our methods and both references
+        assert set(report["scaling"]["exponents"][curve]) == {
+            "zbuffer", "scanline", "abuffer 1 sample", "embree trace (1 thread)", "mitsuba ray_intersect (1 thread)"}
     assert (tmp_path / "bench.md").read_text().startswith("# crossrender benchmarks (quick)")
     assert len(list(tmp_path.glob("scaling-*.png"))) == 5
