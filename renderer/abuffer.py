@@ -179,10 +179,13 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
 @njit(cache=True, error_model="numpy", inline="always")
 def _edge_mask(edge, i, j, offsets):
     """The subsamples of pixel (i, j) that pass one edge's test, as bits."""
-    # branch-free over the subsamples: about half of them pass, unpredictably
+    # branch-free over the subsamples, `covers` with | and & for its `or` and `and`:
+    # about half of them pass, unpredictably
+    ox, oy, dx, dy, sign, top_left = edge
     mask = np.uint64(0)
     for k in range(offsets.shape[0]):
-        mask |= np.uint64(_passes(edge, i + offsets[k, 0], j + offsets[k, 1])) << np.uint64(k)
+        e = edge_value(ox, oy, dx, dy, sign, i + offsets[k, 0], j + offsets[k, 1])
+        mask |= np.uint64((e > 0.0) | ((e == 0.0) & top_left)) << np.uint64(k)
     return mask
 
 
@@ -235,6 +238,44 @@ def covers_whole_mask(edges, i, j, grid):
 def subsample_grid(offsets):
     """(x_lo, x_hi, y_lo, y_hi): the extreme offsets of the regular subsample grid."""
     return offsets[:, 0].min(), offsets[:, 0].max(), offsets[:, 1].min(), offsets[:, 1].max()
+
+
+# The opaque prepass cuts a row to `strip_span` only where its box is wider than this:
+# on a narrow box an outside pixel fails its first corner test for less than the cut
+# costs. At 4x4, interleaved: the 99k height field 26 ms without the cut, 32 with it
+# on every row, 28 with it above this width; cornell-box 27 to 23 ms and 300
+# overlapping triangles 350 to 245, with it above this width.
+PREPASS_STRIP_COLUMNS = 8
+
+
+@njit(cache=True, inline="always")
+def _meet_line(x_min, x_max, px, py, qx, qy, y):
+    """[x_min, x_max] widened to where the edge p -> q meets the line at height y, if it does."""
+    if (py <= y <= qy or qy <= y <= py) and py != qy:
+        x = px + (y - py) * ((qx - px) / (qy - py))
+        return min(x_min, x), max(x_max, x)
+    return x_min, x_max
+
+
+@njit(cache=True)
+def strip_span(xa, ya, xb, yb, xc, yc, j, lo, hi):
+    """The columns [lo', hi') within [lo, hi) of the pixels of row j (heights j to j + 1)
+    that the closed triangle can reach: the x-extent of the triangle cut to that strip,
+    a pixel wider on each side for the rounding of the cuts. No pixel outside it has a
+    subsample in the triangle, so its mask need not be tested."""
+    y0, y1 = j * 1.0, j + 1.0
+    x_min, x_max = np.inf, -np.inf
+    for x, y in ((xa, ya), (xb, yb), (xc, yc)):
+        if y0 <= y <= y1:
+            x_min, x_max = min(x_min, x), max(x_max, x)
+    for y in (y0, y1):
+        x_min, x_max = _meet_line(x_min, x_max, xa, ya, xb, yb, y)
+        x_min, x_max = _meet_line(x_min, x_max, xb, yb, xc, yc, y)
+        x_min, x_max = _meet_line(x_min, x_max, xc, yc, xa, ya, y)
+    if not x_min <= x_max:
+        return lo, lo
+    return (max(lo, int(math.floor(max(x_min, -1e9))) - 1),
+            min(hi, int(math.floor(min(x_max, 1e9))) + 2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -300,9 +341,13 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
         if not opaque[r]:
             continue
         edges = _edges_of(vertices, r)
+        xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
-            for i in range(bounds[r, 0], bounds[r, 1] + 1):
+            i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
+            if i_hi - i_lo > PREPASS_STRIP_COLUMNS:
+                i_lo, i_hi = strip_span(xa, ya, xb, yb, xc, yc, j, i_lo, i_hi)
+            for i in range(i_lo, i_hi):
                 if not covers_whole_mask(edges, i, j, grid):
                     continue
                 far_key = _corner_key(q0, dq_dx, dq_dy, i, j, perspective, near, far, mode, False)
@@ -334,9 +379,10 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
         xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
-            i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
             if one_sample:  # the covered pixels, without testing the others (opaque_prepass)
                 i_lo, i_hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
+            else:
+                i_lo, i_hi = strip_span(xa, ya, xb, yb, xc, yc, j, bounds[r, 0], bounds[r, 1] + 1)
             for i in range(i_lo, i_hi):
                 if one_sample:
                     mask = full

@@ -348,3 +348,78 @@ def test_whole_coverage_from_the_grid_corners_is_the_full_mask(samples):
     whole, disagree = _whole_coverage_disagreements(np.ascontiguousarray(screen), subsample_offsets(samples), 12)
     assert disagree == 0
     assert whole > 500
+
+
+@njit(cache=False)
+def _strip_span_misses(screen, offsets, size):
+    """Pixels with a subsample in the triangle outside `strip_span`'s columns (must be
+    none), and how many pixels the span leaves out (so that it does cut)."""
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    missed = cut = 0
+    for r in range(screen.shape[0]):
+        xa, ya, xb, yb, xc, yc = (screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
+                                  screen[r, 2, 0], screen[r, 2, 1])
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
+        for j in range(size):
+            lo, hi = abuffer.strip_span(xa, ya, xb, yb, xc, yc, j, 0, size)
+            for i in range(size):
+                if lo <= i < hi:
+                    continue
+                cut += 1
+                missed += abuffer.pixel_mask(edges, i, j, offsets, full) != 0
+    return missed, cut
+
+
+@pytest.mark.parametrize("samples", SAMPLES)
+def test_a_row_cut_to_the_triangle_strip_leaves_out_no_covered_pixel(samples):
+    """The fragment pass tests only the columns `strip_span` gives a row: none of the
+    pixels it leaves out may have a subsample inside, with vertices on pixel and
+    subsample lines, horizontal edges on a row's boundary, and slivers."""
+    rng = np.random.default_rng(100 + samples)
+    nx, ny = GRIDS[samples]
+    screen = rng.uniform(-3, 15, (400, 3, 2))
+    screen[::3] = np.round(screen[::3])  # vertices on pixel corners: edges along a row's boundary
+    screen[1::3, :, 0] = np.round(screen[1::3, :, 0] * nx * 2) / (nx * 2)  # on subsample columns
+    screen[1::3, :, 1] = np.round(screen[1::3, :, 1] * ny * 2) / (ny * 2)
+    screen[2::9, 2] = screen[2::9, 0] + 1e-9 * (screen[2::9, 1] - screen[2::9, 0])  # slivers
+    area2 = ((screen[:, 1, 0] - screen[:, 0, 0]) * (screen[:, 2, 1] - screen[:, 0, 1])
+             - (screen[:, 1, 1] - screen[:, 0, 1]) * (screen[:, 2, 0] - screen[:, 0, 0]))
+    screen[area2 < 0, 1], screen[area2 < 0, 2] = screen[area2 < 0, 2].copy(), screen[area2 < 0, 1].copy()
+    missed, cut = _strip_span_misses(np.ascontiguousarray(screen), subsample_offsets(samples), 12)
+    assert missed == 0
+    assert cut > 400 * 12 * 3  # it does leave out most pixels beside a triangle
+
+
+def test_cutting_rows_to_the_strip_changes_no_fragment():
+    """The fragment pass, its rows cut to `strip_span`, stores a fragment at exactly the
+    pixels where a pass over every pixel of each box finds a subsample inside."""
+    scene = _overlapping()
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    screen, q = geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective,
+                                        view.sx, view.sy, view.width, view.height, view.near, view.far)[:2]
+    plane, _, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    bounds = abuffer._cover_bounds(vertices, plane, view.width, view.height)
+    offsets = subsample_offsets(16)
+    nowhere_opaque = np.full((view.height, view.width), np.inf)
+    cut = abuffer.build_fragments(vertices, bounds, plane, nowhere_opaque, offsets, view.width, view.height,
+                                  view.perspective, view.near, view.far, abuffer.DEPTH_MODES["float64"], 1024, 10**8)
+    every_length, every_count = _uncut_fragments(vertices, bounds, offsets, view.width, view.height)
+    assert cut[5] == every_count > 10_000
+    np.testing.assert_array_equal(cut[1], every_length)  # per-pixel list lengths
+
+
+@njit(cache=False)
+def _uncut_fragments(vertices, bounds, offsets, width, height):
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    length = np.zeros((height, width), dtype=np.int64)
+    n = 0
+    for r in range(vertices.shape[0]):
+        edges = triangle_edges(vertices[r, 0, 0], vertices[r, 0, 1], vertices[r, 1, 0], vertices[r, 1, 1],
+                               vertices[r, 2, 0], vertices[r, 2, 1])
+        for j in range(bounds[r, 2], bounds[r, 3] + 1):
+            for i in range(bounds[r, 0], bounds[r, 1] + 1):
+                if abuffer.pixel_mask(edges, i, j, offsets, full) != 0:
+                    length[j, i] += 1
+                    n += 1
+    return length, n
