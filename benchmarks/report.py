@@ -60,7 +60,10 @@ def markdown(report: dict) -> str:
             for key, what in (("llvmpipe", "visibility"), ("llvmpipe_shading", "deferred shading")):
                 lines += _llvmpipe_lines(entry, key, what)
             lines.append("")
-    lines += ["## Scaling", "", "| curve | side | growth exponent |", "|---|---|---|"]
+    failed = [f"{curve} at {point['x']:,}: {side}" for curve, points in report["scaling"].get("verified", {}).items()
+              for point in points for side, ok in point.items() if side != "x" and not ok]
+    lines += ["## Scaling", "", "verified before timing: " + ("every point" if not failed else "NO: " + "; ".join(failed)),
+              "", "| curve | side | growth exponent |", "|---|---|---|"]
     for curve, fits in report["scaling"]["exponents"].items():
         for side, exponent in fits.items():
             lines.append(f"| {curve} | {side} | {'-' if exponent is None else f'{exponent:.2f}'} |")

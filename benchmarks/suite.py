@@ -85,10 +85,37 @@ def with_threads(name: str, run: Callable[[], float | None]) -> dict[str, Callab
     return {f"{name}, 1 thread": one_thread(run), f"{name}, default threads ({dr.thread_count()})": run}
 
 
-def _agreement(scene, ids_a, ids_b, depth_a, depth_b) -> float:
+def _agreement(scene, ids_a, ids_b, depth_a, depth_b, sample_offsets=None) -> float:
     from comparisons import visibility
 
-    return visibility.classify(scene, ids_a, ids_b, depth_a, depth_b).agreement_up_to_ties
+    return visibility.classify(scene, ids_a, ids_b, depth_a, depth_b,
+                               sample_offsets=sample_offsets).agreement_up_to_ties
+
+
+def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict]:
+    """Before timing: our three methods (the A-buffer at one sample) against Embree, ids
+    equal up to ties everywhere, and Mitsuba's ids against the depth buffer's on 99.9%
+    (float32 rays). Returns ({side: verified}, our frames)."""
+    import renderer
+    from references import embree
+
+    ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
+            for m in ("zbuffer", "scanline", "abuffer")}
+    reference = embree.render(scene)
+    verified = {m: _agreement(scene, f.ids, reference.ids, f.depth, reference.depth) == 1.0 for m, f in ours.items()}
+    if mitsuba is not None and mitsuba.available:
+        verified["mitsuba"] = _agreement(scene, ours["zbuffer"].ids, mitsuba.ids(), None, None) >= 0.999
+    return verified, ours
+
+
+def verify_radiance(ours, reference) -> bool:
+    """Radiance within 1e-4 of the reference's at the 99.9th percentile, where the ids
+    agree (no shadows: the shadow benchmark has its own check)."""
+    from comparisons import metrics
+
+    agree = (ours.ids == reference.ids) & (ours.ids >= 0)
+    rel = metrics.radiance_metrics(ours.radiance, reference.radiance, mask=agree, with_flip=False)["rel_p999"]
+    return bool(agree.any() and rel is not None and rel <= 1e-4)
 
 
 class _Mitsuba:
@@ -148,14 +175,8 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
 
     result = {"workload": scene.name, "triangles": scene.triangle_count,
               "size": f"{scene.camera.width}x{scene.camera.height}"}
-    ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
-            for m in ("zbuffer", "scanline", "abuffer")}
-    reference = embree.render(scene)
-    verified = {m: _agreement(scene, f.ids, reference.ids, f.depth, reference.depth) == 1.0 for m, f in ours.items()}
     mitsuba = _Mitsuba(scene)
-    if mitsuba.available:
-        ids = mitsuba.ids()
-        verified["mitsuba"] = _agreement(scene, ours["zbuffer"].ids, ids, None, None) >= 0.999
+    verified, ours = verify_visibility(scene, mitsuba)
     result["verified"] = verified
     result["fragments"] = int(ours["zbuffer"].counters.get("fragments", 0))
     sides = {
@@ -168,10 +189,18 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
     if scene.name.startswith("overlapping"):
         # the issue asks its depth-test rate of render.depth = "float32" too (float32 keys)
         float32 = renderer.render(scene, "zbuffer", depth="float32")
+        reference = embree.render(scene)
         verified["zbuffer float32"] = _agreement(scene, float32.ids, reference.ids, float32.depth, reference.depth) == 1.0
         sides["zbuffer float32"] = lambda: _visibility_seconds(renderer.render(scene, "zbuffer", depth="float32"))
     if scene.name.startswith("terrain") and scene.triangle_count < 200_000:
-        # the issue's A-buffer target: 4x4 subsamples in at most 10x the depth buffer's time
+        # the issue's A-buffer target: 4x4 subsamples in at most 10x the depth buffer's time;
+        # its ids are those at the subsample nearest the centre, which Embree traces alone
+        from scenes.sampling import centre_subsample, subsample_offsets
+
+        sixteen = renderer.render(scene, "abuffer", samples=16)
+        reference = embree.render(scene, samples=16, centre_only=True)
+        verified["abuffer 4x4"] = _agreement(scene, sixteen.ids, reference.ids, sixteen.depth, reference.depth,
+                                             subsample_offsets(16)[centre_subsample(16)][None, :]) == 1.0
         sides["abuffer 4x4"] = lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=16))
     if mitsuba.available:
         sides["mitsuba ray_intersect, 1 thread"] = lambda: mitsuba.intersect(1)
@@ -433,20 +462,37 @@ def fit_exponent(x, y) -> float | None:
     return float(np.polyfit(np.log(x[keep]), np.log(y[keep]), 1)[0])
 
 
-def _visibility_sides(scene) -> dict[str, Callable[[], float | None]]:
+def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dict]:
     """The scaling curves' visibility sides: our three methods and both references, one
-    thread each (our kernels are serial)."""
+    thread each (our kernels are serial), and what `verify_visibility` found of them."""
     import renderer
     from references import embree
 
+    mitsuba = _Mitsuba(scene)
+    verified, _ = verify_visibility(scene, mitsuba)
     sides = {"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
              "scanline": lambda: _visibility_seconds(renderer.render(scene, "scanline")),
              "abuffer 1 sample": lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=1)),
              "embree trace (1 thread)": lambda: embree.render(scene, threads=1).timings["tracing"]}
-    mitsuba = _Mitsuba(scene)
     if mitsuba.available:
         sides["mitsuba ray_intersect (1 thread)"] = lambda: mitsuba.intersect(1)
-    return sides
+    return sides, verified
+
+
+def _lit_sides(scene, methods: dict[str, dict]) -> tuple[dict[str, Callable[[], float | None]], dict]:
+    """Whole renders of `methods` ({side: render settings}) beside Mitsuba's estimator on
+    one thread, simulating what the first method does, each verified by its radiance."""
+    import renderer
+    from references import mitsuba
+
+    frames = {side: renderer.render(scene, **settings) for side, settings in methods.items()}
+    effects = set(next(iter(frames.values())).effects["simulated"])
+    reference = mitsuba.render(scene, effects=effects)
+    verified = {side: verify_radiance(frame, reference) for side, frame in frames.items()}
+    sides = {side: lambda settings=settings: renderer.render(scene, **settings).timings["total"]
+             for side, settings in methods.items()}
+    sides["mitsuba estimator (1 thread)"] = one_thread(lambda: mitsuba.render(scene, effects=effects).timings["total"])
+    return sides, verified
 
 
 def scaling(quick: bool, repeats: int) -> dict:
@@ -454,57 +500,41 @@ def scaling(quick: bool, repeats: int) -> dict:
     methods, Embree and Mitsuba), lights (full illumination: the depth buffer and the
     scan-line method against Mitsuba's estimator) and transparent layers (the A-buffer
     against Mitsuba's estimator); every side on one thread, with a fitted growth
-    exponent each."""
-    import renderer
-    from references import mitsuba
-
-    curves = {}
+    exponent each. Every point is verified before it is timed, as the benchmarks are
+    ("verified": per curve, per point, per side)."""
     counts = [1_000, 10_000, 100_000] + ([] if quick else [1_000_000])
     grids = [max(3, int(round(math.sqrt(c / 2)))) + 1 for c in counts]
-    rows = []
-    for grid in grids:
-        scene = terrain(256 if quick else 1024, grid)
-        t = interleaved(_visibility_sides(scene), repeats)
-        rows.append({"x": scene.triangle_count, **{k: v["median"] for k, v in t.items()}})
-    curves["triangles"] = rows
-    rows = []
-    for size in ([128, 256, 512] if quick else [256, 512, 1024, 2048]):
-        scene = terrain(size, 100)
-        t = interleaved(_visibility_sides(scene), repeats)
-        rows.append({"x": size * size, **{k: v["median"] for k, v in t.items()}})
-    curves["pixels"] = rows
-    rows = []
-    for count in ([10, 100] if quick else [10, 100, 1000]):
-        scene = overlapping_triangles(count, 256 if quick else 1024)
-        t = interleaved(_visibility_sides(scene), repeats)
-        rows.append({"x": count, **{k: v["median"] for k, v in t.items()}})
-    curves["depth_complexity"] = rows
-    rows = []
-    for n in ([1, 4] if quick else [1, 2, 4, 8]):
-        scene = lit(terrain(128 if quick else 512, 60), n)
-        effects = set(renderer.render(scene).effects["simulated"])
-        t = interleaved({"zbuffer": lambda: renderer.render(scene).timings["total"],
-                         "scanline": lambda: renderer.render(scene, "scanline").timings["total"],
-                         "mitsuba estimator (1 thread)": one_thread(
-                             lambda: mitsuba.render(scene, effects=effects).timings["total"])},
-                        repeats)
-        rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
-    curves["lights"] = rows
-    rows = []
-    for n in ([1, 8] if quick else [1, 4, 16, 64]):
-        scene = layered_panes(n, 64 if quick else 256)
-        effects = set(renderer.render(scene).effects["simulated"])
-        t = interleaved({"abuffer": lambda: renderer.render(scene, "abuffer", samples=1).timings["total"],
-                         "mitsuba estimator (1 thread)": one_thread(
-                             lambda: mitsuba.render(scene, effects=effects).timings["total"])},
-                        repeats)
-        rows.append({"x": n, **{k: v["median"] for k, v in t.items()}})
-    curves["transparent_layers"] = rows
+    points = {
+        "triangles": [(lambda g=g: terrain(256 if quick else 1024, g), None) for g in grids],
+        "pixels": [(lambda n=n: terrain(n, 100), n * n)
+                   for n in ([128, 256, 512] if quick else [256, 512, 1024, 2048])],
+        "depth_complexity": [(lambda c=c: overlapping_triangles(c, 256 if quick else 1024), c)
+                             for c in ([10, 100] if quick else [10, 100, 1000])],
+        "lights": [(lambda n=n: lit(terrain(128 if quick else 512, 60), n), n)
+                   for n in ([1, 4] if quick else [1, 2, 4, 8])],
+        "transparent_layers": [(lambda n=n: layered_panes(n, 64 if quick else 256), n)
+                               for n in ([1, 8] if quick else [1, 4, 16, 64])],
+    }
+    curves, checks = {}, {}
+    for name, made in points.items():
+        curves[name], checks[name] = [], []
+        for make, x in made:
+            scene = make()
+            if name == "lights":
+                sides, verified = _lit_sides(scene, {"zbuffer": {}, "scanline": {"method": "scanline"}})
+            elif name == "transparent_layers":
+                sides, verified = _lit_sides(scene, {"abuffer": {"method": "abuffer", "samples": 1}})
+            else:
+                sides, verified = _visibility_sides(scene)
+            x = scene.triangle_count if x is None else x
+            t = interleaved(sides, repeats)
+            curves[name].append({"x": x, **{k: v["median"] for k, v in t.items()}})
+            checks[name].append({"x": x, **verified})
     fits = {}
     for name, rows in curves.items():
         sides = [k for k in rows[0] if k != "x"]
         fits[name] = {side: fit_exponent([r["x"] for r in rows], [r[side] for r in rows]) for side in sides}
-    return {"curves": curves, "exponents": fits}
+    return {"curves": curves, "exponents": fits, "verified": checks}
 
 
 def machine() -> dict:
@@ -575,6 +605,9 @@ def run(quick: bool, out, progress: Callable[[str], None] | None = None) -> dict
     report["unverified"] += [f"visibility: {e['workload']}: llvmpipe {label}" for e in report["sections"]["visibility"]
                              for label, lp in (e.get("llvmpipe") or {}).items()
                              if isinstance(lp, dict) and lp.get("verified") is False]
+    report["unverified"] += [f"scaling: {curve} at {point['x']:,}: {side}"
+                             for curve, points in report["scaling"]["verified"].items() for point in points
+                             for side, ok in point.items() if side != "x" and not ok]
     report["unverified"] += [f"illumination: {e['workload']}: llvmpipe shading {label}"
                              for e in report["sections"]["illumination"]
                              for label, lp in (e.get("llvmpipe_shading") or {}).items()
