@@ -108,14 +108,20 @@ def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict]:
     return verified, ours
 
 
-def verify_radiance(ours, reference) -> bool:
-    """Radiance within 1e-4 of the reference's at the 99.9th percentile, where the ids
-    agree (no shadows: the shadow benchmark has its own check)."""
+def radiance_check(frame, ref, effects) -> tuple[float | None, float | None, bool]:
+    """(rel_p999, shadow outlier fraction, verified) of `frame`'s radiance against
+    Mitsuba's `ref` where the ids agree: within 1e-4 at the 99.9th percentile, or with
+    shadows (maps against exact rays) at most 1% of pixels off by more than 1%."""
     from comparisons import metrics
 
-    agree = (ours.ids == reference.ids) & (ours.ids >= 0)
-    rel = metrics.radiance_metrics(ours.radiance, reference.radiance, mask=agree, with_flip=False)["rel_p999"]
-    return bool(agree.any() and rel is not None and rel <= 1e-4)
+    agree = (frame.ids == ref.ids) & (frame.ids >= 0)
+    rel = metrics.radiance_metrics(frame.radiance, ref.radiance, mask=agree, with_flip=False)["rel_p999"]
+    if "shadows" in effects:
+        errors = metrics.relative_error(frame.radiance.astype(np.float64), ref.radiance.astype(np.float64),
+                                        metrics.radiance_floor(ref.radiance))
+        outliers = float((errors.max(axis=2) > 1e-2)[agree].mean())
+        return rel, outliers, bool(outliers <= 0.01)
+    return rel, None, bool(agree.any() and rel is not None and rel <= 1e-4)
 
 
 class _Mitsuba:
@@ -215,22 +221,14 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
 
 def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
     import renderer
-    from comparisons import metrics
     from references import mitsuba
 
     frame = renderer.render(scene, "zbuffer")
     effects = set(frame.effects["simulated"])
     ref = mitsuba.render(scene, effects=effects)
-    agree = (frame.ids == ref.ids) & (frame.ids >= 0)
-    rel = metrics.radiance_metrics(frame.radiance, ref.radiance, mask=agree, with_flip=False)["rel_p999"]
-    tolerance = 1e-4 if "shadows" not in effects else None
-    if "shadows" in effects:
-        errors = metrics.relative_error(frame.radiance.astype(np.float64), ref.radiance.astype(np.float64),
-                                        metrics.radiance_floor(ref.radiance))
-        outliers = float((errors.max(axis=2) > 1e-2)[agree].mean())
-        verified = outliers <= 0.01
-    else:
-        outliers, verified = None, rel is not None and rel <= tolerance
+    rel, outliers, verified = radiance_check(frame, ref, effects)
+    checks = {"radiance": verified,  # and the scan-line method's side: the same model over its own visibility
+              "scanline radiance": radiance_check(renderer.render(scene, "scanline"), ref, effects)[2]}
     shading = []  # the shading pass of each timed depth-buffer render, beside llvmpipe's
 
     def zbuffer() -> float:
@@ -242,7 +240,7 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
              "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
              **with_threads("mitsuba pixel-centre estimator",
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
-    result = {"workload": scene.name, "effects": sorted(effects), "verified": {"radiance": bool(verified)},
+    result = {"workload": scene.name, "effects": sorted(effects), "verified": checks,
               "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers}
     if llvmpipe is not None:
         result["llvmpipe_shading"], peer_sides = llvmpipe_shading(llvmpipe, scene, frame)
@@ -488,7 +486,7 @@ def _lit_sides(scene, methods: dict[str, dict]) -> tuple[dict[str, Callable[[], 
     frames = {side: renderer.render(scene, **settings) for side, settings in methods.items()}
     effects = set(next(iter(frames.values())).effects["simulated"])
     reference = mitsuba.render(scene, effects=effects)
-    verified = {side: verify_radiance(frame, reference) for side, frame in frames.items()}
+    verified = {side: radiance_check(frame, reference, effects)[2] for side, frame in frames.items()}
     sides = {side: lambda settings=settings: renderer.render(scene, **settings).timings["total"]
              for side, settings in methods.items()}
     sides["mitsuba estimator (1 thread)"] = one_thread(lambda: mitsuba.render(scene, effects=effects).timings["total"])
