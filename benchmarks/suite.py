@@ -284,7 +284,9 @@ def bench_shadows(scene, repeats: int) -> dict:
     errors = shadow_errors(scene, renderer.render(scene, terms=True).terms,
                            renderer.render(unshadowed, terms=True).terms, embree.render(scene))
     verified = errors["shadow_misclassified"] is not None and errors["shadow_misclassified"] <= 0.01
-    return {"workload": scene.name, "verified": {"shadows": bool(verified)}, **errors,
+    # Mitsuba's side computes the same radiance, its shadows by exact rays
+    same = radiance_check(frame, mitsuba.render(scene, effects=effects), effects)[2]
+    return {"workload": scene.name, "verified": {"shadows": bool(verified), "mitsuba radiance": same}, **errors,
             "times": interleaved(sides, repeats)}
 
 
