@@ -38,8 +38,9 @@ def markdown(report: dict) -> str:
     if report.get("unverified"):
         lines += ["**Unverified (the two sides disagreed; their times are not results):** "
                   + "; ".join(report["unverified"]), ""]
-    lines += ["## First-call costs", ""] + [f"- {k}: {'-' if v is None else f'{v:.2f} s'}"
-                                           for k, v in report["first_call"].items()]
+    if report.get("first_call"):
+        lines += ["## First-call costs", ""] + [f"- {k}: {'-' if v is None else f'{v:.2f} s'}"
+                                               for k, v in report["first_call"].items()]
     for section, entries in report["sections"].items():
         lines += ["", f"## {section}", ""]
         for entry in entries:
@@ -60,14 +61,23 @@ def markdown(report: dict) -> str:
             for key, what in (("llvmpipe", "visibility"), ("llvmpipe_shading", "deferred shading")):
                 lines += _llvmpipe_lines(entry, key, what)
             lines.append("")
-    failed = [f"{curve} at {point['x']:,}: {side}" for curve, points in report["scaling"].get("verified", {}).items()
+    if "scaling" in report:
+        lines += _scaling_lines(report["scaling"])
+    lines += ["", "## Targets (measured, not asserted)", "", "| workload | target | measured | met |", "|---|---|---|---|"]
+    for row in report["targets"]:
+        lines.append(f"| {row['workload']} | {row['target']} | {row['measured']:.3g} | {'yes' if row['met'] else 'no'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _scaling_lines(scaling: dict) -> list[str]:
+    failed = [f"{curve} at {point['x']:,}: {side}" for curve, points in scaling.get("verified", {}).items()
               for point in points for side, ok in point.items() if side != "x" and not ok]
-    lines += ["## Scaling", "", "verified before timing: " + ("every point" if not failed else "NO: " + "; ".join(failed)),
-              "", "| curve | side | growth exponent |", "|---|---|---|"]
-    for curve, fits in report["scaling"]["exponents"].items():
+    lines = ["## Scaling", "", "verified before timing: " + ("every point" if not failed else "NO: " + "; ".join(failed)),
+             "", "| curve | side | growth exponent |", "|---|---|---|"]
+    for curve, fits in scaling["exponents"].items():
         for side, exponent in fits.items():
             lines.append(f"| {curve} | {side} | {'-' if exponent is None else f'{exponent:.2f}'} |")
-    for curve, rows in report["scaling"]["curves"].items():
+    for curve, rows in scaling["curves"].items():
         sides = [k for k in rows[0] if k != "x"]
         references = [s for s in sides if s.startswith(REFERENCE_SIDES)]
         ours = [s for s in sides if s not in references]
@@ -79,10 +89,7 @@ def markdown(report: dict) -> str:
             cells = [f"{row[s] * 1e3:.2f}" for s in sides]
             cells += [f"{row[s] / row[reference]:.3g}" if row[reference] else "-" for s in ours] if reference else []
             lines.append(f"| {row['x']:,} | " + " | ".join(cells) + " |")
-    lines += ["", "## Targets (measured, not asserted)", "", "| workload | target | measured | met |", "|---|---|---|---|"]
-    for row in report["targets"]:
-        lines.append(f"| {row['workload']} | {row['target']} | {row['measured']:.3g} | {'yes' if row['met'] else 'no'} |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def plots(report: dict, out: Path) -> list[Path]:
@@ -92,7 +99,7 @@ def plots(report: dict, out: Path) -> list[Path]:
     from matplotlib import pyplot as plt
 
     written = []
-    for curve, rows in report["scaling"]["curves"].items():
+    for curve, rows in report.get("scaling", {}).get("curves", {}).items():
         figure, axes = plt.subplots(figsize=(5, 3.5), dpi=100)
         for side in (k for k in rows[0] if k != "x"):
             exponent = report["scaling"]["exponents"][curve][side]

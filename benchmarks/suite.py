@@ -21,6 +21,7 @@ says so and goes on.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -578,38 +579,58 @@ def first_call_costs(cold: bool = True) -> dict:
     return out
 
 
-def run(quick: bool, out, progress: Callable[[str], None] | None = None) -> dict:
+SECTIONS = ("first-call", "visibility", "illumination", "shadows", "antialiasing", "scaling")
+
+
+def run(quick: bool, out, progress: Callable[[str], None] | None = None, sections=None,
+        repeats: int | None = None) -> dict:
+    """The benchmark report, written to `out`: `sections` (default all of SECTIONS) with
+    `repeats` timed runs of each side (default 9, 3 with `quick`; the scaling curves a
+    third of that)."""
     say = progress or (lambda text: None)
-    repeats = 3 if quick else 9
-    report = {"quick": quick, "machine": machine(), "repeats": repeats, "sections": {}}
+    chosen = set(SECTIONS if not sections else sections)
+    unknown = chosen - set(SECTIONS)
+    if unknown:
+        raise ValueError(f"unknown benchmark section {sorted(unknown)[0]!r}: choose from {', '.join(SECTIONS)}")
+    repeats = repeats or (3 if quick else 9)
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
+    report = {"quick": quick, "machine": machine(), "repeats": repeats, "sections": {}, "first_call": {}}
     workloads = WORKLOADS(quick)
-    say("first-call costs")
-    report["first_call"] = first_call_costs(cold=not quick)
-    report["sections"]["visibility"] = []
-    with Llvmpipe() as llvmpipe:
-        for name, scene in workloads["visibility"]:
-            say(f"visibility: {name}")
-            report["sections"]["visibility"].append(bench_visibility(scene, repeats, llvmpipe))
-        say("illumination")
-        report["sections"]["illumination"] = [bench_illumination(s, repeats, llvmpipe)
-                                              for _, s in workloads["illumination"]]
-    say("shadows")
-    report["sections"]["shadows"] = [bench_shadows(s, repeats) for _, s in workloads["shadows"]]
-    say("antialiasing and transparency")
-    report["sections"]["antialiasing"] = [bench_antialiasing(s, repeats) for _, s in workloads["antialiasing"]]
-    say("scaling curves")
-    report["scaling"] = scaling(quick, max(1, repeats // 3))
+    if "first-call" in chosen:
+        say("first-call costs")
+        report["first_call"] = first_call_costs(cold=not quick)
+    with Llvmpipe() if chosen & {"visibility", "illumination"} else contextlib.nullcontext() as llvmpipe:
+        if "visibility" in chosen:
+            report["sections"]["visibility"] = []
+            for name, scene in workloads["visibility"]:
+                say(f"visibility: {name}")
+                report["sections"]["visibility"].append(bench_visibility(scene, repeats, llvmpipe))
+        if "illumination" in chosen:
+            say("illumination")
+            report["sections"]["illumination"] = [bench_illumination(s, repeats, llvmpipe)
+                                                  for _, s in workloads["illumination"]]
+    if "shadows" in chosen:
+        say("shadows")
+        report["sections"]["shadows"] = [bench_shadows(s, repeats) for _, s in workloads["shadows"]]
+    if "antialiasing" in chosen:
+        say("antialiasing and transparency")
+        report["sections"]["antialiasing"] = [bench_antialiasing(s, repeats) for _, s in workloads["antialiasing"]]
+    if "scaling" in chosen:
+        say("scaling curves")
+        report["scaling"] = scaling(quick, max(1, repeats // 3))
     report["targets"] = targets(report)
     report["unverified"] = [f"{section}: {entry['workload']}: {check}" for section, entries in report["sections"].items()
                             for entry in entries for check, ok in entry.get("verified", {}).items() if not ok]
-    report["unverified"] += [f"visibility: {e['workload']}: llvmpipe {label}" for e in report["sections"]["visibility"]
+    report["unverified"] += [f"visibility: {e['workload']}: llvmpipe {label}"
+                             for e in report["sections"].get("visibility", [])
                              for label, lp in (e.get("llvmpipe") or {}).items()
                              if isinstance(lp, dict) and lp.get("verified") is False]
     report["unverified"] += [f"scaling: {curve} at {point['x']:,}: {side}"
-                             for curve, points in report["scaling"]["verified"].items() for point in points
-                             for side, ok in point.items() if side != "x" and not ok]
+                             for curve, points in report.get("scaling", {}).get("verified", {}).items()
+                             for point in points for side, ok in point.items() if side != "x" and not ok]
     report["unverified"] += [f"illumination: {e['workload']}: llvmpipe shading {label}"
-                             for e in report["sections"]["illumination"]
+                             for e in report["sections"].get("illumination", [])
                              for label, lp in (e.get("llvmpipe_shading") or {}).items()
                              if isinstance(lp, dict) and lp.get("verified") is False]
     from .report import write
@@ -621,7 +642,7 @@ def run(quick: bool, out, progress: Callable[[str], None] | None = None) -> dict
 def targets(report) -> list[dict]:
     """The issue's speed targets against what was measured (reported, never asserted)."""
     rows = []
-    for entry in report["sections"]["visibility"]:
+    for entry in report["sections"].get("visibility", []):
         times = entry["times"]
         ours = times["zbuffer"]["median"]
         embree_1 = times["embree trace, 1 thread"]["median"]
@@ -651,7 +672,7 @@ def targets(report) -> list[dict]:
             ratio = times["abuffer 4x4"]["median"] / ours
             rows.append({"workload": entry["workload"], "target": "abuffer 4x4 <= 10x the depth buffer's time",
                          "measured": ratio, "met": ratio <= 10.0})
-    for entry in report["sections"]["illumination"]:
+    for entry in report["sections"].get("illumination", []):
         times = entry["times"]
         ours = times["zbuffer (one core)"]["median"]
         ref = next(v["median"] for k, v in times.items() if k.startswith("mitsuba pixel-centre estimator, default"))

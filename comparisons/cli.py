@@ -574,14 +574,25 @@ def sweep(
 def bench(
     quick: bool = typer.Option(False, "--quick", help="Small workloads (under two minutes); for CI and a first look."),
     out: Path = typer.Option(Path("out/bench"), "--out", "-o", help="Output folder."),
+    section: list[str] = typer.Option(
+        None, "--section", "-s",
+        help="Run only this section (repeatable): first-call, visibility, illumination, shadows, antialiasing, "
+             "scaling. Default: all."),
+    repeats: int = typer.Option(None, "--repeats", "-n", help="Timed runs of each side (default 9; 3 with --quick)."),
 ) -> None:
     """Time every method beside both references on fixed workloads, verified first; write JSON, Markdown, plots."""
     from benchmarks import suite as bench_suite
 
+    unknown = sorted(set(section or ()) - set(bench_suite.SECTIONS))
+    if unknown:
+        _bad_input(f"bench: --section {unknown[0]!r} is not a section: choose from {', '.join(bench_suite.SECTIONS)}")
+    if repeats is not None and repeats < 1:
+        _bad_input(f"bench: --repeats must be at least 1, got {repeats}")
     progress = lambda text: error_console.print(f"  {text}", soft_wrap=True, markup=False)  # noqa: E731
-    report = bench_suite.run(quick, out, progress=progress)
+    report = bench_suite.run(quick, out, progress=progress, sections=section or None, repeats=repeats)
     console.print((out / "bench.md").read_text(encoding="utf-8"), markup=False, soft_wrap=True)
-    console.print(f"wrote {out / 'bench.json'}, {out / 'bench.md'} and the scaling plots", markup=False)
+    console.print(f"wrote {out / 'bench.json'}, {out / 'bench.md'}"
+                  + (" and the scaling plots" if "scaling" in report else ""), markup=False)
     if report["unverified"]:
         raise typer.Exit(EXIT_ACCURACY)
 

@@ -41,3 +41,27 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
             "zbuffer", "scanline", "abuffer 1 sample", "embree trace (1 thread)", "mitsuba ray_intersect (1 thread)"}
     assert (tmp_path / "bench.md").read_text().startswith("# crossrender benchmarks (quick)")
     assert len(list(tmp_path.glob("scaling-*.png"))) == 5
+
+
+@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="the benchmarks time Mitsuba's llvm variant")
+def test_one_section_with_its_own_repeats_runs_alone(tmp_path):
+    from comparisons.cli import main
+
+    assert main(["bench", "--quick", "--section", "shadows", "--repeats", "2", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "bench.json").read_text())
+    assert set(report["sections"]) == {"shadows"} and "scaling" not in report and report["first_call"] == {}
+    (entry,) = report["sections"]["shadows"]
+    assert all(len(stats["times"]) == 2 for stats in entry["times"].values())
+    markdown = (tmp_path / "bench.md").read_text()
+    assert "## shadows" in markdown and "## Scaling" not in markdown and "## visibility" not in markdown
+    assert not list(tmp_path.glob("scaling-*.png"))
+
+
+@pytest.mark.parametrize("arguments, message", [(["--section", "speed"], "'speed' is not a section"),
+                                                (["--repeats", "0"], "--repeats must be at least 1")])
+def test_a_bad_section_or_repeat_count_is_refused_before_anything_runs(tmp_path, capsys, arguments, message):
+    from comparisons.cli import main
+
+    assert main(["bench", "--quick", *arguments, "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
