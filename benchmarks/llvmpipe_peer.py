@@ -217,14 +217,17 @@ class Shading(_Drawing):
             values = np.zeros((MAX_LIGHTS, 3), dtype=np.float32)
             values[:count] = data[name]
             program[name].write(values.tobytes())
+        self.textures = []  # GL's rows run bottom to top
         for unit, (name, image) in enumerate((("positions", positions), ("normals", normals))):
             texture = ctx.texture((self.width, self.height), 4, np.ascontiguousarray(image[::-1]).tobytes(),
                                   dtype="f4")
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
             texture.use(unit)
             program[name].value = unit
+            self.textures.append(texture)
         self.target = ctx.texture((self.width, self.height), 4, dtype="f4")
-        ctx.framebuffer(color_attachments=[self.target]).use()
+        self.frame = ctx.framebuffer(color_attachments=[self.target])
+        self.frame.use()
         self.triangle = ctx.vertex_array(program, [])
 
     def _draw(self) -> None:
