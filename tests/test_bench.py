@@ -28,8 +28,9 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
             for side in entry["times"]:
                 if side.startswith(("embree", "mitsuba", "llvmpipe")):
                     base, _, threads = side.rpartition(", ")
-                    references.setdefault(base, set()).add(threads.split(" ")[0])
-            assert references and all(len(counts) == 2 and "1" in counts for counts in references.values()), references
+                    references.setdefault(base, []).append(threads)
+            assert references and all(len(threads) == 2 and "1 thread" in threads
+                                      for threads in references.values()), references
     # the shading pass beside llvmpipe's, the same model over our visible surfaces (or a
     # stated reason it did not run)
     shading = report["sections"]["illumination"][0]["llvmpipe_shading"]
