@@ -93,10 +93,10 @@ def _agreement(scene, ids_a, ids_b, depth_a, depth_b, sample_offsets=None) -> fl
                                sample_offsets=sample_offsets).agreement_up_to_ties
 
 
-def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict]:
+def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict, object]:
     """Before timing: our three methods (the A-buffer at one sample) against Embree, ids
     equal up to ties everywhere, and Mitsuba's ids against the depth buffer's on 99.9%
-    (float32 rays). Returns ({side: verified}, our frames)."""
+    (float32 rays). Returns ({side: verified}, our frames, Embree's frame)."""
     import renderer
     from references import embree
 
@@ -106,7 +106,7 @@ def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict]:
     verified = {m: _agreement(scene, f.ids, reference.ids, f.depth, reference.depth) == 1.0 for m, f in ours.items()}
     if mitsuba is not None and mitsuba.available:
         verified["mitsuba"] = _agreement(scene, ours["zbuffer"].ids, mitsuba.ids(), None, None) >= 0.999
-    return verified, ours
+    return verified, ours, reference
 
 
 def radiance_check(frame, ref, effects) -> tuple[float | None, float | None, bool]:
@@ -150,19 +150,15 @@ class _Mitsuba:
         self.dr.eval(self.ray)
         self.scene = scene
 
-    def intersect(self, threads: int | None = None) -> float:
+    def intersect(self) -> float:
+        """Seconds of one `ray_intersect` over the pixel centres, with Dr.Jit's pool as it
+        is (`one_thread` sets it to one)."""
         dr = self.dr
-        previous = dr.thread_count()
-        if threads:
-            dr.set_thread_count(threads)
-        try:
-            start = time.perf_counter()
-            si = self.tr.mi_scene.ray_intersect(self.ray)
-            dr.eval(si.t, si.prim_index)
-            dr.sync_thread()
-            return time.perf_counter() - start
-        finally:
-            dr.set_thread_count(previous)
+        start = time.perf_counter()
+        si = self.tr.mi_scene.ray_intersect(self.ray)
+        dr.eval(si.t, si.prim_index)
+        dr.sync_thread()
+        return time.perf_counter() - start
 
     def ids(self) -> np.ndarray:
         pixels = self.scene.camera.width * self.scene.camera.height
@@ -183,7 +179,7 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
     result = {"workload": scene.name, "triangles": scene.triangle_count,
               "size": f"{scene.camera.width}x{scene.camera.height}"}
     mitsuba = _Mitsuba(scene)
-    verified, ours = verify_visibility(scene, mitsuba)
+    verified, ours, reference = verify_visibility(scene, mitsuba)
     result["verified"] = verified
     result["fragments"] = int(ours["zbuffer"].counters.get("fragments", 0))
     sides = {
@@ -196,7 +192,6 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
     if scene.name.startswith("overlapping"):
         # the issue asks its depth-test rate of render.depth = "float32" too (float32 keys)
         float32 = renderer.render(scene, "zbuffer", depth="float32")
-        reference = embree.render(scene)
         verified["zbuffer float32"] = _agreement(scene, float32.ids, reference.ids, float32.depth, reference.depth) == 1.0
         sides["zbuffer float32"] = lambda: _visibility_seconds(renderer.render(scene, "zbuffer", depth="float32"))
     if scene.name.startswith("terrain") and scene.triangle_count < 200_000:
@@ -205,13 +200,12 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
         from scenes.sampling import centre_subsample, subsample_offsets
 
         sixteen = renderer.render(scene, "abuffer", samples=16)
-        reference = embree.render(scene, samples=16, centre_only=True)
-        verified["abuffer 4x4"] = _agreement(scene, sixteen.ids, reference.ids, sixteen.depth, reference.depth,
+        centre = embree.render(scene, samples=16, centre_only=True)
+        verified["abuffer 4x4"] = _agreement(scene, sixteen.ids, centre.ids, sixteen.depth, centre.depth,
                                              subsample_offsets(16)[centre_subsample(16)][None, :]) == 1.0
         sides["abuffer 4x4"] = lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=16))
     if mitsuba.available:
-        sides["mitsuba ray_intersect, 1 thread"] = lambda: mitsuba.intersect(1)
-        sides[f"mitsuba ray_intersect, default threads ({mitsuba.dr.thread_count()})"] = lambda: mitsuba.intersect()
+        sides.update(with_threads("mitsuba ray_intersect", mitsuba.intersect))
     if llvmpipe is not None:
         result["llvmpipe"], peer_sides = llvmpipe_visibility(llvmpipe, scene, ours["zbuffer"])
         sides.update(peer_sides)
@@ -470,13 +464,13 @@ def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dic
     from references import embree
 
     mitsuba = _Mitsuba(scene)
-    verified, _ = verify_visibility(scene, mitsuba)
+    verified, _, _ = verify_visibility(scene, mitsuba)
     sides = {"zbuffer": lambda: _visibility_seconds(renderer.render(scene)),
              "scanline": lambda: _visibility_seconds(renderer.render(scene, "scanline")),
              "abuffer 1 sample": lambda: _visibility_seconds(renderer.render(scene, "abuffer", samples=1)),
              "embree trace (1 thread)": lambda: embree.render(scene, threads=1).timings["tracing"]}
     if mitsuba.available:
-        sides["mitsuba ray_intersect (1 thread)"] = lambda: mitsuba.intersect(1)
+        sides["mitsuba ray_intersect (1 thread)"] = one_thread(mitsuba.intersect)
     return sides, verified
 
 
