@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import scratch
 from .backface import v_dot_n
 from .clipping import clip_triangle
 
@@ -30,20 +31,13 @@ def _project(x, y, z, perspective, sx, sy, width, height, out, r, k, q):
 
 
 @njit(cache=True, error_model="numpy")
-def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far):
-    """Back faces, clipping and projection of every triangle.
-
-    view_vertices (V, 3): view space (eye at the origin, looking down -z).
-    Returns (screen (R, 3, 2), q (R, 3), source (R,), clip_slot (R,) index into
-    clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), v_dot_n (T,),
-    culled, clipped, clipped_away).
-    """
-    t_count = triangles.shape[0]
-    facing = np.empty(t_count)
-    # capacity: 1 raster triangle per triangle, 3 for one that crosses near or far
+def raster_capacity(view_vertices, triangles, near, far):
+    """(raster triangles the geometry stage may emit, triangles crossing near or far):
+    one per triangle, three for one that crosses (a clipped polygon has at most five
+    vertices)."""
     capacity = 0
     crossing = 0
-    for t in range(t_count):
+    for t in range(triangles.shape[0]):
         inside = 0
         for k in range(3):
             depth = -view_vertices[triangles[t, k], 2]
@@ -52,15 +46,42 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
         capacity += 1 if inside == 3 else 3
         if inside != 3:
             crossing += 1
-    screen = np.empty((capacity, 3, 2))
-    q = np.empty((capacity, 3))
-    source = np.empty(capacity, dtype=np.int64)
-    clip_slot = np.empty(capacity, dtype=np.int64)
-    clip_weights = np.empty((3 * crossing, 3, 3))
+    return capacity, crossing
+
+
+def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
+                   reuse: str | None = None):
+    """Back faces, clipping and projection of every triangle.
+
+    view_vertices (V, 3): view space (eye at the origin, looking down -z).
+    Returns (screen (R, 3, 2), q (R, 3), source (R,), clip_slot (R,) index into
+    clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), v_dot_n (T,),
+    culled, clipped, clipped_away). With `reuse`, the arrays are this thread's kept
+    under that name (scratch.py): valid until its next call with the same name.
+    """
+    capacity, crossing = raster_capacity(view_vertices, triangles, near, far)
+    t_count = triangles.shape[0]
+    if reuse is None:
+        def array(_, shape, dtype=np.float64):
+            return np.empty(shape, dtype)
+    else:
+        def array(part, shape, dtype=np.float64):
+            return scratch.reused(f"{reuse} {part}", shape, dtype)
+    return _geometry_stage_into(
+        view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
+        array("screen", (capacity, 3, 2)), array("q", (capacity, 3)), array("source", capacity, np.int64),
+        array("clip slot", capacity, np.int64), np.empty((3 * crossing, 3, 3)), array("facing", t_count),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
+                         screen, q, source, clip_slot, clip_weights, facing):
+    t_count = triangles.shape[0]
     polygon = np.empty((5, 3))
     weights = np.empty((5, 3))
-    scratch = np.empty((5, 3))
-    scratch_weights = np.empty((5, 3))
+    clip_scratch = np.empty((5, 3))
+    clip_scratch_weights = np.empty((5, 3))
     r = 0
     c = 0
     culled = 0
@@ -88,7 +109,7 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
             clipped_away += 1
             continue
         n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
-                          polygon, weights, scratch, scratch_weights)
+                          polygon, weights, clip_scratch, clip_scratch_weights)
         if n == 0:
             clipped_away += 1
             continue

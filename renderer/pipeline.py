@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import platform
-import threading
 import time
 from dataclasses import dataclass, replace
 
@@ -20,8 +19,8 @@ import numpy as np
 
 from scenes.frame import Frame, term_names as frame_term_names
 
-from . import geometry, scanline, zbuffer
-from .camera import View, view_of
+from . import geometry, scanline, scratch, zbuffer
+from .camera import View, camera_space, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .shadows import build_shadow_maps
@@ -57,43 +56,52 @@ class TriangleSoup:
     polygon_count: int
 
 
-def triangle_soup(scene, view: View) -> TriangleSoup:
-    verts, normals, tris, has_n, mats, polys, ids, cull = [], [], [], [], [], [], [], []
+def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
+    """The scene's meshes in one list. With `reuse`, the arrays the soup makes are this
+    thread's kept under that name (scratch.py), valid until its next call with it;
+    where there is one mesh, its triangles (and normals) are used as they are."""
+    meshes = scene.meshes
+    vertex_count = sum(len(mesh.vertices) for mesh in meshes)
+    count = sum(len(mesh.triangles) for mesh in meshes)
+    if reuse is None:
+        def array(_, shape, dtype=np.float64):
+            return np.empty(shape, dtype)
+    else:
+        def array(part, shape, dtype=np.float64):
+            return scratch.reused(f"{reuse} {part}", shape, dtype)
+    vertices, view_vertices = array("vertices", (vertex_count, 3)), array("view vertices", (vertex_count, 3))
+    single = len(meshes) == 1
+    triangles = (np.ascontiguousarray(meshes[0].triangles, dtype=np.int64) if single
+                 else array("triangles", (count, 3), np.int64))
+    normals = (np.ascontiguousarray(meshes[0].normals, dtype=np.float64)
+               if single and meshes[0].normals is not None else array("normals", (vertex_count, 3)))
+    has_normals, cullable = array("has normals", count, bool), array("cullable", count, bool)
+    material, polygon, ids = (array(part, count, np.int64) for part in ("material", "polygon", "ids"))
     vertex_offset = 0
     polygon_offset = 0
-    for mesh_index, mesh in enumerate(scene.meshes):
-        n = len(mesh.triangles)
-        verts.append(mesh.vertices)
-        normals.append(mesh.normals if mesh.normals is not None else np.zeros_like(mesh.vertices))
-        tris.append(mesh.triangles + vertex_offset if vertex_offset else mesh.triangles)
-        vertex_offset += len(mesh.vertices)
-        has_n.append(np.full(n, mesh.normals is not None))
-        mats.append(np.full(n, mesh.material_index, dtype=np.int64))
-        polys.append(mesh.triangle_polygon.astype(np.int64) + polygon_offset)
+    first = 0
+    for mesh_index, mesh in enumerate(meshes):
+        n, v = len(mesh.triangles), len(mesh.vertices)
+        end, vertex_end = first + n, vertex_offset + v
+        camera_space(np.ascontiguousarray(mesh.vertices, dtype=np.float64), view.eye, view.rotation,
+                     vertices[vertex_offset:vertex_end], view_vertices[vertex_offset:vertex_end])
+        if not single:
+            np.add(mesh.triangles, vertex_offset, out=triangles[first:end], casting="unsafe")
+        if mesh.normals is None:
+            normals[vertex_offset:vertex_end] = 0.0
+        elif not single:
+            normals[vertex_offset:vertex_end] = mesh.normals
+        has_normals[first:end] = mesh.normals is not None
+        material[first:end] = mesh.material_index
+        np.add(mesh.triangle_polygon, polygon_offset, out=polygon[first:end], casting="unsafe")
         polygon_offset += int(mesh.triangle_polygon.max()) + 1 if n else 0
-        ids.append((np.int64(mesh_index) << np.int64(32)) | np.arange(n, dtype=np.int64))
-        material = scene.materials[mesh.material]
-        cull.append(np.full(n, bool(mesh.closed and material.opaque)))
-
-    def cat(parts, shape, dtype):
-        if not parts:
-            return np.zeros(shape, dtype)
-        # one mesh (the common case of a big model): no copy
-        joined = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        return np.ascontiguousarray(joined, dtype=dtype)
-
-    vertices = cat(verts, (0, 3), np.float64) - view.eye
-    triangles = cat(tris, (0, 3), np.int64)
+        ids[first:end] = np.arange(n, dtype=np.int64)
+        ids[first:end] |= np.int64(mesh_index) << np.int64(32)
+        cullable[first:end] = bool(mesh.closed and scene.materials[mesh.material].opaque)
+        first, vertex_offset = end, vertex_end
     return TriangleSoup(
-        vertices=vertices,
-        view_vertices=np.ascontiguousarray(vertices @ view.rotation.T),
-        normals=cat(normals, (0, 3), np.float64),
-        triangles=triangles,
-        has_vertex_normals=cat(has_n, (0,), bool),
-        material=cat(mats, (0,), np.int64),
-        polygon=cat(polys, (0,), np.int64),
-        ids=cat(ids, (0,), np.int64),
-        cullable=cat(cull, (0,), bool),
+        vertices=vertices, view_vertices=view_vertices, normals=normals, triangles=triangles,
+        has_vertex_normals=has_normals, material=material, polygon=polygon, ids=ids, cullable=cullable,
         polygon_count=polygon_offset,
     )
 
@@ -126,26 +134,17 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
     }
 
 
-_scratch = threading.local()
-# frames up to this size keep their depth buffer pair for the next frame of that size
-_REUSED_PIXELS = 2048 * 2048
-
-
-def _depth_buffers(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """The depth buffer's two buffers, reused by this thread's next frame of the same
-    size: neither outlives the frame (the winner is read by the shading and dropped),
-    and fresh ones cost a page fault every 4 KiB on first touch: 3000 faults and
-    about 2.5 ms a frame at 1024x1024 on this machine. Measured in a render loop,
-    before and after: cornell-box's visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height
-    field's 32.5-33.1 to 29.6-29.8 ms, the overlapping triangles' 20.7 to 18.1-18.4.
-    (Keeping all freed memory in the allocator instead, by mallopt, made a whole render
-    of the height field 25% slower: calloc then clears what fresh pages gave zeroed.)"""
-    kept = getattr(_scratch, "depth_buffers", None)
-    if kept is not None and kept[0].shape == (height, width):
-        return kept
-    buffers = (np.empty((height, width)), np.empty((height, width), dtype=np.int32))
-    _scratch.depth_buffers = buffers if height * width <= _REUSED_PIXELS else None
-    return buffers
+def _depth_buffer_workspace(height: int, width: int, count: int) -> tuple:
+    """zbuffer.depth_buffer_into's buffers, this thread's kept ones (scratch.py): none
+    outlives the frame (the winner is read by the shading and dropped). Measured in a
+    render loop, before and after keeping the depth and winner pair: cornell-box's
+    visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height field's 32.5-33.1 to 29.6-29.8 ms,
+    the overlapping triangles' 20.7 to 18.1-18.4."""
+    return (scratch.reused("depth buffer", (height, width)), scratch.reused("winner", (height, width), np.int32),
+            scratch.reused("depth buffer bounds", (count, 4), np.int64),
+            scratch.reused("depth buffer planes", (count, 3)),
+            # a mesh's triangles touch one band or two; bigger ones get a longer list
+            scratch.reused("depth buffer bins", 2 * count, np.int64))
 
 
 class _Clock:
@@ -182,14 +181,14 @@ class Prepared:
 
 def prepare(scene, settings, clock) -> Prepared:
     view = view_of(scene.camera)
-    soup = triangle_soup(scene, view)
+    soup = triangle_soup(scene, view, reuse="frame soup")
     materials = pack_materials(scene.material_list)
     lights = pack_lights(scene.lights, view.eye)
     effects = frame_effects(scene, settings.method, settings.resolved_samples)
     clock.lap("setup")
     raster = geometry.geometry_stage(
         soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
-        view.width, view.height, view.near, view.far,
+        view.width, view.height, view.near, view.far, reuse="frame raster",
     )
     screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
     clock.lap("geometry")
@@ -221,7 +220,7 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
         )
     else:
         _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer_into(
-            *_depth_buffers(view.height, view.width),
+            *_depth_buffer_workspace(view.height, view.width, len(prep.screen)),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
         )
         visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes), fragments_bounded=int(bounded))

@@ -41,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from . import geometry
+from . import geometry, scratch
+from .camera import camera_space
 from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
 from .zbuffer import NARROW, depth_plane
 
@@ -319,21 +320,29 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
         resolution = int(f[RESOLUTION])
         perspective = bool(f[PERSPECTIVE])
         near, far = float(f[NEAR]), float(f[FAR])
-        view_vertices = np.ascontiguousarray((vertices - f[ORIGIN : ORIGIN + 3]) @ rotation.T)
+        # each face's arrays die before the next face's are made (scratch.py)
+        relative = scratch.reused("shadow face vertices", vertices.shape)
+        view_vertices = scratch.reused("shadow face view vertices", vertices.shape)
+        camera_space(vertices, np.ascontiguousarray(f[ORIGIN : ORIGIN + 3]), np.ascontiguousarray(rotation),
+                     relative, view_vertices)
         screen, q, source, *_ = geometry.geometry_stage(
             view_vertices, soup.triangles, never_cull, perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
-            resolution, resolution, near, far,
+            resolution, resolution, near, far, reuse="shadow face raster",
         )
         is_transparent = transparent[source]
-        keep = ~is_transparent
+        any_transparent = bool(is_transparent.any())
+        if any_transparent:
+            keep = ~is_transparent
+            opaque_screen, opaque_q = np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep])
+        else:
+            opaque_screen, opaque_q = screen, q
         start = int(f[OFFSET])
         first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
         second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
-        two_nearest(np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep]), resolution, perspective,
-                    first, second)
+        two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second)
         _opaque_midpoints(first, second, opaque_depth, start)
         texels += resolution * resolution
-        if is_transparent.any():
+        if any_transparent:
             link, depth, tint = transparent_entries(
                 np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
                 np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],

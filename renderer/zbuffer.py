@@ -269,8 +269,9 @@ def _narrow_row_span(edges, i_lo, count, py):
 
 
 @njit(cache=True, error_model="numpy")
-def _bin_by_band(bounds, height):
-    """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order."""
+def _bin_by_band(bounds, height, kept):
+    """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order:
+    (start (bands + 1,), listed), listed the front of `kept` where that is long enough."""
     bands = (height + BAND_ROWS - 1) // BAND_ROWS
     start = np.zeros(bands + 1, dtype=np.int64)
     for r in range(bounds.shape[0]):
@@ -280,7 +281,7 @@ def _bin_by_band(bounds, height):
     for band in range(bands):
         start[band + 1] += start[band]
     fill = start[:-1].copy()
-    listed = np.empty(start[bands], dtype=np.int64)
+    listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
     for r in range(bounds.shape[0]):
         if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
             for band in range(bounds[r, 2] // BAND_ROWS, bounds[r, 3] // BAND_ROWS + 1):
@@ -305,20 +306,24 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     """
     depth = np.empty((height, width))
     winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
-    return depth_buffer_into(depth, winner, screen, q, width, height, perspective, near, far, mode)
+    count = screen.shape[0]
+    return depth_buffer_into(depth, winner, np.empty((count, 4), dtype=np.int64), np.empty((count, 3)),
+                             np.empty(2 * count, dtype=np.int64), screen, q, width, height, perspective, near, far,
+                             mode)
 
 
 @njit(cache=True, error_model="numpy")
-def depth_buffer_into(depth, winner, screen, q, width, height, perspective, near, far, mode):
-    """`depth_buffer` into buffers the caller owns, (height, width) float64 and int32,
-    whatever they hold: the pipeline reuses one pair from frame to frame, since fresh
-    ones cost a page fault every 4 KiB on first touch (3000 of them at 1024x1024,
-    about 2.5 ms on this machine; see pipeline._depth_buffers)."""
+def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near, far, mode):
+    """`depth_buffer` into buffers the caller owns, whatever they hold: the depth and
+    winner buffers (height, width) float64 and int32, each raster triangle's pixel
+    bounds (R, 4) int64 and depth plane (R, 3), and room for the bands' triangle lists
+    (int64; a longer list than it holds is allocated here). The pipeline reuses them
+    from frame to frame (scratch.py): fresh ones cost a page fault every 4 KiB on first
+    touch, 3000 for the pair at 1024x1024, 1500 more for the rest on the 99k height
+    field."""
     # both buffers are cleared a band at a time, just before the band is drawn, so the
     # clearing writes stay in cache instead of making a pass of their own through memory
     count = screen.shape[0]
-    bounds = np.empty((count, 4), dtype=np.int64)
-    planes = np.empty((count, 3))
     degenerate = 0
     for r in range(count):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
@@ -328,7 +333,7 @@ def depth_buffer_into(depth, winner, screen, q, width, height, perspective, near
             continue
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-    start, listed = _bin_by_band(bounds, height)
+    start, listed = _bin_by_band(bounds, height, listed)
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)

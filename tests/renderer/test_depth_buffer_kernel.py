@@ -202,24 +202,30 @@ def test_band_spans_are_row_span_to_the_pixel():
 
 
 def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
-    """depth_buffer_into clears what it is given, NaN and stale winners included."""
+    """depth_buffer_into clears what it is given, NaN and stale winners included, and
+    overwrites the stale set-up and bins it is given room for: too little room for the
+    bins (the second case) makes it allocate them."""
     width, height = 97, 41
     screen, q = workload(2, 120, width, height, True)
     args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES["float64"])
     fresh = zbuffer.depth_buffer(*args)
-    depth = np.full((height, width), np.nan)
-    winner = np.full((height, width), 7, dtype=np.int32)
-    reused = zbuffer.depth_buffer_into(depth, winner, *args)
-    assert reused[0] is depth and reused[1] is winner
-    np.testing.assert_array_equal(reused[0], fresh[0])
-    np.testing.assert_array_equal(reused[1], fresh[1])
-    assert reused[2:] == fresh[2:]
+    for bins in (10 * len(screen), 3):
+        depth = np.full((height, width), np.nan)
+        winner = np.full((height, width), 7, dtype=np.int32)
+        bounds = np.full((len(screen), 4), 5, dtype=np.int64)
+        planes = np.full((len(screen), 3), np.nan)
+        listed = np.full(bins, 1, dtype=np.int64)
+        reused = zbuffer.depth_buffer_into(depth, winner, bounds, planes, listed, *args)
+        assert reused[0] is depth and reused[1] is winner
+        np.testing.assert_array_equal(reused[0], fresh[0])
+        np.testing.assert_array_equal(reused[1], fresh[1])
+        assert reused[2:] == fresh[2:]
 
 
 def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers():
-    """The pipeline hands the depth buffer the same pair of buffers frame after frame
-    (same size, same thread): a frame rendered after another scene equals itself
-    rendered first."""
+    """The pipeline hands the geometry stage and the depth buffer the same working
+    arrays frame after frame (same thread): a frame rendered after another scene equals
+    itself rendered first, and no frame's arrays change when the next is drawn."""
     import renderer
     import scenes
 
@@ -228,9 +234,10 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers():
     other = dataclasses.replace(other, camera=dataclasses.replace(other.camera, width=cornell.camera.width,
                                                                   height=cornell.camera.height))
     first = renderer.render(cornell, "zbuffer")
+    kept = {name: getattr(first, name).copy() for name in ("ids", "depth", "radiance", "normal", "alpha")}
     between = renderer.render(other, "zbuffer")
     again = renderer.render(cornell, "zbuffer")
     assert not np.array_equal(between.ids, first.ids)
-    np.testing.assert_array_equal(again.ids, first.ids)
-    np.testing.assert_array_equal(again.radiance, first.radiance)
-    np.testing.assert_array_equal(again.depth, first.depth)
+    for name, before in kept.items():
+        np.testing.assert_array_equal(getattr(first, name), before)
+        np.testing.assert_array_equal(getattr(again, name), before)

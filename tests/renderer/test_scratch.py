@@ -1,0 +1,102 @@
+"""The working arrays each thread keeps from frame to frame, and the soup built into them."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+import scenes
+from renderer import scratch
+from renderer.camera import to_view, view_of
+from renderer.pipeline import triangle_soup
+
+
+@pytest.fixture(autouse=True)
+def empty_pool():
+    scratch.release()
+    yield
+    scratch.release()
+
+
+def test_a_name_gets_its_kept_memory_back_and_grows_for_more():
+    first = scratch.reused("t", (4, 3))
+    assert first.shape == (4, 3) and first.dtype == np.float64 and first.flags.c_contiguous
+    first[...] = 7.0
+    smaller = scratch.reused("t", 5)
+    assert np.shares_memory(first, smaller) and smaller.shape == (5,)
+    other = scratch.reused("u", (4, 3))
+    assert not np.shares_memory(first, other)
+    larger = scratch.reused("t", (10, 3))
+    assert larger.shape == (10, 3) and not np.shares_memory(first, larger)
+    assert np.shares_memory(scratch.reused("t", 30), larger)
+    as_int = scratch.reused("t", 30, np.int32)
+    assert as_int.dtype == np.int32 and not np.shares_memory(as_int, larger)
+    assert scratch.kept_bytes() == as_int.nbytes + other.nbytes
+
+
+def test_what_is_too_large_is_not_kept_and_release_drops_the_rest(monkeypatch):
+    monkeypatch.setattr(scratch, "KEEP_BYTES", 800)
+    kept = scratch.reused("small", 100)
+    big = scratch.reused("big", 101)
+    assert not np.shares_memory(big, scratch.reused("big", 101))
+    assert scratch.kept_bytes() == kept.nbytes
+    scratch.release()
+    assert scratch.kept_bytes() == 0
+    assert not np.shares_memory(kept, scratch.reused("small", 100))
+
+
+def test_threads_never_share_what_they_keep():
+    mine = scratch.reused("t", 1000)
+    theirs = []
+    worker = threading.Thread(target=lambda: theirs.append(scratch.reused("t", 1000)))
+    worker.start()
+    worker.join()
+    assert not np.shares_memory(mine, theirs[0])
+
+
+def _soup_by_concatenation(scene, view):
+    """The soup as it was built before the reused arrays: one concatenation per column."""
+    verts, normals, tris, has_n, mats, polys, ids, cull = [], [], [], [], [], [], [], []
+    vertex_offset = polygon_offset = 0
+    for mesh_index, mesh in enumerate(scene.meshes):
+        n = len(mesh.triangles)
+        verts.append(mesh.vertices)
+        normals.append(mesh.normals if mesh.normals is not None else np.zeros_like(mesh.vertices))
+        tris.append(mesh.triangles + vertex_offset)
+        vertex_offset += len(mesh.vertices)
+        has_n.append(np.full(n, mesh.normals is not None))
+        mats.append(np.full(n, mesh.material_index))
+        polys.append(mesh.triangle_polygon + polygon_offset)
+        polygon_offset += int(mesh.triangle_polygon.max()) + 1 if n else 0
+        ids.append((mesh_index << 32) | np.arange(n))
+        cull.append(np.full(n, bool(mesh.closed and scene.materials[mesh.material].opaque)))
+    vertices = np.concatenate(verts) - view.eye
+    return dict(vertices=vertices, view_vertices=vertices @ view.rotation.T, normals=np.concatenate(normals),
+                triangles=np.concatenate(tris), has_vertex_normals=np.concatenate(has_n),
+                material=np.concatenate(mats), polygon=np.concatenate(polys), ids=np.concatenate(ids),
+                cullable=np.concatenate(cull), polygon_count=polygon_offset)
+
+
+@pytest.mark.parametrize("name", ["cornell-box", "spheres-kd", "backface-polyhedron", "abuffer-panes", "blue-surface"])
+def test_the_soup_in_kept_arrays_is_the_soup_by_concatenation(name):
+    """Every column, with meshes with and without normals, one mesh or several, and the
+    kept arrays first filled by another scene's soup."""
+    scene = scenes.load(scenes.library_dir() / f"{name}.toml")
+    view = view_of(scene.camera)
+    triangle_soup(scenes.load(scenes.library_dir() / "warn-studio.toml"), view, reuse="soup")
+    soup = triangle_soup(scene, view, reuse="soup")
+    fresh = triangle_soup(scene, view)
+    expected = _soup_by_concatenation(scene, view)
+    for column, want in expected.items():
+        got = getattr(soup, column)
+        if column == "view_vertices":
+            # a product in a different order of operations than the matrix product's
+            scale = np.abs(want).max()
+            np.testing.assert_allclose(got, want, rtol=0, atol=4 * np.finfo(float).eps * scale)
+        else:
+            np.testing.assert_array_equal(got, want, err_msg=column)
+        np.testing.assert_array_equal(getattr(fresh, column), got, err_msg=column)
+    np.testing.assert_array_equal(to_view(view, np.concatenate([m.vertices for m in scene.meshes])),
+                                  soup.view_vertices)
