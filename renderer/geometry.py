@@ -127,11 +127,11 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
 
 
 @njit(cache=True, error_model="numpy")
-def face_normals(vertices, triangles, wanted):
+def face_normals(vertices, triangles, wanted, out):
     """Unit geometric normal Ng = (v1 - v0) x (v2 - v0) of each triangle `wanted` (T,)
-    marks; zero where degenerate or not wanted."""
-    out = np.zeros((triangles.shape[0], 3))
+    marks, into `out` (T, 3), whatever it held; zero where degenerate or not wanted."""
     for t in range(triangles.shape[0]):
+        out[t, 0] = out[t, 1] = out[t, 2] = 0.0
         if not wanted[t]:
             continue
         a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]

@@ -278,7 +278,8 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
     view, soup, materials, lights, simulated = prep.view, prep.soup, prep.materials, prep.lights, prep.simulated
     # unit Ng per triangle, world axes (zero where degenerate or hidden): only shading
     # reads it, so it is built here, for the visible triangles, not before visibility
-    face_normal = geometry.face_normals(soup.vertices, soup.triangles, visible_triangle)
+    face_normal = scratch.reused("frame face normals", (len(soup.triangles), 3))
+    geometry.face_normals(soup.vertices, soup.triangles, visible_triangle, face_normal)
     maps = build_shadow_maps(scene, soup, lights, materials, simulated, view.eye)
     if maps.counters["shadow_maps"]:
         clock.lap("shadows")
@@ -321,8 +322,10 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         )
     if mode in (GOURAUD, FLAT):
         clock.lap("lighting")
+    planes = scratch.reused("frame interpolation planes", (len(prep.screen), 3, 3))
+    interpolation_planes(prep.screen, prep.q, view.perspective, planes)
     return (
-        interpolation_planes(prep.screen, prep.q, view.perspective), prep.source, prep.clip_slot, prep.clip_weights,
+        planes, prep.source, prep.clip_slot, prep.clip_weights,
         view.perspective, ortho_v, mode,
         soup.vertices, soup.triangles, np.ascontiguousarray(-soup.view_vertices[:, 2]), face_normal,
         soup.normals, soup.has_vertex_normals, soup.material, prep.back, soup.polygon, vertex_ch, polygon_ch,

@@ -36,15 +36,17 @@ SHADING_MODES = {"flat": FLAT, "faceted": FACETED, "gouraud": GOURAUD, "phong": 
 
 
 @njit(cache=True, error_model="numpy")
-def interpolation_planes(screen, q, perspective):
-    """Per raster triangle, three planes P_k(x, y) = A x + B y + C, one per vertex.
+def interpolation_planes(screen, q, perspective, planes):
+    """Per raster triangle, three planes P_k(x, y) = A x + B y + C, one per vertex, into
+    `planes` (R, 3, 3), whatever it held.
 
     Screen-space barycentric lambda_k is affine in (x, y); under perspective the plane
     holds lambda_k / z_k, whose normalised values are the perspective-correct
-    barycentrics. (R, 3, 3) rows (A, B, C) in the raster triangle's own vertex order.
+    barycentrics. Rows (A, B, C) in the raster triangle's own vertex order; zero for a
+    triangle of no area.
     """
-    planes = np.zeros((screen.shape[0], 3, 3))
     for r in range(screen.shape[0]):
+        planes[r] = 0.0
         x0, y0 = screen[r, 0, 0], screen[r, 0, 1]
         x1, y1 = screen[r, 1, 0], screen[r, 1, 1]
         x2, y2 = screen[r, 2, 0], screen[r, 2, 1]
@@ -59,7 +61,6 @@ def interpolation_planes(screen, q, perspective):
             planes[r, k, 0] = -(by - ay) * scale
             planes[r, k, 1] = (bx - ax) * scale
             planes[r, k, 2] = ((by - ay) * ax - (bx - ax) * ay) * scale
-    return planes
 
 
 @njit(cache=True, error_model="numpy")
