@@ -5,12 +5,14 @@ buffer's per-triangle set-up and bins, the depth buffer pair) live only while th
 is drawn. Allocated fresh, each costs a page fault every 4 KiB on first touch, about a
 microsecond each on this machine; and whether glibc hands a big block back to the
 kernel on free, and so faults again next frame, depends on what the caller happens to
-keep alive between frames. Measured on the 99k height field at 1024x1024: 5000 faults
-in the stages before shading (4.5 ms of 21) when the caller drops each frame, a third
-of that when it keeps the last one. Reusing the arrays makes a frame's cost the same
-whatever the caller does. (Keeping all freed memory in the allocator instead, by
-mallopt, made a whole render of the height field 25% slower: calloc then clears what
-fresh pages gave zeroed.)
+keep alive between frames. Measured on the 99k height field at 1024x1024, in a loop
+that drops each frame: 5000 faults in the stages before shading, which took 28.5-28.8
+ms, and 20.9-21.7 ms without them; a loop that keeps the last frame was spared most of
+them already. Reusing the arrays makes a frame's cost the same whatever the caller
+does. The price: a thread keeps what its largest frame needed (243 MiB after a
+1M-triangle frame) until `release`. (Keeping all freed memory in the allocator
+instead, by mallopt, made a whole render of the height field 25% slower: calloc then
+clears what fresh pages gave zeroed.)
 
 The contract: a caller asks under its own name, and is done with what it got before it
 asks under that name again; nothing from here is handed to a user (no Frame holds it).
