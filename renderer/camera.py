@@ -66,13 +66,27 @@ def camera_space(world, eye, rotation, relative, view_points):
     """World points (N, 3) made camera-relative (world - eye, into `relative`) and
     turned to view space (rotation @ relative, into `view_points`), in one pass: numpy's
     broadcast subtraction alone runs a three-element inner loop per point, 6 ms for the
-    500k vertices of a 1M-triangle mesh, and its matrix product another 2."""
+    500k vertices of a 1M-triangle mesh, and its matrix product another 2.
+
+    Returns the nearest and farthest eye depth (-z_view) among the points, both NaN
+    if any is NaN, (inf, -inf) for none: the geometry stage skips its count of the
+    triangles that cross near or far when every point lies between them.
+    """
     e0, e1, e2 = eye[0], eye[1], eye[2]
+    nearest, farthest = np.inf, -np.inf
+    unordered = False
     for n in range(world.shape[0]):
         dx, dy, dz = world[n, 0] - e0, world[n, 1] - e1, world[n, 2] - e2
         relative[n, 0], relative[n, 1], relative[n, 2] = dx, dy, dz
         for k in range(3):
             view_points[n, k] = rotation[k, 0] * dx + rotation[k, 1] * dy + rotation[k, 2] * dz
+        depth = -view_points[n, 2]
+        nearest = min(nearest, depth)
+        farthest = max(farthest, depth)
+        unordered |= depth != depth
+    if unordered:
+        return np.nan, np.nan
+    return nearest, farthest
 
 
 def to_view(view: View, world: np.ndarray) -> np.ndarray:

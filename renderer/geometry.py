@@ -50,7 +50,7 @@ def raster_capacity(view_vertices, triangles, near, far):
 
 
 def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
-                   reuse: str | None = None):
+                   reuse: str | None = None, depth_range: tuple[float, float] | None = None):
     """Back faces, clipping and projection of every triangle.
 
     view_vertices (V, 3): view space (eye at the origin, looking down -z).
@@ -58,9 +58,15 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
     clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), v_dot_n (T,),
     culled, clipped, clipped_away). With `reuse`, the arrays are this thread's kept
     under that name (scratch.py): valid until its next call with the same name.
+    `depth_range`, the nearest and farthest eye depth of the vertices (as
+    camera.camera_space returns it), spares the count of crossing triangles where all
+    of them lie between near and far.
     """
-    capacity, crossing = raster_capacity(view_vertices, triangles, near, far)
     t_count = triangles.shape[0]
+    if depth_range is not None and near <= depth_range[0] and depth_range[1] <= far:
+        capacity, crossing = t_count, 0
+    else:
+        capacity, crossing = raster_capacity(view_vertices, triangles, near, far)
     if reuse is None:
         def array(_, shape, dtype=np.float64):
             return np.empty(shape, dtype)
@@ -114,6 +120,9 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
             clipped_away += 1
             continue
         clipped += 1
+        if r + n - 2 > screen.shape[0] or c + n - 2 > clip_weights.shape[0]:
+            # only a depth range that was wrong about every vertex lying inside gets here
+            raise ValueError("geometry stage: more clipped triangles than the buffers were sized for")
         for k in range(1, n - 1):
             for slot, vertex in ((0, 0), (1, k), (2, k + 1)):
                 _project(polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2],

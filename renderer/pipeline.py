@@ -54,27 +54,63 @@ class TriangleSoup:
     ids: np.ndarray  # (T,) int64 surface id (mesh << 32 | triangle)
     cullable: np.ndarray  # (T,) bool: closed mesh with an opaque material
     polygon_count: int
+    # nearest and farthest eye depth of the vertices (NaN, NaN if any is NaN)
+    depth_range: tuple[float, float] = (np.nan, np.nan)
 
 
 def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     """The scene's meshes in one list. With `reuse`, the arrays the soup makes are this
-    thread's kept under that name (scratch.py), valid until its next call with it;
-    where there is one mesh, its triangles (and normals) are used as they are."""
+    thread's kept under that name (scratch.py), valid until its next call with it.
+    Where there is one mesh, its triangles, normals and polygons are used as they are,
+    and its per-triangle constants are kept ones, written again only when they change:
+    a 1M-triangle mesh's columns were 4 ms of writing a frame."""
     meshes = scene.meshes
     vertex_count = sum(len(mesh.vertices) for mesh in meshes)
     count = sum(len(mesh.triangles) for mesh in meshes)
     if reuse is None:
         def array(_, shape, dtype=np.float64):
             return np.empty(shape, dtype)
+
+        def constant(_, shape, value, dtype):
+            return np.full(shape, value, dtype)
+
+        def counting(_):
+            return np.arange(count, dtype=np.int64)
     else:
         def array(part, shape, dtype=np.float64):
             return scratch.reused(f"{reuse} {part}", shape, dtype)
+
+        def constant(part, shape, value, dtype):
+            return scratch.constant(f"{reuse} {part}", shape, value, dtype)
+
+        def counting(part):
+            return scratch.counting(f"{reuse} {part}", count)
     vertices, view_vertices = array("vertices", (vertex_count, 3)), array("view vertices", (vertex_count, 3))
-    single = len(meshes) == 1
-    triangles = (np.ascontiguousarray(meshes[0].triangles, dtype=np.int64) if single
-                 else array("triangles", (count, 3), np.int64))
-    normals = (np.ascontiguousarray(meshes[0].normals, dtype=np.float64)
-               if single and meshes[0].normals is not None else array("normals", (vertex_count, 3)))
+    ranges = []
+    vertex_offset = 0
+    for mesh in meshes:
+        vertex_end = vertex_offset + len(mesh.vertices)
+        ranges.append(camera_space(np.ascontiguousarray(mesh.vertices, dtype=np.float64), view.eye, view.rotation,
+                                   vertices[vertex_offset:vertex_end], view_vertices[vertex_offset:vertex_end]))
+        vertex_offset = vertex_end
+    depth_range = (min((low for low, _ in ranges), default=np.inf), max((high for _, high in ranges), default=-np.inf))
+    if any(low != low for low, _ in ranges):
+        depth_range = (np.nan, np.nan)
+    if len(meshes) == 1:
+        mesh = meshes[0]
+        opaque_closed = bool(mesh.closed and scene.materials[mesh.material].opaque)
+        polygon = np.ascontiguousarray(mesh.triangle_polygon, dtype=np.int64)
+        return TriangleSoup(
+            vertices=vertices, view_vertices=view_vertices,
+            normals=(np.ascontiguousarray(mesh.normals, dtype=np.float64) if mesh.normals is not None
+                     else constant("normals", (vertex_count, 3), 0.0, np.float64)),
+            triangles=np.ascontiguousarray(mesh.triangles, dtype=np.int64),
+            has_vertex_normals=constant("has normals", count, mesh.normals is not None, bool),
+            material=constant("material", count, mesh.material_index, np.int64),
+            polygon=polygon, ids=counting("ids"), cullable=constant("cullable", count, opaque_closed, bool),
+            polygon_count=int(polygon.max()) + 1 if count else 0, depth_range=depth_range,
+        )
+    triangles, normals = array("triangles", (count, 3), np.int64), array("normals", (vertex_count, 3))
     has_normals, cullable = array("has normals", count, bool), array("cullable", count, bool)
     material, polygon, ids = (array(part, count, np.int64) for part in ("material", "polygon", "ids"))
     vertex_offset = 0
@@ -83,14 +119,8 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     for mesh_index, mesh in enumerate(meshes):
         n, v = len(mesh.triangles), len(mesh.vertices)
         end, vertex_end = first + n, vertex_offset + v
-        camera_space(np.ascontiguousarray(mesh.vertices, dtype=np.float64), view.eye, view.rotation,
-                     vertices[vertex_offset:vertex_end], view_vertices[vertex_offset:vertex_end])
-        if not single:
-            np.add(mesh.triangles, vertex_offset, out=triangles[first:end], casting="unsafe")
-        if mesh.normals is None:
-            normals[vertex_offset:vertex_end] = 0.0
-        elif not single:
-            normals[vertex_offset:vertex_end] = mesh.normals
+        np.add(mesh.triangles, vertex_offset, out=triangles[first:end], casting="unsafe")
+        normals[vertex_offset:vertex_end] = 0.0 if mesh.normals is None else mesh.normals
         has_normals[first:end] = mesh.normals is not None
         material[first:end] = mesh.material_index
         np.add(mesh.triangle_polygon, polygon_offset, out=polygon[first:end], casting="unsafe")
@@ -102,7 +132,7 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     return TriangleSoup(
         vertices=vertices, view_vertices=view_vertices, normals=normals, triangles=triangles,
         has_vertex_normals=has_normals, material=material, polygon=polygon, ids=ids, cullable=cullable,
-        polygon_count=polygon_offset,
+        polygon_count=polygon_offset, depth_range=depth_range,
     )
 
 
@@ -188,7 +218,7 @@ def prepare(scene, settings, clock) -> Prepared:
     clock.lap("setup")
     raster = geometry.geometry_stage(
         soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
-        view.width, view.height, view.near, view.far, reuse="frame raster",
+        view.width, view.height, view.near, view.far, reuse="frame raster", depth_range=soup.depth_range,
     )
     screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
     clock.lap("geometry")

@@ -40,6 +40,7 @@ def reused(name: str, shape, dtype=np.float64) -> np.ndarray:
     count = 1
     for n in shape:
         count *= n
+    _filled().pop(name, None)  # whatever constant or counting wrote there, the caller may overwrite
     kept = _buffers().get(name)
     if kept is None or kept.dtype != dtype or kept.size < count:
         kept = np.empty(count, dtype=dtype)
@@ -50,6 +51,34 @@ def reused(name: str, shape, dtype=np.float64) -> np.ndarray:
     return kept[:count].reshape(shape)
 
 
+def constant(name: str, shape, value, dtype) -> np.ndarray:
+    """An array of `shape` holding `value` everywhere, the front of the buffer this
+    thread keeps under `name`, filled again only where it last held something else or
+    was shorter. The caller must not write to it."""
+    kept = _buffers().get(name)
+    filled = _filled().get(name)
+    array = reused(name, shape, dtype)
+    count = array.size
+    if filled is None or kept is None or not np.shares_memory(kept, array) or filled[0] != value or filled[1] < count:
+        array[...] = value
+        filled = (value, count)
+    _filled()[name] = filled
+    return array
+
+
+def counting(name: str, count: int) -> np.ndarray:
+    """0, 1, ..., count - 1 (int64), the front of the buffer this thread keeps under
+    `name`, written again only where it was shorter. The caller must not write to it."""
+    kept = _buffers().get(name)
+    filled = _filled().get(name)
+    array = reused(name, count, np.int64)
+    if filled is None or kept is None or not np.shares_memory(kept, array) or filled[1] < count:
+        array[...] = np.arange(count, dtype=np.int64)
+        filled = (None, count)
+    _filled()[name] = filled
+    return array
+
+
 def kept_bytes() -> int:
     """What this thread keeps, in bytes."""
     return sum(buffer.nbytes for buffer in _buffers().values())
@@ -58,6 +87,15 @@ def kept_bytes() -> int:
 def release() -> None:
     """Drops everything this thread keeps (the next frame allocates afresh)."""
     _buffers().clear()
+    _filled().clear()
+
+
+def _filled() -> dict:
+    """name: (value, count) of what constant or counting last wrote there."""
+    filled = getattr(_local, "filled", None)
+    if filled is None:
+        filled = _local.filled = {}
+    return filled
 
 
 def _buffers() -> dict:

@@ -100,3 +100,76 @@ def test_the_soup_in_kept_arrays_is_the_soup_by_concatenation(name):
         np.testing.assert_array_equal(getattr(fresh, column), got, err_msg=column)
     np.testing.assert_array_equal(to_view(view, np.concatenate([m.vertices for m in scene.meshes])),
                                   soup.view_vertices)
+
+
+def test_constant_and_counting_are_written_again_only_when_they_change():
+    ones = scratch.constant("c", 6, 1, np.int64)
+    np.testing.assert_array_equal(ones, 1)
+    again = scratch.constant("c", 4, 1, np.int64)
+    assert np.shares_memory(again, ones) and again.shape == (4,)
+    ones[0] = 5  # a broken contract shows: nothing wrote it back
+    assert scratch.constant("c", 4, 1, np.int64)[0] == 5
+    np.testing.assert_array_equal(scratch.constant("c", 6, 2, np.int64), 2)  # another value
+    np.testing.assert_array_equal(scratch.constant("c", 9, 2, np.int64), 2)  # longer
+    np.testing.assert_array_equal(scratch.constant("c", (3, 3), 2.5, np.float64), 2.5)  # another type
+    scratch.reused("c", (3, 3))[...] = 0.0  # a plain reuse makes the next ask write it again
+    np.testing.assert_array_equal(scratch.constant("c", (3, 3), 2.5, np.float64), 2.5)
+    np.testing.assert_array_equal(scratch.counting("n", 5), np.arange(5))
+    np.testing.assert_array_equal(scratch.counting("n", 3), np.arange(3))
+    np.testing.assert_array_equal(scratch.counting("n", 8), np.arange(8))
+    scratch.reused("n", 8, np.int64)[...] = -1
+    np.testing.assert_array_equal(scratch.counting("n", 8), np.arange(8))
+
+
+def _crossing_scene():
+    """cornell-box with its near plane pushed into the room (eye depths 800 to 1359), so
+    triangles cross it."""
+    import dataclasses
+
+    scene = scenes.load(scenes.library_dir() / "cornell-box.toml")
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, near=1000.0))
+
+
+@pytest.mark.parametrize("scene", [scenes.load(scenes.library_dir() / "cornell-box.toml"), _crossing_scene()],
+                         ids=["inside", "crossing near"])
+def test_the_depth_range_spares_the_crossing_count_only_where_nothing_crosses(scene, monkeypatch):
+    from renderer import geometry
+
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    depth = -soup.view_vertices[:, 2]
+    assert soup.depth_range == (depth.min(), depth.max())
+    args = (soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
+            view.width, view.height, view.near, view.far)
+    counted = geometry.geometry_stage(*args)
+    inside = view.near <= depth.min() and depth.max() <= view.far
+    assert inside == (counted[7] == 0 and counted[8] == 0)  # clipped, clipped away
+    calls = []
+    real = geometry.raster_capacity
+    monkeypatch.setattr(geometry, "raster_capacity", lambda *a: calls.append(1) or real(*a))
+    spared = geometry.geometry_stage(*args, depth_range=soup.depth_range)
+    assert len(calls) == (0 if inside else 1)
+    for a, b in zip(counted, spared):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_nan_vertex_makes_the_depth_range_nan():
+    from renderer.camera import camera_space
+
+    points = np.array([[0.0, 0.0, 1.0], [np.nan, 0.0, 0.0], [0.0, 0.0, -2.0]])
+    out = np.empty_like(points), np.empty_like(points)
+    low, high = camera_space(points, np.zeros(3), np.eye(3), *out)
+    assert low != low and high != high
+    assert camera_space(points[[0, 2]], np.zeros(3), np.eye(3), *out) == (-1.0, 2.0)
+
+
+def test_a_wrong_depth_range_is_refused_not_written_past_the_buffers():
+    from renderer import geometry
+
+    scene = _crossing_scene()
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    with pytest.raises(ValueError, match="more clipped triangles than the buffers were sized for"):
+        geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx,
+                                view.sy, view.width, view.height, view.near, view.far,
+                                depth_range=(view.near, view.far))
