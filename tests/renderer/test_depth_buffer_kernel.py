@@ -88,6 +88,28 @@ def test_the_fast_depth_buffer_is_the_textbook_one_to_the_bit(mode, perspective,
         assert got[2] > 0 and got[4] >= 2  # the workload did reach pixels and degenerate cases
 
 
+@pytest.mark.parametrize("mode", sorted(DEPTH_MODES))
+def test_ties_between_screen_parallel_triangles_go_to_the_first_drawn(mode):
+    """Screen-parallel triangles at three depths tie exactly wherever two of a depth
+    overlap, narrow and wide ones, in the span path, the narrow path and against the
+    chunk bound (an equal key is never nearer)."""
+    width, height = 150, 70
+    rng = np.random.default_rng(3)
+    count = 300
+    centre = rng.uniform([0, 0], [width, height], (count, 1, 2))
+    size = np.where(rng.random((count, 1, 1)) < 0.5, rng.uniform(2, 10, (count, 1, 1)),
+                    rng.uniform(20, 90, (count, 1, 1)))
+    screen = np.ascontiguousarray(centre + size * rng.uniform(-1, 1, (count, 3, 2)))
+    q = np.ascontiguousarray(np.repeat(1.0 / rng.choice([2.0, 3.0, 5.0], (count, 1)), 3, axis=1))
+    args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES[mode])
+    expected = textbook_depth_buffer(*args)
+    got = zbuffer.depth_buffer(*args)
+    np.testing.assert_array_equal(got[1], expected[1])
+    np.testing.assert_array_equal(got[0], expected[0])
+    assert got[2:5] == expected[2:]
+    assert got[5] > 0  # the bound decided some
+
+
 def test_bands_and_spans_are_exercised():
     """The workload is not all narrow triangles, nor all inside one band."""
     screen, _ = workload(0, 120, 64, 64, True)
