@@ -51,6 +51,7 @@ from numba import njit
 from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
+from . import scratch
 from .illumination import KT
 from .raster import covers, edge_value, row_span, setup_edge, triangle_edges
 from .scanline import polygon_table
@@ -315,14 +316,15 @@ def _cover_bounds(vertices, plane, width, height):
 
 
 @njit(cache=True, error_model="numpy")
-def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, perspective, near, far, mode):
-    """Per pixel, the farthest corner key of the nearest opaque fragment covering all of it.
+def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, perspective, near, far, mode, bound):
+    """Per pixel, the farthest corner key of the nearest opaque fragment covering all of
+    it, into `bound` (height, width), whatever it held.
 
     With one sample at the pixel centre the pixel is its sample: the bound is then the
     nearest opaque key there, exactly the key the resolve compares, and the covered
     pixels of a row come as one span (raster.row_span: the depth buffer's pixels).
     """
-    bound = np.full((height, width), np.inf)
+    bound[:, :] = np.inf
     if _one_centre_sample(offsets):
         for r in range(vertices.shape[0]):
             if not opaque[r]:
@@ -358,18 +360,18 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
 
 @njit(cache=True, error_model="numpy")
 def build_fragments(vertices, bounds, plane, bound, offsets, width, height, perspective, near, far, mode,
-                    capacity, limit):
-    """Every raster triangle's fragments into per-pixel lists (the accumulation buffer).
+                    head, length, surface, coverage, link, limit):
+    """Every raster triangle's fragments into per-pixel lists (the accumulation buffer),
+    in storage the caller gives, whatever it holds: head and length (height, width)
+    int64, and room for fragments' surfaces, coverage masks and links (int64, uint64,
+    int64), grown here (to at most `limit`) when they run out.
 
     Returns (list head per pixel, list length per pixel, fragment surface, coverage mask,
     next link, fragments stored, discarded behind opaque coverage, status: 0 ok, 1 the
     storage would pass `limit` fragments).
     """
-    head = np.full((height, width), _NOT_FOUND, dtype=np.int64)
-    length = np.zeros((height, width), dtype=np.int64)
-    surface = np.empty(capacity, dtype=np.int64)
-    coverage = np.empty(capacity, dtype=np.uint64)
-    link = np.empty(capacity, dtype=np.int64)
+    head[:, :] = _NOT_FOUND
+    length[:, :] = 0
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
     one_sample = _one_centre_sample(offsets)
     n = 0
@@ -709,11 +711,19 @@ def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
     if "transparency" not in prep.simulated:
         materials = materials.copy()
         materials[:, KT : KT + 3] = 0.0  # transparency not simulated: every surface opaque
+    # the fragment storage, the bound and the lists' heads live only while the frame
+    # is drawn: this thread's kept ones (scratch.py)
     bound = opaque_prepass(vertices, bounds, plane, opaque, offsets, view.width, view.height,
-                           view.perspective, view.near, view.far, mode)
+                           view.perspective, view.near, view.far, mode,
+                           scratch.reused("abuffer opaque bound", (view.height, view.width)))
+    capacity = int(min(max(estimate, 1024), limit_fragments))
     head, length, surface, coverage, link, stored, discarded, status = build_fragments(
         vertices, bounds, plane, bound, offsets, view.width, view.height, view.perspective, view.near, view.far,
-        mode, int(min(max(estimate, 1024), limit_fragments)), int(limit_fragments),
+        mode, scratch.reused("abuffer list heads", (view.height, view.width), np.int64),
+        scratch.reused("abuffer list lengths", (view.height, view.width), np.int64),
+        scratch.reused("abuffer fragment surfaces", capacity, np.int64),
+        scratch.reused("abuffer fragment coverage", capacity, np.uint64),
+        scratch.reused("abuffer fragment links", capacity, np.int64), int(limit_fragments),
     )
     if status != 0:
         raise FragmentMemoryError(

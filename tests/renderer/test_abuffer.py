@@ -402,8 +402,12 @@ def test_cutting_rows_to_the_strip_changes_no_fragment():
     bounds = abuffer._cover_bounds(vertices, plane, view.width, view.height)
     offsets = subsample_offsets(16)
     nowhere_opaque = np.full((view.height, view.width), np.inf)
+    # stale lists and too little room to start with: the pass clears the one and grows the other
+    heads, lengths = (np.full((view.height, view.width), 5, dtype=np.int64) for _ in range(2))
+    room = [np.full(1024, 3, dtype=dtype) for dtype in (np.int64, np.uint64, np.int64)]
     cut = abuffer.build_fragments(vertices, bounds, plane, nowhere_opaque, offsets, view.width, view.height,
-                                  view.perspective, view.near, view.far, abuffer.DEPTH_MODES["float64"], 1024, 10**8)
+                                  view.perspective, view.near, view.far, abuffer.DEPTH_MODES["float64"], heads,
+                                  lengths, *room, 10**8)
     every_length, every_count = _uncut_fragments(vertices, bounds, offsets, view.width, view.height)
     assert cut[5] == every_count > 10_000
     np.testing.assert_array_equal(cut[1], every_length)  # per-pixel list lengths

@@ -244,7 +244,8 @@ def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
         assert reused[2:] == fresh[2:]
 
 
-def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers():
+@pytest.mark.parametrize("method, samples", [("zbuffer", None), ("abuffer", 16), ("scanline", None)])
+def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, samples):
     """The pipeline hands the geometry stage and the depth buffer the same working
     arrays frame after frame (same thread): a frame rendered after another scene equals
     itself rendered first, and no frame's arrays change when the next is drawn."""
@@ -255,10 +256,11 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers():
     other = scenes.load(scenes.library_dir() / "spheres-kd.toml")
     other = dataclasses.replace(other, camera=dataclasses.replace(other.camera, width=cornell.camera.width,
                                                                   height=cornell.camera.height))
-    first = renderer.render(cornell, "zbuffer")
+    options = {"samples": samples} if samples else {}
+    first = renderer.render(cornell, method, **options)
     kept = {name: getattr(first, name).copy() for name in ("ids", "depth", "radiance", "normal", "alpha")}
-    between = renderer.render(other, "zbuffer")
-    again = renderer.render(cornell, "zbuffer")
+    between = renderer.render(other, method, **options)
+    again = renderer.render(cornell, method, **options)
     assert not np.array_equal(between.ids, first.ids)
     for name, before in kept.items():
         np.testing.assert_array_equal(getattr(first, name), before)
