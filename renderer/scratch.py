@@ -9,10 +9,11 @@ keep alive between frames. Measured on the 99k height field at 1024x1024, in a l
 that drops each frame: 5000 faults in the stages before shading, which took 28.5-28.8
 ms, and 20.9-21.7 ms without them; a loop that keeps the last frame was spared most of
 them already. Reusing the arrays makes a frame's cost the same whatever the caller
-does. The price: a thread keeps what its largest frame needed (243 MiB after a
-1M-triangle frame) until `release`. (Keeping all freed memory in the allocator
-instead, by mallopt, made a whole render of the height field 25% slower: calloc then
-clears what fresh pages gave zeroed.)
+does. The price: a thread keeps what its frames need between them (304 MiB after a
+1M-triangle frame, 225 MiB after four shadowed point lights at 1024^2) until
+`release`, or until a far smaller frame shrinks it. (Keeping all freed memory in the
+allocator instead, by mallopt, made a whole render of the height field 25% slower:
+calloc then clears what fresh pages gave zeroed.)
 
 The contract: a caller asks under its own name, and is done with what it got before it
 asks under that name again; nothing from here is handed to a user (no Frame holds it).
@@ -25,16 +26,24 @@ import threading
 
 import numpy as np
 
-# Larger arrays than this are allocated fresh every time: a 1M-triangle mesh's largest
-# (48 MB of raster triangles) is kept, a 2048^2 frame's pair (48 MB) too.
-KEEP_BYTES = 64 << 20
+# Larger arrays than this are allocated fresh every time. A 1M-triangle mesh's largest
+# (72 MB of interpolation planes) is kept, and so is a shadowed frame's map of four
+# point lights at 1024^2 (200 MB): fresh, that map made one render in three take 0.8
+# to 2.5 s instead of 0.22 in the benchmark, between Mitsuba's and Embree's runs.
+KEEP_BYTES = 256 << 20
+# A kept buffer more than this many times what is asked of it is given back and made
+# again at the asked size (buffers of up to SHRINK_FLOOR elements never are): a thread
+# keeps about what its current frames need, not what its largest one did.
+SHRINK_FACTOR = 8
+SHRINK_FLOOR = 1 << 16
 
 _local = threading.local()
 
 
 def reused(name: str, shape, dtype=np.float64) -> np.ndarray:
     """An uninitialised C-contiguous array of `shape`, the front of the buffer this
-    thread keeps under `name` (grown, never shrunk, up to KEEP_BYTES)."""
+    thread keeps under `name` (grown as asked, up to KEEP_BYTES; shrunk when far
+    larger than asked, SHRINK_FACTOR)."""
     shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(int(n) for n in shape)
     dtype = np.dtype(dtype)
     count = 1
@@ -42,7 +51,8 @@ def reused(name: str, shape, dtype=np.float64) -> np.ndarray:
         count *= n
     _filled().pop(name, None)  # whatever constant or counting wrote there, the caller may overwrite
     kept = _buffers().get(name)
-    if kept is None or kept.dtype != dtype or kept.size < count:
+    if (kept is None or kept.dtype != dtype or kept.size < count
+            or kept.size > SHRINK_FACTOR * max(count, SHRINK_FLOOR)):
         kept = np.empty(count, dtype=dtype)
         if kept.nbytes <= KEEP_BYTES:
             _buffers()[name] = kept

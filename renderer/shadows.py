@@ -305,12 +305,12 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
             f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
     # every texel belongs to one face, and each face writes all of its texels; the two
     # nearest depths live only while their face renders, in buffers every face reuses
-    opaque_depth = np.empty(offset)
+    opaque_depth = scratch.reused("shadow opaque depth", offset)
     # no transparent caster, no lists: an empty head array (25M texels of -1 took longer
     # to write than the four lights' maps took to render)
     head = np.full(offset if with_entries else 0, -1, dtype=np.int64)
-    first_scratch = np.empty(int(faces[:, RESOLUTION].max()) ** 2)
-    second_scratch = np.empty(int(faces[:, RESOLUTION].max()) ** 2)
+    first_scratch = scratch.reused("shadow first", int(faces[:, RESOLUTION].max()) ** 2)
+    second_scratch = scratch.reused("shadow second", int(faces[:, RESOLUTION].max()) ** 2)
     links, depths, tints = [], [], []
     entry_count = 0
     never_cull = np.zeros(len(soup.triangles), dtype=bool)

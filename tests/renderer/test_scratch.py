@@ -173,3 +173,31 @@ def test_a_wrong_depth_range_is_refused_not_written_past_the_buffers():
         geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx,
                                 view.sy, view.width, view.height, view.near, view.far,
                                 depth_range=(view.near, view.far))
+
+
+def test_a_buffer_far_larger_than_asked_is_made_again_at_the_asked_size(monkeypatch):
+    monkeypatch.setattr(scratch, "SHRINK_FLOOR", 10)
+    large = scratch.reused("t", 1000)
+    assert np.shares_memory(large, scratch.reused("t", 1000 // scratch.SHRINK_FACTOR))
+    small = scratch.reused("t", 1000 // scratch.SHRINK_FACTOR - 1)
+    assert not np.shares_memory(large, small)
+    assert scratch.kept_bytes() == small.nbytes
+    np.testing.assert_array_equal(scratch.constant("c", 1000, 2, np.int64), 2)
+    np.testing.assert_array_equal(scratch.constant("c", 20, 2, np.int64), 2)  # shrunk, so written again
+
+
+def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
+    """The shadow maps' depths are kept arrays: every texel must be written again, so a
+    frame drawn after the kept maps were spoilt equals the first."""
+    import renderer
+
+    scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
+    first = renderer.render(scene, "zbuffer")
+    assert first.counters["shadow_maps"]
+    kept = first.radiance.copy()
+    for name in ("shadow opaque depth", "shadow first", "shadow second"):
+        buffer = scratch._buffers()[name]
+        buffer[...] = np.nan if name == "shadow opaque depth" else -1.0
+    again = renderer.render(scene, "zbuffer")
+    np.testing.assert_array_equal(first.radiance, kept)
+    np.testing.assert_array_equal(again.radiance, kept)
