@@ -50,6 +50,17 @@ def textbook_depth_buffer(screen, q, width, height, perspective, near, far, mode
     return depth, winner, fragments, writes, degenerate
 
 
+def textbook_equals_fast(*args):
+    """The fast kernel's result, after holding its buffers and counters to the
+    textbook loop's to the bit."""
+    expected = textbook_depth_buffer(*args)
+    got = zbuffer.depth_buffer(*args)
+    np.testing.assert_array_equal(got[0], expected[0])
+    np.testing.assert_array_equal(got[1], expected[1])
+    assert got[2:5] == expected[2:]
+    return got
+
+
 def workload(seed: int, count: int, width: int, height: int, perspective: bool):
     rng = np.random.default_rng(seed)
     centre = rng.uniform([-20, -20], [width + 20, height + 20], (count, 1, 2))
@@ -78,12 +89,7 @@ def test_the_fast_depth_buffer_is_the_textbook_one_to_the_bit(mode, perspective,
     near, far = (0.5, 50.0)
     for seed in range(4):
         screen, q = workload(seed, 120, width, height, perspective)
-        args = (screen, q, width, height, perspective, near, far, DEPTH_MODES[mode])
-        expected = textbook_depth_buffer(*args)
-        got = zbuffer.depth_buffer(*args)
-        np.testing.assert_array_equal(got[0], expected[0])
-        np.testing.assert_array_equal(got[1], expected[1])
-        assert got[2:5] == expected[2:]
+        got = textbook_equals_fast(screen, q, width, height, perspective, near, far, DEPTH_MODES[mode])
         assert 0 <= got[5] <= got[2]
         assert got[2] > 0 and got[4] >= 2  # the workload did reach pixels and degenerate cases
 
@@ -101,12 +107,7 @@ def test_ties_between_screen_parallel_triangles_go_to_the_first_drawn(mode):
                     rng.uniform(20, 90, (count, 1, 1)))
     screen = np.ascontiguousarray(centre + size * rng.uniform(-1, 1, (count, 3, 2)))
     q = np.ascontiguousarray(np.repeat(1.0 / rng.choice([2.0, 3.0, 5.0], (count, 1)), 3, axis=1))
-    args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES[mode])
-    expected = textbook_depth_buffer(*args)
-    got = zbuffer.depth_buffer(*args)
-    np.testing.assert_array_equal(got[1], expected[1])
-    np.testing.assert_array_equal(got[0], expected[0])
-    assert got[2:5] == expected[2:]
+    got = textbook_equals_fast(screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES[mode])
     assert got[5] > 0  # the bound decided some
 
 
@@ -135,12 +136,7 @@ def test_the_chunk_depth_bound_rejects_only_what_the_test_would(mode, perspectiv
         q = 1.0 / q
     screen[5::5], q[5::5] = screen[: len(screen[5::5])], q[: len(q[5::5])]
     screen, q = np.ascontiguousarray(screen), np.ascontiguousarray(q)
-    args = (screen, q, width, height, perspective, 0.5, 50.0, DEPTH_MODES[mode])
-    expected = textbook_depth_buffer(*args)
-    got = zbuffer.depth_buffer(*args)
-    np.testing.assert_array_equal(got[0], expected[0])
-    np.testing.assert_array_equal(got[1], expected[1])
-    assert got[2:5] == expected[2:]
+    got = textbook_equals_fast(screen, q, width, height, perspective, 0.5, 50.0, DEPTH_MODES[mode])
     assert got[5] > 0.5 * got[2], "the bound rejected too little for this workload to test it"
 
 
