@@ -67,16 +67,12 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
         capacity, crossing = t_count, 0
     else:
         capacity, crossing = raster_capacity(view_vertices, triangles, near, far)
-    if reuse is None:
-        def array(_, shape, dtype=np.float64):
-            return np.empty(shape, dtype)
-    else:
-        def array(part, shape, dtype=np.float64):
-            return scratch.reused(f"{reuse} {part}", shape, dtype)
+    arrays = scratch.Arrays(reuse)
     return _geometry_stage_into(
         view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
-        array("screen", (capacity, 3, 2)), array("q", (capacity, 3)), array("source", capacity, np.int64),
-        array("clip slot", capacity, np.int64), np.empty((3 * crossing, 3, 3)), array("facing", t_count),
+        arrays.empty("screen", (capacity, 3, 2)), arrays.empty("q", (capacity, 3)),
+        arrays.empty("source", capacity, np.int64), arrays.empty("clip slot", capacity, np.int64),
+        np.empty((3 * crossing, 3, 3)), arrays.empty("facing", t_count),
     )
 
 

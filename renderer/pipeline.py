@@ -67,24 +67,8 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     meshes = scene.meshes
     vertex_count = sum(len(mesh.vertices) for mesh in meshes)
     count = sum(len(mesh.triangles) for mesh in meshes)
-    if reuse is None:
-        def array(_, shape, dtype=np.float64):
-            return np.empty(shape, dtype)
-
-        def constant(_, shape, value, dtype):
-            return np.full(shape, value, dtype)
-
-        def counting(_):
-            return np.arange(count, dtype=np.int64)
-    else:
-        def array(part, shape, dtype=np.float64):
-            return scratch.reused(f"{reuse} {part}", shape, dtype)
-
-        def constant(part, shape, value, dtype):
-            return scratch.constant(f"{reuse} {part}", shape, value, dtype)
-
-        def counting(part):
-            return scratch.counting(f"{reuse} {part}", count)
+    arrays = scratch.Arrays(reuse)
+    array, constant = arrays.empty, arrays.constant
     vertices, view_vertices = array("vertices", (vertex_count, 3)), array("view vertices", (vertex_count, 3))
     ranges = []
     vertex_offset = 0
@@ -107,7 +91,8 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
             triangles=np.ascontiguousarray(mesh.triangles, dtype=np.int64),
             has_vertex_normals=constant("has normals", count, mesh.normals is not None, bool),
             material=constant("material", count, mesh.material_index, np.int64),
-            polygon=polygon, ids=counting("ids"), cullable=constant("cullable", count, opaque_closed, bool),
+            polygon=polygon, ids=arrays.counting("ids", count),
+            cullable=constant("cullable", count, opaque_closed, bool),
             polygon_count=int(polygon.max()) + 1 if count else 0, depth_range=depth_range,
         )
     triangles, normals = array("triangles", (count, 3), np.int64), array("normals", (vertex_count, 3))

@@ -65,26 +65,51 @@ def constant(name: str, shape, value, dtype) -> np.ndarray:
     """An array of `shape` holding `value` everywhere, the front of the buffer this
     thread keeps under `name`, filled again only where it last held something else or
     was shorter. The caller must not write to it."""
-    kept = _buffers().get(name)
-    filled = _filled().get(name)
-    array = reused(name, shape, dtype)
-    count = array.size
-    if filled is None or kept is None or not np.shares_memory(kept, array) or filled[0] != value or filled[1] < count:
-        array[...] = value
-        filled = (value, count)
-    _filled()[name] = filled
-    return array
+    return _written_when_changed(name, shape, dtype, ("constant", value), lambda array: array.fill(value))
 
 
 def counting(name: str, count: int) -> np.ndarray:
     """0, 1, ..., count - 1 (int64), the front of the buffer this thread keeps under
     `name`, written again only where it was shorter. The caller must not write to it."""
+    def write(array):
+        array[...] = np.arange(array.size, dtype=np.int64)
+
+    return _written_when_changed(name, count, np.int64, ("counting",), write)
+
+
+class Arrays:
+    """Where one caller's working arrays come from: fresh ones where `prefix` is None,
+    else this thread's kept ones, each under "prefix part"."""
+
+    def __init__(self, prefix: str | None):
+        self.prefix = prefix
+
+    def empty(self, part: str, shape, dtype=np.float64) -> np.ndarray:
+        if self.prefix is None:
+            return np.empty(shape, dtype)
+        return reused(f"{self.prefix} {part}", shape, dtype)
+
+    def constant(self, part: str, shape, value, dtype) -> np.ndarray:
+        if self.prefix is None:
+            return np.full(shape, value, dtype)
+        return constant(f"{self.prefix} {part}", shape, value, dtype)
+
+    def counting(self, part: str, count: int) -> np.ndarray:
+        if self.prefix is None:
+            return np.arange(count, dtype=np.int64)
+        return counting(f"{self.prefix} {part}", count)
+
+
+def _written_when_changed(name, shape, dtype, content, write) -> np.ndarray:
+    """`reused`, written by `write` only where the buffer was made again, last held
+    other `content`, or held it over fewer elements than asked."""
     kept = _buffers().get(name)
     filled = _filled().get(name)
-    array = reused(name, count, np.int64)
-    if filled is None or kept is None or not np.shares_memory(kept, array) or filled[1] < count:
-        array[...] = np.arange(count, dtype=np.int64)
-        filled = (None, count)
+    array = reused(name, shape, dtype)
+    if (filled is None or kept is None or not np.shares_memory(kept, array) or filled[0] != content
+            or filled[1] < array.size):
+        write(array)
+        filled = (content, array.size)
     _filled()[name] = filled
     return array
 
@@ -101,7 +126,7 @@ def release() -> None:
 
 
 def _filled() -> dict:
-    """name: (value, count) of what constant or counting last wrote there."""
+    """name: (content, count) of what constant or counting last wrote there."""
     filled = getattr(_local, "filled", None)
     if filled is None:
         filled = _local.filled = {}
