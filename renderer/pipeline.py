@@ -237,6 +237,7 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
         _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer_into(
             *_depth_buffer_workspace(view.height, view.width, len(prep.screen)),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
+            zbuffer.BAND_SHIFT,
         )
         visibility_counters = dict(fragments=int(fragments), depth_writes=int(writes), fragments_bounded=int(bounded))
     clock.lap("visibility")

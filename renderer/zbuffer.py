@@ -25,9 +25,9 @@ Every method interpolates q the same way, from one plane per raster triangle sol
 q (`depth_plane`, evaluated as `plane_q`): the depth buffer, the scan-line method and
 the A-buffer then compute the same key at the same sample to the bit.
 
-Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands that
-stay in the core's L2 cache, every triangle listed in the bands it touches in drawing
-order (so each pixel still sees the triangles in the same order), and cleared a band
+Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands of
+rows that come through the core's caches in turn, every triangle listed in the bands it
+touches in drawing order (so each pixel still sees the triangles in the same order), and cleared a band
 at a time. A wide triangle's rows are filled span by span (raster.band_spans gives
 exactly the per-pixel predicate's pixels, for a band's rows at once) by a branch-free
 loop that the compiler vectorises (for the default float64 key, one copy per
@@ -49,9 +49,18 @@ from .raster import band_spans, edge_value, oriented_triangle, pixel_bounds, tri
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
 _FIXED24_MAX = float(2**24 - 1)
-# Rows per band: 16 rows of a 1024-pixel buffer (depth and winner) are ~200 KB, well
-# inside a core's L2; measured at 8, 16, 32, 64 rows within noise of each other.
-BAND_ROWS = 16
+# Rows per band, as a shift (the band of a row is a shift, not a division: dividing by
+# a run-time row count cost the 1M height field's binning 4 ms). 16 rows had been
+# chosen on the overlapping triangles alone, when the bands first came, and measured
+# alike at 8 to 64 then. With narrow triangles as well, fewer bands pay: a triangle that
+# crosses a band border is set up in both. Measured on the kernel alone, interleaved
+# (2026-12-20), 16 / 64 / 128 / 256 rows, ms: at 1024^2 the bunny 19.1 / 16.0 / 14.6,
+# the 99k height field 12.2 / 11.5 / 11.6, the 1M one 46.7 / 44.8 / 44.3, the overlapping
+# triangles 11.8 / 10.8 / 10.6; at 2048^2 the bunny 33.1 / 32.0 / 29.7 / 28.5, the
+# overlapping triangles 32.2 / 29.9 / 30.2 / 30.9; at 512^2 alike. A band of 128 rows
+# at 1024 wide (1.5 MB of depth and winner) is larger than a core's L2, but the bands'
+# rows still come through it in order.
+BAND_SHIFT = 7
 # Columns per depth-bound chunk: the nearest-possible key of a span's piece is tested
 # against the farthest key stored in its chunk of a row before any pixel is. Measured
 # on the 1000 overlapping triangles: 16, 32, 64, 128, 256 columns took 45, 35, 27, 26,
@@ -269,14 +278,14 @@ def _narrow_row_span(edges, i_lo, count, py):
 
 
 @njit(cache=True, error_model="numpy")
-def _bin_by_band(bounds, height, kept):
-    """Per band of BAND_ROWS rows, the triangles whose pixel bounds touch it, in order:
+def _bin_by_band(bounds, height, kept, band_shift):
+    """Per band of 2**band_shift rows, the triangles whose pixel bounds touch it, in order:
     (start (bands + 1,), listed), listed the front of `kept` where that is long enough."""
-    bands = (height + BAND_ROWS - 1) // BAND_ROWS
+    bands = ((height - 1) >> band_shift) + 1
     start = np.zeros(bands + 1, dtype=np.int64)
     for r in range(bounds.shape[0]):
         if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
-            for band in range(bounds[r, 2] // BAND_ROWS, bounds[r, 3] // BAND_ROWS + 1):
+            for band in range(bounds[r, 2] >> band_shift, (bounds[r, 3] >> band_shift) + 1):
                 start[band + 1] += 1
     for band in range(bands):
         start[band + 1] += start[band]
@@ -284,17 +293,19 @@ def _bin_by_band(bounds, height, kept):
     listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
     for r in range(bounds.shape[0]):
         if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
-            for band in range(bounds[r, 2] // BAND_ROWS, bounds[r, 3] // BAND_ROWS + 1):
+            for band in range(bounds[r, 2] >> band_shift, (bounds[r, 3] >> band_shift) + 1):
                 listed[fill[band]] = r
                 fill[band] += 1
     return start, listed
 
 
 @njit(cache=True, error_model="numpy")
-def depth_buffer(screen, q, width, height, perspective, near, far, mode):
+def depth_buffer(screen, q, width, height, perspective, near, far, mode, band_shift):
     """Scan-convert every raster triangle into a depth buffer and a surface buffer.
 
-    screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex.
+    screen: (R, 3, 2) pixel coordinates; q: (R, 3) affine depth per vertex; the buffers
+    are swept in bands of 2**band_shift rows (BAND_SHIFT; the tests take smaller bands
+    too, so that small frames cross band borders).
     Returns (depth buffer (H, W) of keys, winner (H, W) int32 raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles,
     fragments whose test a chunk's depth bound decided without reading their pixels).
@@ -309,11 +320,12 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode):
     count = screen.shape[0]
     return depth_buffer_into(depth, winner, np.empty((count, 4), dtype=np.int64), np.empty((count, 3)),
                              np.empty(2 * count, dtype=np.int64), screen, q, width, height, perspective, near, far,
-                             mode)
+                             mode, band_shift)
 
 
 @njit(cache=True, error_model="numpy")
-def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near, far, mode):
+def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near, far, mode,
+                      band_shift):
     """`depth_buffer` into buffers the caller owns, whatever they hold: the depth and
     winner buffers (height, width) float64 and int32, each raster triangle's pixel
     bounds (R, 4) int64 and depth plane (R, 3), and room for the bands' triangle lists
@@ -333,18 +345,19 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             continue
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-    start, listed = _bin_by_band(bounds, height, listed)
+    start, listed = _bin_by_band(bounds, height, listed, band_shift)
+    band_rows = 1 << band_shift
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)
     fragments = 0
     writes = 0
     bounded = 0
-    span_lo = np.empty(BAND_ROWS, dtype=np.int64)
-    span_hi = np.empty(BAND_ROWS, dtype=np.int64)
-    unsettled = np.empty(BAND_ROWS, dtype=np.bool_)
+    span_lo = np.empty(band_rows, dtype=np.int64)
+    span_hi = np.empty(band_rows, dtype=np.int64)
+    unsettled = np.empty(band_rows, dtype=np.bool_)
     for band in range(start.shape[0] - 1):
-        for j in range(band * BAND_ROWS, min(height, band * BAND_ROWS + BAND_ROWS)):
+        for j in range(band * band_rows, min(height, band * band_rows + band_rows)):
             for i in range(width):
                 depth[j, i] = np.inf
                 winner[j, i] = -1
@@ -354,8 +367,8 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             q0, qx, qy = planes[r, 0], planes[r, 1], planes[r, 2]
             i_lo, i_hi = bounds[r, 0], bounds[r, 1]
             narrow = i_hi - i_lo < NARROW
-            j0 = max(bounds[r, 2], band * BAND_ROWS)
-            j1 = min(bounds[r, 3], band * BAND_ROWS + BAND_ROWS - 1)
+            j0 = max(bounds[r, 2], band * band_rows)
+            j1 = min(bounds[r, 3], band * band_rows + band_rows - 1)
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
                 for j in range(j0, j1 + 1):

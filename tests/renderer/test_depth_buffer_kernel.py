@@ -50,14 +50,20 @@ def textbook_depth_buffer(screen, q, width, height, perspective, near, far, mode
     return depth, winner, fragments, writes, degenerate
 
 
+# Bands of 4 and 16 rows as well as the renderer's: small frames then cross band borders.
+BAND_SHIFTS = (2, 4, zbuffer.BAND_SHIFT)
+
+
 def textbook_equals_fast(*args):
-    """The fast kernel's result, after holding its buffers and counters to the
-    textbook loop's to the bit."""
+    """The fast kernel's result in the renderer's bands, after holding its buffers and
+    counters to the textbook loop's to the bit in bands of every height in BAND_SHIFTS
+    (the chunk bound's count alone may differ between them)."""
     expected = textbook_depth_buffer(*args)
-    got = zbuffer.depth_buffer(*args)
-    np.testing.assert_array_equal(got[0], expected[0])
-    np.testing.assert_array_equal(got[1], expected[1])
-    assert got[2:5] == expected[2:]
+    for band_shift in BAND_SHIFTS:
+        got = zbuffer.depth_buffer(*args, band_shift)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        assert got[2:5] == expected[2:]
     return got
 
 
@@ -117,7 +123,7 @@ def test_bands_and_spans_are_exercised():
     widths = screen[..., 0].max(axis=1) - screen[..., 0].min(axis=1)
     heights = screen[..., 1].max(axis=1) - screen[..., 1].min(axis=1)
     assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW).sum() > 20
-    assert (heights > 2 * zbuffer.BAND_ROWS).sum() > 10
+    assert (heights > 2 << BAND_SHIFTS[1]).sum() > 10
 
 
 @pytest.mark.parametrize("perspective", [True, False], ids=["perspective", "orthographic"])
@@ -200,7 +206,8 @@ def test_each_edge_is_settled_only_where_its_guess_was_right():
     assert redone > 1000
 
 
-def test_band_spans_are_row_span_to_the_pixel():
+@pytest.mark.parametrize("band_shift", BAND_SHIFTS[1:])
+def test_band_spans_are_row_span_to_the_pixel(band_shift):
     """Every row of a band, for triangles with vertices on pixel centres and edges,
     within a few ulps of them (where the analytic guess of a crossing can be off),
     with horizontal edges and far-off vertices: the spans found for all
@@ -214,7 +221,7 @@ def test_band_spans_are_row_span_to_the_pixel():
     screen[near] = np.round(screen[near] * 2) / 2 + rng.integers(-3, 4, screen[near].shape) * 2.0**-46
     screen[kind == 1, 1, 1] = screen[kind == 1, 0, 1]  # a horizontal edge
     screen[::97, 2] = (-1e7, 4e6)
-    rows, redone, wrong = _band_spans_against_row_span(screen, 100, 100, zbuffer.BAND_ROWS)
+    rows, redone, wrong = _band_spans_against_row_span(screen, 100, 100, 1 << band_shift)
     assert wrong == 0
     assert rows > 500_000 and 0 < redone < 0.2 * rows
 
@@ -225,7 +232,7 @@ def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
     bins (the second case) makes it allocate them."""
     width, height = 97, 41
     screen, q = workload(2, 120, width, height, True)
-    args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES["float64"])
+    args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES["float64"], BAND_SHIFTS[1])
     fresh = zbuffer.depth_buffer(*args)
     for bins in (10 * len(screen), 3):
         depth = np.full((height, width), np.nan)
