@@ -372,19 +372,51 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     """
     head[:, :] = _NOT_FOUND
     length[:, :] = 0
-    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
-    one_sample = _one_centre_sample(offsets)
     n = 0
     discarded = 0
-    for r in range(vertices.shape[0]):
+    r, j, i = 0, -1, 0
+    while True:
+        # the storage is grown out here, not in the pixel loop: an array variable that the
+        # loop may rebind is reference-counted at every pixel (the fragment pass of the 99k
+        # height field at 4x4 took 135 ms with the growth inside it, 90 without)
+        n, discarded, r, j, i, out_of_room = _fragments_from(
+            vertices, bounds, plane, bound, offsets, perspective, near, far, mode, head, length, surface,
+            coverage, link, n, discarded, r, j, i,
+        )
+        if not out_of_room:
+            return head, length, surface[:n], coverage[:n], link[:n], n, discarded, 0
+        grown = min(2 * n + 1024, limit)
+        if grown <= n:
+            return head, length, surface, coverage, link, n, discarded, 1
+        surface2 = np.empty(grown, dtype=np.int64)
+        coverage2 = np.empty(grown, dtype=np.uint64)
+        link2 = np.empty(grown, dtype=np.int64)
+        surface2[:n] = surface[:n]
+        coverage2[:n] = coverage[:n]
+        link2[:n] = link[:n]
+        surface, coverage, link = surface2, coverage2, link2
+
+
+@njit(cache=True, error_model="numpy")
+def _fragments_from(vertices, bounds, plane, bound, offsets, perspective, near, far, mode, head, length, surface,
+                    coverage, link, n, discarded, r_from, j_from, i_from):
+    """build_fragments' pass from triangle r_from (its row j_from and pixel i_from on,
+    where j_from >= 0: a pass resumed where the storage ran out) until the storage is
+    full: (fragments stored, discarded, where it stopped (r, j, i), whether it ran out)."""
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
+    one_sample = _one_centre_sample(offsets)
+    for r in range(r_from, vertices.shape[0]):
         edges = _edges_of(vertices, r)
         xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
-        for j in range(bounds[r, 2], bounds[r, 3] + 1):
+        resumed = r == r_from and j_from >= 0
+        for j in range(j_from if resumed else bounds[r, 2], bounds[r, 3] + 1):
             if one_sample:  # the covered pixels, without testing the others (opaque_prepass)
                 i_lo, i_hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
             else:
                 i_lo, i_hi = strip_span(xa, ya, xb, yb, xc, yc, j, bounds[r, 0], bounds[r, 1] + 1)
+            if resumed and j == j_from:
+                i_lo = max(i_lo, i_from)
             for i in range(i_lo, i_hi):
                 if one_sample:
                     mask = full
@@ -401,23 +433,14 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
                             discarded += 1
                             continue
                 if n == surface.shape[0]:
-                    grown = min(2 * n + 1024, limit)
-                    if grown <= n:
-                        return head, length, surface, coverage, link, n, discarded, 1
-                    surface2 = np.empty(grown, dtype=np.int64)
-                    coverage2 = np.empty(grown, dtype=np.uint64)
-                    link2 = np.empty(grown, dtype=np.int64)
-                    surface2[:n] = surface[:n]
-                    coverage2[:n] = coverage[:n]
-                    link2[:n] = link[:n]
-                    surface, coverage, link = surface2, coverage2, link2
+                    return n, discarded, r, j, i, True
                 surface[n] = r
                 coverage[n] = mask
                 link[n] = head[j, i]
                 head[j, i] = n
                 length[j, i] += 1
                 n += 1
-    return head, length, surface[:n], coverage[:n], link[:n], n, discarded, 0
+    return n, discarded, vertices.shape[0], -1, 0, False
 
 
 @njit(cache=True, error_model="numpy", inline="always")

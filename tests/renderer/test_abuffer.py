@@ -413,6 +413,43 @@ def test_cutting_rows_to_the_strip_changes_no_fragment():
     np.testing.assert_array_equal(cut[1], every_length)  # per-pixel list lengths
 
 
+@pytest.mark.parametrize("samples", [1, 16])
+def test_the_fragment_pass_resumed_after_growing_its_storage_stores_the_same_lists(samples):
+    """The storage is grown between passes, each resumed at the pixel where the last ran
+    out (mid-row, mid-triangle): from room for one fragment the lists are those built with
+    room for all, to the fragment; at the limit it stops with the first `limit` of them."""
+    scene = _overlapping()
+    view = view_of(scene.camera)
+    soup = triangle_soup(scene, view)
+    screen, q = geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective,
+                                        view.sx, view.sy, view.width, view.height, view.near, view.far)[:2]
+    plane, centre_bounds, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    bounds = centre_bounds if samples == 1 else abuffer._cover_bounds(vertices, plane, view.width, view.height)
+    offsets = subsample_offsets(samples)
+    mode = abuffer.DEPTH_MODES["float64"]
+    # opaque where the first triangles cover, so that some fragments are discarded
+    bound = abuffer.opaque_prepass(vertices[:20], bounds[:20], plane[:20], np.ones(20, dtype=bool), offsets,
+                                   view.width, view.height, view.perspective, view.near, view.far, mode,
+                                   np.empty((view.height, view.width)))
+
+    def fragments(room, limit):
+        lists = [np.empty((view.height, view.width), dtype=np.int64) for _ in range(2)]
+        storage = [np.empty(room, dtype=dtype) for dtype in (np.int64, np.uint64, np.int64)]
+        return abuffer.build_fragments(vertices, bounds, plane, bound, offsets, view.width, view.height,
+                                       view.perspective, view.near, view.far, mode, *lists, *storage, limit)
+
+    ample = fragments(10**6, 10**8)
+    grown = fragments(1, 10**8)
+    assert ample[7] == grown[7] == 0 and ample[5] > 20_000 and ample[6] > 1000
+    for a, b in zip(ample[:7], grown[:7]):
+        np.testing.assert_array_equal(a, b)
+    limit = ample[5] // 2 + 17
+    cut = fragments(1, limit)
+    assert cut[7] == 1 and cut[5] == limit
+    for stored, full in zip(cut[2:5], ample[2:5]):
+        np.testing.assert_array_equal(stored[:limit], full[:limit])
+
+
 @njit(cache=False)
 def _uncut_fragments(vertices, bounds, offsets, width, height):
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
