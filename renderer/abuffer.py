@@ -168,6 +168,14 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     # only the edges that cross the pixel are tested at its subsamples (an edge whose
     # corners all pass passes everywhere in it): usually one edge of three
     mask = full
+    if offsets.shape[0] == 16:  # always the 4x4 grid (GRID_4X4)
+        if state_a == 0:
+            mask &= _edge_mask_4x4(edge_a, i, j)
+        if state_b == 0:
+            mask &= _edge_mask_4x4(edge_b, i, j)
+        if state_c == 0:
+            mask &= _edge_mask_4x4(edge_c, i, j)
+        return mask
     if state_a == 0:
         mask &= _edge_mask(edge_a, i, j, offsets)
     if state_b == 0:
@@ -188,6 +196,43 @@ def _edge_mask(edge, i, j, offsets):
         e = edge_value(ox, oy, dx, dy, sign, i + offsets[k, 0], j + offsets[k, 1])
         mask |= np.uint64((e > 0.0) | ((e == 0.0) & top_left)) << np.uint64(k)
     return mask
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_bits4(y_term, x0, x1, x2, x3, sign, top_left):
+    """The four subsamples of a grid row that pass one edge, as bits: the same products
+    as edge_value's, each computed once for its row (y) or column (x)."""
+    e0 = sign * (y_term - x0)
+    e1 = sign * (y_term - x1)
+    e2 = sign * (y_term - x2)
+    e3 = sign * (y_term - x3)
+    return (np.uint64((e0 > 0.0) | ((e0 == 0.0) & top_left))
+            | (np.uint64((e1 > 0.0) | ((e1 == 0.0) & top_left)) << np.uint64(1))
+            | (np.uint64((e2 > 0.0) | ((e2 == 0.0) & top_left)) << np.uint64(2))
+            | (np.uint64((e3 > 0.0) | ((e3 == 0.0) & top_left)) << np.uint64(3)))
+
+
+# The subsample positions of 16 samples (subsample_offsets(16), the 4x4 grid: bit 4 b + a
+# at column a, row b), as _edge_mask_4x4 writes them out; a test holds the two equal.
+GRID_4X4 = (0.125, 0.375, 0.625, 0.875)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _edge_mask_4x4(edge, i, j):
+    """_edge_mask for the 4x4 grid, to the bit: edge_value's dx (py - oy) once per row
+    and dy (px - ox) once per column, written out with the positions as constants so
+    that nothing is left to a loop. The fragment pass of the 99k height field at 4x4,
+    interleaved: 88 ms with _edge_mask, 73 with this (78 with the positions read from
+    the offsets)."""
+    ox, oy, dx, dy, sign, top_left = edge
+    x0 = dy * ((i + 0.125) - ox)
+    x1 = dy * ((i + 0.375) - ox)
+    x2 = dy * ((i + 0.625) - ox)
+    x3 = dy * ((i + 0.875) - ox)
+    return (_row_bits4(dx * ((j + 0.125) - oy), x0, x1, x2, x3, sign, top_left)
+            | (_row_bits4(dx * ((j + 0.375) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(4))
+            | (_row_bits4(dx * ((j + 0.625) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(8))
+            | (_row_bits4(dx * ((j + 0.875) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(12)))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -351,6 +351,36 @@ def test_whole_coverage_from_the_grid_corners_is_the_full_mask(samples):
 
 
 @njit(cache=False)
+def _written_out_against_looped(screen, offsets, size):
+    differ = crossing = 0
+    for r in range(screen.shape[0]):
+        for edge in triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
+                                   screen[r, 2, 0], screen[r, 2, 1]):
+            for j in range(size):
+                for i in range(size):
+                    mask = abuffer._edge_mask(edge, i, j, offsets)
+                    differ += abuffer._edge_mask_4x4(edge, i, j) != mask
+                    crossing += 0 < mask < 0xFFFF
+    return differ, crossing
+
+
+def test_the_written_out_4x4_edge_mask_is_the_looped_one_to_the_bit():
+    """The 4x4 grid's edge masks, with their row and column terms computed once and the
+    positions as constants, equal the loop over subsample_offsets(16), with vertices on
+    subsample positions and pixel corners (where the top-left rule decides) and edges
+    of every direction."""
+    assert subsample_offsets(16).tolist() == [[x, y] for y in abuffer.GRID_4X4 for x in abuffer.GRID_4X4]
+    rng = np.random.default_rng(44)
+    screen = rng.uniform(-2, 14, (300, 3, 2))
+    screen[::3] = np.round(screen[::3] * 8) / 8  # on subsample positions and pixel corners
+    screen[1::6, 1, 1] = screen[1::6, 0, 1]  # horizontal edges
+    screen[2::6, 1, 0] = screen[2::6, 0, 0]  # vertical edges
+    differ, crossing = _written_out_against_looped(np.ascontiguousarray(screen), subsample_offsets(16), 12)
+    assert differ == 0
+    assert crossing > 5000
+
+
+@njit(cache=False)
 def _strip_span_misses(screen, offsets, size):
     """Pixels with a subsample in the triangle outside `strip_span`'s columns (must be
     none), and how many pixels the span leaves out (so that it does cut)."""
