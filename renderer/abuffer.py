@@ -198,7 +198,7 @@ def _edge_mask(edge, i, j, offsets):
     return mask
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _row_bits4(y_term, x0, x1, x2, x3, sign, top_left):
     """The four subsamples of a grid row that pass one edge, as bits: the same products
     as edge_value's, each computed once for its row (y) or column (x)."""
@@ -217,13 +217,15 @@ def _row_bits4(y_term, x0, x1, x2, x3, sign, top_left):
 GRID_4X4 = (0.125, 0.375, 0.625, 0.875)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _edge_mask_4x4(edge, i, j):
     """_edge_mask for the 4x4 grid, to the bit: edge_value's dx (py - oy) once per row
     and dy (px - ox) once per column, written out with the positions as constants so
     that nothing is left to a loop. The fragment pass of the 99k height field at 4x4,
-    interleaved: 88 ms with _edge_mask, 73 with this (78 with the positions read from
-    the offsets)."""
+    interleaved: 94 ms with _edge_mask, 81 with this. It and _row_bits4 are plain njit
+    functions, as raster.py's scalar helpers are: inlined by Numba (77 ms) they were
+    typed again at each of the twelve sites in every caller of pixel_mask, and every
+    kernel's cold compile went from 47 s to 62 s."""
     ox, oy, dx, dy, sign, top_left = edge
     x0 = dy * ((i + 0.125) - ox)
     x1 = dy * ((i + 0.375) - ox)
