@@ -35,8 +35,9 @@ projection with no branch on the mode). Before a span is tested pixel by pixel, 
 then each 64-column piece of it are tested at once against a bound of the depths
 stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993,
 in one level): behind many surfaces, most pieces are rejected without reading a pixel.
-A narrow triangle tests each row of its bounding box on vectors, NARROW pixels at once,
-and depth-tests the run that passes.
+A narrow triangle tests each row of its bounding box on vectors, NARROW pixels at once
+(two rows of NARROW // 2 at once where the box is that narrow), and depth-tests the run
+that passes.
 """
 
 from __future__ import annotations
@@ -277,6 +278,61 @@ def _narrow_row_span(edges, i_lo, count, py):
     return i_lo + lo, i_lo + hi
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _narrow_row_pair_spans(edges, i_lo, count, py, second):
+    """_narrow_row_span for two rows at once, py and py + 1 (the second only where
+    `second`), of a box at most NARROW // 2 wide: the two rows' pixels tested in one
+    vector loop of NARROW // 2. Returns (lo, hi) of the first row, then of the second.
+
+    Most narrow boxes are that narrow (90% of the 99k height field's, 97% of the
+    bunny's), and a 16-pixel test of each row spent half its lanes outside them. The
+    kernel alone, interleaved, the same buffers: the 99k height field 11.8 to 9.9 ms,
+    the bunny 14.7 to 12.5 (the 1M height field, bound by memory, alike)."""
+    edge_a, edge_b, edge_c = edges
+    oxa, oya, dxa, dya, sa, ta = edge_a
+    oxb, oyb, dxb, dyb, sb, tb = edge_b
+    oxc, oyc, dxc, dyc, sc, tc = edge_c
+    half = NARROW // 2
+    py1 = py + 1.0
+    lo0 = lo1 = half
+    hi0 = hi1 = 0
+    for u in range(half):
+        px = (i_lo + u) + 0.5
+        ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+        inside = ((u < count) & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
+                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        lo0 = min(lo0, u if inside else half)
+        hi0 = max(hi0, u + 1 if inside else 0)
+        ea = edge_value(oxa, oya, dxa, dya, sa, px, py1)
+        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py1)
+        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py1)
+        inside = ((u < count) & second & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
+                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        lo1 = min(lo1, u if inside else half)
+        hi1 = max(hi1, u + 1 if inside else 0)
+    if hi0 < lo0:
+        hi0 = lo0
+    if hi1 < lo1:
+        hi1 = lo1
+    return i_lo + lo0, i_lo + hi0, i_lo + lo1, i_lo + hi1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _depth_test_run(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    """The strict depth test of pixels [lo, hi) of row j, all inside triangle r, one by
+    one (a narrow triangle's run is a few pixels); returns the writes."""
+    writes = 0
+    for i in range(lo, hi):
+        key = depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode)
+        if key < depth[j, i]:
+            depth[j, i] = key
+            winner[j, i] = r
+            writes += 1
+    return writes
+
+
 @njit(cache=True, error_model="numpy")
 def _bin_by_band(bounds, height, kept, band_shift):
     """Per band of 2**band_shift rows, the triangles whose pixel bounds touch it, in order:
@@ -371,17 +427,23 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             j1 = min(bounds[r, 3], band * band_rows + band_rows - 1)
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
+                count = i_hi - i_lo + 1
+                if count <= NARROW // 2:
+                    for j in range(j0, j1 + 1, 2):
+                        py = j + 0.5
+                        lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, count, py, j < j1)
+                        fragments += (hi - lo) + (hi1 - lo1)
+                        writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near,
+                                                  far, mode)
+                        writes += _depth_test_run(depth, winner, j + 1, r, lo1, hi1, q0 + qy * (py + 1.0), qx,
+                                                  perspective, near, far, mode)
+                    continue
                 for j in range(j0, j1 + 1):
                     py = j + 0.5
-                    q_row = q0 + qy * py
-                    lo, hi = _narrow_row_span(edges, i_lo, i_hi - i_lo + 1, py)
+                    lo, hi = _narrow_row_span(edges, i_lo, count, py)
                     fragments += hi - lo
-                    for i in range(lo, hi):
-                        key = depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode)
-                        if key < depth[j, i]:
-                            depth[j, i] = key
-                            winner[j, i] = r
-                            writes += 1
+                    writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far,
+                                              mode)
                 continue
             band_spans(xa, ya, xb, yb, xc, yc, j0, j1 - j0 + 1, i_lo, i_hi, span_lo, span_hi, unsettled)
             for j in range(j0, j1 + 1):
