@@ -198,7 +198,7 @@ def _edge_mask(edge, i, j, offsets):
     return mask
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _row_bits4(y_term, x0, x1, x2, x3, sign, top_left):
     """The four subsamples of a grid row that pass one edge, as bits: the same products
     as edge_value's, each computed once for its row (y) or column (x)."""
@@ -222,10 +222,10 @@ def _edge_mask_4x4(edge, i, j):
     """_edge_mask for the 4x4 grid, to the bit: edge_value's dx (py - oy) once per row
     and dy (px - ox) once per column, written out with the positions as constants so
     that nothing is left to a loop. The fragment pass of the 99k height field at 4x4,
-    interleaved: 94 ms with _edge_mask, 81 with this. It and _row_bits4 are plain njit
-    functions, as raster.py's scalar helpers are: inlined by Numba (77 ms) they were
-    typed again at each of the twelve sites in every caller of pixel_mask, and every
-    kernel's cold compile went from 47 s to 62 s."""
+    interleaved: 94 ms with _edge_mask, 81 with this. It is a plain njit function, as
+    raster.py's scalar helpers are: inlined by Numba too (77 ms), it was typed again at
+    each of its three sites in every caller of pixel_mask, with four _row_bits4 in
+    each, and every kernel's cold compile went from 47 s to 62 s."""
     ox, oy, dx, dy, sign, top_left = edge
     x0 = dy * ((i + 0.125) - ox)
     x1 = dy * ((i + 0.375) - ox)
@@ -405,7 +405,6 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     return bound
 
 
-@njit(cache=True, error_model="numpy")
 def build_fragments(vertices, bounds, plane, bound, offsets, width, height, perspective, near, far, mode,
                     head, length, surface, coverage, link, limit):
     """Every raster triangle's fragments into per-pixel lists (the accumulation buffer),
@@ -416,16 +415,18 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     Returns (list head per pixel, list length per pixel, fragment surface, coverage mask,
     next link, fragments stored, discarded behind opaque coverage, status: 0 ok, 1 the
     storage would pass `limit` fragments).
+
+    The storage is grown here, between passes of the kernel (_fragments_from), not in
+    its pixel loop: an array variable that a Numba loop may rebind is reference-counted
+    at every pixel (the fragment pass of the 99k height field at 4x4 took 135 ms with
+    the growth inside it, 90 without). Written in Python, it is one kernel fewer to
+    compile.
     """
     head[:, :] = _NOT_FOUND
     length[:, :] = 0
-    n = 0
-    discarded = 0
+    n = discarded = 0
     r, j, i = 0, -1, 0
     while True:
-        # the storage is grown out here, not in the pixel loop: an array variable that the
-        # loop may rebind is reference-counted at every pixel (the fragment pass of the 99k
-        # height field at 4x4 took 135 ms with the growth inside it, 90 without)
         n, discarded, r, j, i, out_of_room = _fragments_from(
             vertices, bounds, plane, bound, offsets, perspective, near, far, mode, head, length, surface,
             coverage, link, n, discarded, r, j, i,
@@ -435,13 +436,9 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
         grown = min(2 * n + 1024, limit)
         if grown <= n:
             return head, length, surface, coverage, link, n, discarded, 1
-        surface2 = np.empty(grown, dtype=np.int64)
-        coverage2 = np.empty(grown, dtype=np.uint64)
-        link2 = np.empty(grown, dtype=np.int64)
-        surface2[:n] = surface[:n]
-        coverage2[:n] = coverage[:n]
-        link2[:n] = link[:n]
-        surface, coverage, link = surface2, coverage2, link2
+        surface = np.concatenate([surface[:n], np.empty(grown - n, dtype=np.int64)])
+        coverage = np.concatenate([coverage[:n], np.empty(grown - n, dtype=np.uint64)])
+        link = np.concatenate([link[:n], np.empty(grown - n, dtype=np.int64)])
 
 
 @njit(cache=True, error_model="numpy")
