@@ -27,8 +27,8 @@ the A-buffer then compute the same key at the same sample to the bit.
 
 Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands of
 rows that come through the core's caches in turn, every triangle listed in the bands it
-touches in drawing order (so each pixel still sees the triangles in the same order), and cleared a band
-at a time. A wide triangle's rows are filled span by span (raster.band_spans gives
+touches in drawing order (so each pixel still sees the triangles in the same order),
+and cleared a band at a time. A wide triangle's rows are filled span by span (raster.band_spans gives
 exactly the per-pixel predicate's pixels, for a band's rows at once) by a branch-free
 loop that the compiler vectorises (for the default float64 key, one copy per
 projection with no branch on the mode). Before a span is tested pixel by pixel, it and
@@ -427,11 +427,11 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             j1 = min(bounds[r, 3], band * band_rows + band_rows - 1)
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
-                count = i_hi - i_lo + 1
-                if count <= NARROW // 2:
+                box = i_hi - i_lo + 1
+                if box <= NARROW // 2:
                     for j in range(j0, j1 + 1, 2):
                         py = j + 0.5
-                        lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, count, py, j < j1)
+                        lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, box, py, j < j1)
                         fragments += (hi - lo) + (hi1 - lo1)
                         writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near,
                                                   far, mode)
@@ -440,7 +440,7 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
                     continue
                 for j in range(j0, j1 + 1):
                     py = j + 0.5
-                    lo, hi = _narrow_row_span(edges, i_lo, count, py)
+                    lo, hi = _narrow_row_span(edges, i_lo, box, py)
                     fragments += hi - lo
                     writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far,
                                               mode)
