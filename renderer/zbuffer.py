@@ -247,6 +247,21 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _inside(edges, px, py):
+    """The shared predicate (`raster.sample_inside`, to the bit) with no branch on the
+    outcome, for the narrow rows' vector loops."""
+    edge_a, edge_b, edge_c = edges
+    oxa, oya, dxa, dya, sa, ta = edge_a
+    oxb, oyb, dxb, dyb, sb, tb = edge_b
+    oxc, oyc, dxc, dyc, sc, tc = edge_c
+    ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+    eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+    ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+    return (((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
+            & ((ec > 0.0) | ((ec == 0.0) & tc)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _narrow_row_span(edges, i_lo, count, py):
     """Pixels [lo, hi) of the `count` (<= NARROW) from i_lo on a row of a narrow
     triangle that pass the shared predicate (`raster.sample_inside`, to the bit).
@@ -258,19 +273,11 @@ def _narrow_row_span(edges, i_lo, count, py):
     the depth buffer took 17.4 ms on the 99k height field and 23.7 on the bunny, where
     this takes 16.5 and 20.7, interleaved.
     """
-    edge_a, edge_b, edge_c = edges
-    oxa, oya, dxa, dya, sa, ta = edge_a
-    oxb, oyb, dxb, dyb, sb, tb = edge_b
-    oxc, oyc, dxc, dyc, sc, tc = edge_c
     lo = NARROW
     hi = 0
     for u in range(NARROW):
         px = (i_lo + u) + 0.5
-        ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-        inside = ((u < count) & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
-                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        inside = (u < count) & _inside(edges, px, py)
         lo = min(lo, u if inside else NARROW)
         hi = max(hi, u + 1 if inside else 0)
     if hi < lo:
@@ -288,28 +295,16 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
     bunny's), and a 16-pixel test of each row spent half its lanes outside them. The
     kernel alone, interleaved, the same buffers: the 99k height field 11.8 to 9.9 ms,
     the bunny 14.7 to 12.5 (the 1M height field, bound by memory, alike)."""
-    edge_a, edge_b, edge_c = edges
-    oxa, oya, dxa, dya, sa, ta = edge_a
-    oxb, oyb, dxb, dyb, sb, tb = edge_b
-    oxc, oyc, dxc, dyc, sc, tc = edge_c
     half = NARROW // 2
     py1 = py + 1.0
     lo0 = lo1 = half
     hi0 = hi1 = 0
     for u in range(half):
         px = (i_lo + u) + 0.5
-        ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-        inside = ((u < count) & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
-                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        inside = (u < count) & _inside(edges, px, py)
         lo0 = min(lo0, u if inside else half)
         hi0 = max(hi0, u + 1 if inside else 0)
-        ea = edge_value(oxa, oya, dxa, dya, sa, px, py1)
-        eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py1)
-        ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py1)
-        inside = ((u < count) & second & ((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
-                  & ((ec > 0.0) | ((ec == 0.0) & tc)))
+        inside = (u < count) & second & _inside(edges, px, py1)
         lo1 = min(lo1, u if inside else half)
         hi1 = max(hi1, u + 1 if inside else 0)
     if hi0 < lo0:

@@ -420,15 +420,21 @@ def test_a_row_cut_to_the_triangle_strip_leaves_out_no_covered_pixel(samples):
     assert cut > 400 * 12 * 3  # it does leave out most pixels beside a triangle
 
 
-def test_cutting_rows_to_the_strip_changes_no_fragment():
-    """The fragment pass, its rows cut to `strip_span`, stores a fragment at exactly the
-    pixels where a pass over every pixel of each box finds a subsample inside."""
+def _overlapping_polygon_table():
+    """(view, plane, centre bounds, vertices) of the overlapping triangles' raster triangles."""
     scene = _overlapping()
     view = view_of(scene.camera)
     soup = triangle_soup(scene, view)
     screen, q = geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective,
                                         view.sx, view.sy, view.width, view.height, view.near, view.far)[:2]
-    plane, _, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    plane, centre_bounds, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    return view, plane, centre_bounds, vertices
+
+
+def test_cutting_rows_to_the_strip_changes_no_fragment():
+    """The fragment pass, its rows cut to `strip_span`, stores a fragment at exactly the
+    pixels where a pass over every pixel of each box finds a subsample inside."""
+    view, plane, _, vertices = _overlapping_polygon_table()
     bounds = abuffer._cover_bounds(vertices, plane, view.width, view.height)
     offsets = subsample_offsets(16)
     nowhere_opaque = np.full((view.height, view.width), np.inf)
@@ -448,12 +454,7 @@ def test_the_fragment_pass_resumed_after_growing_its_storage_stores_the_same_lis
     """The storage is grown between passes, each resumed at the pixel where the last ran
     out (mid-row, mid-triangle): from room for one fragment the lists are those built with
     room for all, to the fragment; at the limit it stops with the first `limit` of them."""
-    scene = _overlapping()
-    view = view_of(scene.camera)
-    soup = triangle_soup(scene, view)
-    screen, q = geometry.geometry_stage(soup.view_vertices, soup.triangles, soup.cullable, view.perspective,
-                                        view.sx, view.sy, view.width, view.height, view.near, view.far)[:2]
-    plane, centre_bounds, vertices, _ = polygon_table(screen, q, view.width, view.height)
+    view, plane, centre_bounds, vertices = _overlapping_polygon_table()
     bounds = centre_bounds if samples == 1 else abuffer._cover_bounds(vertices, plane, view.width, view.height)
     offsets = subsample_offsets(samples)
     mode = abuffer.DEPTH_MODES["float64"]
