@@ -129,6 +129,21 @@ def sample_inside(edges, px, py):
     return covers(ec, edge_c[5]), ea, eb, ec
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def inside_branch_free(edges, px, py):
+    """`sample_inside`'s answer, to the bit, with no branch on the outcome: every edge
+    is tested, for the loops that test a row of samples on vectors."""
+    edge_a, edge_b, edge_c = edges
+    oxa, oya, dxa, dya, sa, ta = edge_a
+    oxb, oyb, dxb, dyb, sb, tb = edge_b
+    oxc, oyc, dxc, dyc, sc, tc = edge_c
+    ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
+    eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
+    ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
+    return (((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
+            & ((ec > 0.0) | ((ec == 0.0) & tc)))
+
+
 @njit(cache=True)
 def _clamp(x):
     # far off-screen vertices (an unbounded guard band) must not overflow int()

@@ -45,7 +45,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import band_spans, edge_value, oriented_triangle, pixel_bounds, triangle_edges
+from .raster import band_spans, inside_branch_free, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -247,21 +247,6 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _inside(edges, px, py):
-    """The shared predicate (`raster.sample_inside`, to the bit) with no branch on the
-    outcome, for the narrow rows' vector loops."""
-    edge_a, edge_b, edge_c = edges
-    oxa, oya, dxa, dya, sa, ta = edge_a
-    oxb, oyb, dxb, dyb, sb, tb = edge_b
-    oxc, oyc, dxc, dyc, sc, tc = edge_c
-    ea = edge_value(oxa, oya, dxa, dya, sa, px, py)
-    eb = edge_value(oxb, oyb, dxb, dyb, sb, px, py)
-    ec = edge_value(oxc, oyc, dxc, dyc, sc, px, py)
-    return (((ea > 0.0) | ((ea == 0.0) & ta)) & ((eb > 0.0) | ((eb == 0.0) & tb))
-            & ((ec > 0.0) | ((ec == 0.0) & tc)))
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _narrow_row_span(edges, i_lo, count, py):
     """Pixels [lo, hi) of the `count` (<= NARROW) from i_lo on a row of a narrow
     triangle that pass the shared predicate (`raster.sample_inside`, to the bit).
@@ -277,7 +262,7 @@ def _narrow_row_span(edges, i_lo, count, py):
     hi = 0
     for u in range(NARROW):
         px = (i_lo + u) + 0.5
-        inside = (u < count) & _inside(edges, px, py)
+        inside = (u < count) & inside_branch_free(edges, px, py)
         lo = min(lo, u if inside else NARROW)
         hi = max(hi, u + 1 if inside else 0)
     if hi < lo:
@@ -301,10 +286,10 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
     hi0 = hi1 = 0
     for u in range(half):
         px = (i_lo + u) + 0.5
-        inside = (u < count) & _inside(edges, px, py)
+        inside = (u < count) & inside_branch_free(edges, px, py)
         lo0 = min(lo0, u if inside else half)
         hi0 = max(hi0, u + 1 if inside else 0)
-        inside = (u < count) & second & _inside(edges, px, py1)
+        inside = (u < count) & second & inside_branch_free(edges, px, py1)
         lo1 = min(lo1, u if inside else half)
         hi1 = max(hi1, u + 1 if inside else 0)
     if hi0 < lo0:
