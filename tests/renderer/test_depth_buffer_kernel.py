@@ -118,11 +118,14 @@ def test_ties_between_screen_parallel_triangles_go_to_the_first_drawn(mode):
 
 
 def test_bands_and_spans_are_exercised():
-    """The workload is not all narrow triangles, nor all inside one band."""
+    """The workload is not all narrow triangles, nor all inside one band, and its narrow
+    ones take both narrow paths: boxes at most NARROW // 2 wide (two rows at once) and
+    wider ones (a row at a time)."""
     screen, _ = workload(0, 120, 64, 64, True)
     widths = screen[..., 0].max(axis=1) - screen[..., 0].min(axis=1)
     heights = screen[..., 1].max(axis=1) - screen[..., 1].min(axis=1)
-    assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW).sum() > 20
+    assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW // 2 - 1).sum() > 20
+    assert ((widths > zbuffer.NARROW // 2 + 1) & (widths < zbuffer.NARROW - 1)).sum() > 3
     assert (heights > 2 << BAND_SHIFTS[1]).sum() > 10
 
 
