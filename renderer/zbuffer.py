@@ -28,10 +28,11 @@ the A-buffer then compute the same key at the same sample to the bit.
 Speed (profiled at 1024x1024, issue 12): the buffers are swept in horizontal bands of
 rows that come through the core's caches in turn, every triangle listed in the bands it
 touches in drawing order (so each pixel still sees the triangles in the same order),
-and cleared a band at a time. A wide triangle's rows are filled span by span (raster.band_spans gives
-exactly the per-pixel predicate's pixels, for a band's rows at once) by a branch-free
-loop that the compiler vectorises (for the default float64 key, one copy per
-projection with no branch on the mode). Before a span is tested pixel by pixel, it and
+and cleared a band at a time. A wide triangle's rows are filled span by span
+(raster.band_spans gives exactly the per-pixel predicate's pixels, for a band's rows at
+once) by a branch-free loop that the compiler vectorises (for the default float64 key,
+one copy per projection with no branch on the mode). Before a span is tested pixel by
+pixel, it and
 then each 64-column piece of it are tested at once against a bound of the depths
 stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993,
 in one level): behind many surfaces, most pieces are rejected without reading a pixel.
