@@ -77,14 +77,19 @@ def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:
 
 @njit(cache=True, error_model="numpy")
 def _fragment_estimate(screen, width, height):
-    # a loop, not numpy: the array version's temporaries took 18 ms on 100k triangles
+    # a loop, not numpy: the array version's temporaries took 18 ms on 100k triangles.
+    # Edge lengths by sqrt, not math.hypot, whose guard against overflow is not needed
+    # here (an infinite length still leaves the box as the bound): 1.75 to 0.74 ms on
+    # the 99k height field, 18.5 to 7.5 on the 1M one, the same estimate on both.
     total = 0.0
     for r in range(screen.shape[0]):
         x0, y0 = screen[r, 0, 0], screen[r, 0, 1]
         x1, y1 = screen[r, 1, 0], screen[r, 1, 1]
         x2, y2 = screen[r, 2, 0], screen[r, 2, 1]
         area = 0.5 * abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0))
-        perimeter = math.hypot(x1 - x0, y1 - y0) + math.hypot(x2 - x1, y2 - y1) + math.hypot(x0 - x2, y0 - y2)
+        perimeter = (math.sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0))
+                     + math.sqrt((x2 - x1) * (x2 - x1) + (y2 - y1) * (y2 - y1))
+                     + math.sqrt((x0 - x2) * (x0 - x2) + (y0 - y2) * (y0 - y2)))
         box_w = min(max(np.ceil(max(x0, max(x1, x2))), 0.0), width) - min(max(np.floor(min(x0, min(x1, x2))), 0.0), width)
         box_h = min(max(np.ceil(max(y0, max(y1, y2))), 0.0), height) - min(max(np.floor(min(y0, min(y1, y2))), 0.0), height)
         touched = min(area + 1.5 * perimeter + 4.0, max(box_w, 0.0) * max(box_h, 0.0))

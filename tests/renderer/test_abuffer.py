@@ -289,6 +289,21 @@ def test_counters_and_the_opaque_prepass():
     assert frame.source["settings"]["shading_rate"] == "fragment"
 
 
+@pytest.mark.parametrize("samples", [1, 16, 64])
+def test_the_fragment_estimate_bounds_the_fragments_made(samples):
+    """The memory check refuses on the estimate, so it must not fall below the
+    fragments the pass makes (stored or discarded behind opaque coverage). Nor should
+    it be far above what 8x8 masks make (the pixels a triangle touches anywhere; at
+    fewer samples a small triangle misses some of them): up to 1.8x on these scenes."""
+    chosen = [scenes.load(path) for path in scenes.bundled_scenes()] + [_overlapping()]
+    for scene in chosen:
+        c = renderer.render(scene, "abuffer", samples=samples).counters
+        made = c["fragments_stored"] + c["fragments_discarded"]
+        assert made <= c["fragment_estimate"], (scene.name, made, c["fragment_estimate"])
+        if samples == 64:
+            assert c["fragment_estimate"] <= 2 * made + 100, (scene.name, "so loose it would refuse for nothing")
+
+
 def _overlapping(count=120, size=96):
     from benchmarks.workloads import overlapping_triangles
 
