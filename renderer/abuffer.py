@@ -56,6 +56,7 @@ from .illumination import KT
 from .raster import covers, edge_value, row_span, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import sample_buffers, shade_samples, surface_samples
+from .subsample_masks import edge_mask_2x2, edge_mask_4x4, edge_mask_8x4, edge_mask_8x8
 from .zbuffer import DEPTH_MODES, depth_key, plane_q
 
 RATE_FRAGMENT, RATE_SAMPLE = 0, 1
@@ -173,7 +174,10 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     # only the edges that cross the pixel are tested at its subsamples (an edge whose
     # corners all pass passes everywhere in it): usually one edge of three
     mask = full
-    if offsets.shape[0] == 16:  # always the 4x4 grid (GRID_4X4)
+    # 4x4 apart: the mask's call is then small enough for LLVM to inline at each site
+    # (through _edge_mask, the fragment pass of the 99k height field took 80 ms, and 59
+    # this way)
+    if offsets.shape[0] == 16:
         if state_a == 0:
             mask &= _edge_mask_4x4(edge_a, i, j)
         if state_b == 0:
@@ -190,9 +194,35 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     return mask
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
+def _edge_mask_4x4(edge, i, j):
+    """_edge_mask of the 4x4 grid."""
+    ox, oy, dx, dy, sign, top_left = edge
+    return edge_mask_4x4(ox, oy, dx, dy, sign, top_left, float(i), float(j))
+
+
+@njit(cache=True, error_model="numpy")
 def _edge_mask(edge, i, j, offsets):
-    """The subsamples of pixel (i, j) that pass one edge's test, as bits."""
+    """The subsamples of pixel (i, j) that pass one edge's test, as bits: on vectors
+    (subsample_masks.py) for the grids of subsample_offsets, which `offsets` always
+    is; `looped_edge_mask` otherwise."""
+    samples = offsets.shape[0]
+    if samples == 16:
+        return _edge_mask_4x4(edge, i, j)
+    ox, oy, dx, dy, sign, top_left = edge
+    if samples == 32:
+        return edge_mask_8x4(ox, oy, dx, dy, sign, top_left, float(i), float(j))
+    if samples == 64:
+        return edge_mask_8x8(ox, oy, dx, dy, sign, top_left, float(i), float(j))
+    if samples == 4:
+        return edge_mask_2x2(ox, oy, dx, dy, sign, top_left, float(i), float(j))
+    return looped_edge_mask(edge, i, j, offsets)
+
+
+@njit(cache=True, error_model="numpy")
+def looped_edge_mask(edge, i, j, offsets):
+    """_edge_mask as a loop over `offsets`, subsample by subsample: what the vector
+    masks are held to."""
     # branch-free over the subsamples, `covers` with | and & for its `or` and `and`:
     # about half of them pass, unpredictably
     ox, oy, dx, dy, sign, top_left = edge
@@ -201,45 +231,6 @@ def _edge_mask(edge, i, j, offsets):
         e = edge_value(ox, oy, dx, dy, sign, i + offsets[k, 0], j + offsets[k, 1])
         mask |= np.uint64((e > 0.0) | ((e == 0.0) & top_left)) << np.uint64(k)
     return mask
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _row_bits4(y_term, x0, x1, x2, x3, sign, top_left):
-    """The four subsamples of a grid row that pass one edge, as bits: the same products
-    as edge_value's, each computed once for its row (y) or column (x)."""
-    e0 = sign * (y_term - x0)
-    e1 = sign * (y_term - x1)
-    e2 = sign * (y_term - x2)
-    e3 = sign * (y_term - x3)
-    return (np.uint64((e0 > 0.0) | ((e0 == 0.0) & top_left))
-            | (np.uint64((e1 > 0.0) | ((e1 == 0.0) & top_left)) << np.uint64(1))
-            | (np.uint64((e2 > 0.0) | ((e2 == 0.0) & top_left)) << np.uint64(2))
-            | (np.uint64((e3 > 0.0) | ((e3 == 0.0) & top_left)) << np.uint64(3)))
-
-
-# The subsample positions of 16 samples (subsample_offsets(16), the 4x4 grid: bit 4 b + a
-# at column a, row b), as _edge_mask_4x4 writes them out; a test holds the two equal.
-GRID_4X4 = (0.125, 0.375, 0.625, 0.875)
-
-
-@njit(cache=True, error_model="numpy")
-def _edge_mask_4x4(edge, i, j):
-    """_edge_mask for the 4x4 grid, to the bit: edge_value's dx (py - oy) once per row
-    and dy (px - ox) once per column, written out with the positions as constants so
-    that nothing is left to a loop. The fragment pass of the 99k height field at 4x4,
-    interleaved: 94 ms with _edge_mask, 81 with this. It is a plain njit function, as
-    raster.py's scalar helpers are: inlined by Numba too (77 ms), it was typed again at
-    each of its three sites in every caller of pixel_mask, with four _row_bits4 in
-    each, and every kernel's cold compile went from 47 s to 62 s."""
-    ox, oy, dx, dy, sign, top_left = edge
-    x0 = dy * ((i + 0.125) - ox)
-    x1 = dy * ((i + 0.375) - ox)
-    x2 = dy * ((i + 0.625) - ox)
-    x3 = dy * ((i + 0.875) - ox)
-    return (_row_bits4(dx * ((j + 0.125) - oy), x0, x1, x2, x3, sign, top_left)
-            | (_row_bits4(dx * ((j + 0.375) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(4))
-            | (_row_bits4(dx * ((j + 0.625) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(8))
-            | (_row_bits4(dx * ((j + 0.875) - oy), x0, x1, x2, x3, sign, top_left) << np.uint64(12)))
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -366,31 +366,31 @@ def test_whole_coverage_from_the_grid_corners_is_the_full_mask(samples):
 
 
 @njit(cache=False)
-def _written_out_against_looped(screen, offsets, size):
+def _vector_against_looped(screen, offsets, size):
+    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
     differ = crossing = 0
     for r in range(screen.shape[0]):
         for edge in triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
                                    screen[r, 2, 0], screen[r, 2, 1]):
             for j in range(size):
                 for i in range(size):
-                    mask = abuffer._edge_mask(edge, i, j, offsets)
-                    differ += abuffer._edge_mask_4x4(edge, i, j) != mask
-                    crossing += 0 < mask < 0xFFFF
+                    mask = abuffer.looped_edge_mask(edge, i, j, offsets)
+                    differ += abuffer._edge_mask(edge, i, j, offsets) != mask
+                    crossing += (mask != 0) & (mask != full)
     return differ, crossing
 
 
-def test_the_written_out_4x4_edge_mask_is_the_looped_one_to_the_bit():
-    """The 4x4 grid's edge masks, with their row and column terms computed once and the
-    positions as constants, equal the loop over subsample_offsets(16), with vertices on
-    subsample positions and pixel corners (where the top-left rule decides) and edges
-    of every direction."""
-    assert subsample_offsets(16).tolist() == [[x, y] for y in abuffer.GRID_4X4 for x in abuffer.GRID_4X4]
+@pytest.mark.parametrize("samples", [s for s in SAMPLES if s > 1])
+def test_the_vector_edge_masks_are_the_looped_ones_to_the_bit(samples):
+    """Each grid's edge masks on vectors (subsample_masks.py) equal the loop over
+    subsample_offsets, bit for bit, with vertices on subsample positions and pixel
+    corners (where the top-left rule decides) and edges of every direction."""
     rng = np.random.default_rng(44)
     screen = rng.uniform(-2, 14, (300, 3, 2))
-    screen[::3] = np.round(screen[::3] * 8) / 8  # on subsample positions and pixel corners
+    screen[::3] = np.round(screen[::3] * 16) / 16  # on subsample positions and pixel corners
     screen[1::6, 1, 1] = screen[1::6, 0, 1]  # horizontal edges
     screen[2::6, 1, 0] = screen[2::6, 0, 0]  # vertical edges
-    differ, crossing = _written_out_against_looped(np.ascontiguousarray(screen), subsample_offsets(16), 12)
+    differ, crossing = _vector_against_looped(np.ascontiguousarray(screen), subsample_offsets(samples), 12)
     assert differ == 0
     assert crossing > 5000
 
