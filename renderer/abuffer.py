@@ -56,7 +56,7 @@ from .illumination import KT
 from .raster import covers, edge_value, row_span, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import sample_buffers, shade_samples, surface_samples
-from .subsample_masks import edge_mask_2x2, edge_mask_4x4, edge_mask_8x4, edge_mask_8x8
+from .subsample_masks import corner_tests, edge_mask_2x2, edge_mask_4x4, edge_mask_8x4, edge_mask_8x8
 from .zbuffer import DEPTH_MODES, depth_key, plane_q
 
 RATE_FRAGMENT, RATE_SAMPLE = 0, 1
@@ -143,23 +143,6 @@ def _edges_of(vertices, r):
 
 
 @njit(cache=True)
-def _corner_state(edge, i, j):
-    """+1 if the edge function is positive at all four corners of pixel (i, j), -1 if
-    negative at all four, 0 otherwise. Exact: the edge function is monotone in x and in y
-    separately, so every subsample then has the corners' sign."""
-    ox, oy, dx, dy, sign, top_left = edge
-    e00 = edge_value(ox, oy, dx, dy, sign, i * 1.0, j * 1.0)
-    e10 = edge_value(ox, oy, dx, dy, sign, i + 1.0, j * 1.0)
-    e01 = edge_value(ox, oy, dx, dy, sign, i * 1.0, j + 1.0)
-    e11 = edge_value(ox, oy, dx, dy, sign, i + 1.0, j + 1.0)
-    if e00 > 0.0 and e10 > 0.0 and e01 > 0.0 and e11 > 0.0:
-        return 1
-    if e00 < 0.0 and e10 < 0.0 and e01 < 0.0 and e11 < 0.0:
-        return -1
-    return 0
-
-
-@njit(cache=True)
 def _passes(edge, px, py):
     ox, oy, dx, dy, sign, top_left = edge
     return covers(edge_value(ox, oy, dx, dy, sign, px, py), top_left)
@@ -242,40 +225,42 @@ def pixel_mask(edges, i, j, offsets, full):
         if _passes(edge_a, px, py) and _passes(edge_b, px, py) and _passes(edge_c, px, py):
             return full
         return np.uint64(0)
-    state_a = _corner_state(edge_a, i, j)
-    if state_a < 0:
+    # Each edge at the pixel's four corners, on one vector: where its value is negative
+    # at all four, every subsample fails it (the edge function is monotone in x and in
+    # y separately, in floating point too); where positive at all four, every one
+    # passes; otherwise the edge crosses the pixel (state 0), and its subsamples are
+    # tested. On vectors, not one corner at a time with an early return: the fragment
+    # pass of the 99k height field at 4x4 53.7 to 50.8 ms, the bunny's 74.8 to 68.8.
+    tests = corner_tests(edge_a, edge_b, edge_c, i * 1.0, i + 1.0, j * 1.0, j + 1.0)
+    below = tests >> np.uint64(16)
+    if (((below & np.uint64(0xF)) == np.uint64(0xF)) | ((below & np.uint64(0xF0)) == np.uint64(0xF0))
+            | ((below & np.uint64(0xF00)) == np.uint64(0xF00))):
         return np.uint64(0)
-    state_b = _corner_state(edge_b, i, j)
-    if state_b < 0:
-        return np.uint64(0)
-    state_c = _corner_state(edge_c, i, j)
+    state_a = 1 if (tests & np.uint64(0xF)) == np.uint64(0xF) else 0
+    state_b = 1 if (tests & np.uint64(0xF0)) == np.uint64(0xF0) else 0
+    state_c = 1 if (tests & np.uint64(0xF00)) == np.uint64(0xF00) else 0
     return _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c)
-
-
-@njit(cache=True)
-def _grid_passes(edge, x_lo, x_hi, y_lo, y_hi):
-    """Whether every subsample of a regular grid spanning [x_lo, x_hi] x [y_lo, y_hi]
-    passes one edge's test: whether its four corners do. Exact in floating point too:
-    the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy) and in B = dy (x - ox),
-    each monotone in its coordinate, so its smallest value over the grid is at a corner;
-    and the test passes every value above one it passes."""
-    return (_passes(edge, x_lo, y_lo) and _passes(edge, x_hi, y_lo) and _passes(edge, x_lo, y_hi)
-            and _passes(edge, x_hi, y_hi))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def covers_whole_mask(edges, i, j, grid):
     """Whether `pixel_mask` would be full (the opaque prepass asks only this, of mostly
     partly covered pixels). grid: the subsample grid's extreme offsets (x_lo, x_hi,
-    y_lo, y_hi), so that i + x_lo is bit for bit a subsample's own x. Twelve edge tests
-    at most, where the pixel corners' states and then every subsample took up to 12 +
-    3 * S: the prepass of the 99k height field at 4x4, alone, went from 55-63 ms to
-    27-28 ms (cornell-box, mostly inside pixels, 3-8% slower)."""
+    y_lo, y_hi), so that i + x_lo is bit for bit a subsample's own x.
+
+    Every subsample of the grid passes an edge's test where its four corners do. Exact
+    in floating point too: the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy)
+    and in B = dy (x - ox), each monotone in its coordinate, so its smallest value over
+    the grid is at a corner; and the test passes every value above one it passes.
+    Twelve edge tests, where the pixel corners' states and then every subsample took up
+    to 12 + 3 * S: the prepass of the 99k height field at 4x4, alone, went from 55-63 ms
+    to 27-28 ms. The twelve on one vector (subsample_masks.corner_tests) rather than one
+    at a time with an early return: 23.3 to 19.8 ms there, the bunny's 29.9 to 19.9,
+    cornell-box's 12.8 to 7.4."""
     x_lo, x_hi, y_lo, y_hi = grid
     edge_a, edge_b, edge_c = edges
-    return (_grid_passes(edge_a, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
-            and _grid_passes(edge_b, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
-            and _grid_passes(edge_c, i + x_lo, i + x_hi, j + y_lo, j + y_hi))
+    tests = corner_tests(edge_a, edge_b, edge_c, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
+    return (tests >> np.uint64(32)) == np.uint64(0xFFF)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -75,3 +75,59 @@ edge_mask_2x2 = EDGE_MASKS[4]
 edge_mask_4x4 = EDGE_MASKS[16]
 edge_mask_8x4 = EDGE_MASKS[32]
 edge_mask_8x8 = EDGE_MASKS[64]
+
+
+@intrinsic
+def corner_tests(typingctx, edge_a, edge_b, edge_c, x0, x1, y0, y1):
+    """The three edges (raster.triangle_edges) at the four corners (x0 or x1, y0 or y1)
+    of a box, on one vector of twelve lanes: bit 4 e + c (edge e, corner c = x + 2 y)
+    of three masks, the edge value > 0 (bits 0-11), < 0 (bits 16-27), and passing
+    raster.covers (bits 32-43)."""
+    f64 = types.float64
+    signature = types.uint64(edge_a, edge_b, edge_c, f64, f64, f64, f64)
+    lanes = 16  # twelve used; the last four repeat edge c
+
+    def codegen(context, builder, signature, args):
+        edges = args[:3]
+        x0, x1, y0, y1 = args[3:]
+        i32 = ir.IntType(32)
+        four = ir.VectorType(ir.DoubleType(), 4)
+        doubles = ir.VectorType(ir.DoubleType(), lanes)
+
+        def gather(values, pattern):
+            vector = ir.Constant(four, ir.Undefined)
+            for k, value in enumerate(values):
+                vector = builder.insert_element(vector, value, ir.Constant(i32, k))
+            return builder.shuffle_vector(vector, ir.Constant(four, ir.Undefined),
+                                          ir.Constant(ir.VectorType(i32, lanes), pattern))
+
+        by_edge = [min(k // 4, 2) for k in range(lanes)]
+
+        def field(index):
+            return gather([builder.extract_value(edge, index) for edge in edges] + [builder.extract_value(edges[2], index)],
+                          by_edge)
+
+        ox, oy, dx, dy, sign = (field(k) for k in range(5))
+        top_left = builder.fcmp_ordered("!=", gather([builder.uitofp(builder.extract_value(edge, 5), ir.DoubleType())
+                                                      for edge in edges]
+                                                     + [builder.uitofp(builder.extract_value(edges[2], 5),
+                                                                       ir.DoubleType())], by_edge),
+                                        ir.Constant(doubles, [0.0] * lanes))
+        px = gather([x0, x1, x0, x1], [k % 2 for k in range(lanes)])
+        py = gather([y0, y0, y1, y1], [k % 4 for k in range(lanes)])
+        # raster.edge_value, lane by lane
+        value = builder.fmul(sign, builder.fsub(builder.fmul(dx, builder.fsub(py, oy)),
+                                                builder.fmul(dy, builder.fsub(px, ox))))
+        zero = ir.Constant(doubles, [0.0] * lanes)
+        above = builder.fcmp_ordered(">", value, zero)
+        below = builder.fcmp_ordered("<", value, zero)
+        covered = builder.or_(above, builder.and_(builder.fcmp_ordered("==", value, zero), top_left))
+        i64 = ir.IntType(64)
+
+        def bits(mask, shift):
+            word = builder.zext(builder.bitcast(mask, ir.IntType(lanes)), i64)
+            return builder.shl(builder.and_(word, ir.Constant(i64, 0xFFF)), ir.Constant(i64, shift))
+
+        return builder.or_(bits(above, 0), builder.or_(bits(below, 16), bits(covered, 32)))
+
+    return signature, codegen

@@ -15,8 +15,9 @@ from renderer import abuffer, geometry
 from renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
 from renderer.camera import view_of
 from renderer.pipeline import triangle_soup
-from renderer.raster import triangle_edges
+from renderer.raster import covers, edge_value, triangle_edges
 from renderer.scanline import polygon_table
+from renderer.subsample_masks import corner_tests
 
 from .conftest import ortho_camera, toml_array
 
@@ -378,6 +379,51 @@ def _vector_against_looped(screen, offsets, size):
                     differ += abuffer._edge_mask(edge, i, j, offsets) != mask
                     crossing += (mask != 0) & (mask != full)
     return differ, crossing
+
+
+@njit(cache=False)
+def _corner_tests_against_scalar(screen, size, x_lo, x_hi, y_lo, y_hi):
+    differ = 0
+    kinds = np.zeros(3, dtype=np.int64)
+    for r in range(screen.shape[0]):
+        edges = triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
+                               screen[r, 2, 0], screen[r, 2, 1])
+        for j in range(size):
+            for i in range(size):
+                got = corner_tests(edges[0], edges[1], edges[2], i + x_lo, i + x_hi, j + y_lo, j + y_hi)
+                want = np.uint64(0)
+                for e in range(3):
+                    ox, oy, dx, dy, sign, top_left = edges[e]
+                    for c in range(4):
+                        value = edge_value(ox, oy, dx, dy, sign, i + (x_hi if c % 2 else x_lo),
+                                           j + (y_hi if c // 2 else y_lo))
+                        bit = np.uint64(4 * e + c)
+                        if value > 0.0:
+                            want |= np.uint64(1) << bit
+                            kinds[0] += 1
+                        if value < 0.0:
+                            want |= np.uint64(1) << (bit + np.uint64(16))
+                            kinds[1] += 1
+                        if covers(value, top_left):
+                            want |= np.uint64(1) << (bit + np.uint64(32))
+                        if value == 0.0:
+                            kinds[2] += 1
+                differ += got != want
+    return differ, kinds
+
+
+@pytest.mark.parametrize("corners", [(0.0, 1.0), (0.125, 0.875)], ids=["pixel", "4x4 grid"])
+def test_the_corner_tests_on_vectors_are_the_scalar_ones(corners):
+    """subsample_masks.corner_tests, lane by lane, against raster.edge_value and
+    raster.covers at a pixel's corners and at the 4x4 grid's, with vertices on those
+    positions (values exactly 0, where the top-left rule decides)."""
+    lo, hi = corners
+    rng = np.random.default_rng(45)
+    screen = rng.uniform(-2, 14, (200, 3, 2))
+    screen[::2] = np.round(screen[::2] * 8) / 8
+    differ, kinds = _corner_tests_against_scalar(np.ascontiguousarray(screen), 12, lo, hi, lo, hi)
+    assert differ == 0
+    assert kinds.min() > 100, kinds
 
 
 @pytest.mark.parametrize("samples", [s for s in SAMPLES if s > 1])
