@@ -231,3 +231,63 @@ def test_specular_power_agrees_with_pow(n):
     assert np.all(np.abs(ours[tiny] - expected[tiny]) < 1e-290)
     if n != np.floor(n) or n > 4096:
         assert np.array_equal(ours, expected)
+
+
+def _model_inputs(seed, count, lights_count):
+    from renderer.illumination import FRESNEL, KA, KD, KS, MATERIAL_COLUMNS, SHININESS
+    from renderer.lights import INTENSITY, LIGHT_COLUMNS
+
+    rng = np.random.default_rng(seed)
+
+    def unit(n):
+        v = rng.normal(size=(n, 3))
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+    normals, views = unit(count), unit(count)
+    lvec = np.empty((count, lights_count, 4))
+    for i in range(lights_count):
+        lvec[:, i, :3] = unit(count)
+        lvec[:, i, 3] = rng.uniform(0.0, 2.0, count)
+    lvec[::7, :, 3] = 0.0  # outside a spot's cone
+    views[::11] = -lvec[::11, 0, :3]  # H = L + V = 0: Blinn's cos_phi is 0, not NaN
+    shadow = rng.uniform(0.0, 1.0, (count, lights_count, 3))
+    shadow[::5] = 0.0  # wholly in shadow
+    owner = np.arange(count, dtype=np.int64)
+    owner[::9] = -1  # a one-sided surface seen from behind: left as it was
+    materials = np.zeros((2, MATERIAL_COLUMNS))
+    materials[:, KA:KA + 3] = rng.uniform(0, 1, (2, 3))
+    materials[:, KD:KD + 3] = rng.uniform(0, 1, (2, 3))
+    materials[:, KS:KS + 3] = rng.uniform(0, 1, (2, 3))
+    lights = np.zeros((lights_count, LIGHT_COLUMNS))
+    lights[:, INTENSITY:INTENSITY + 3] = rng.uniform(0, 2, (lights_count, 3))
+    return normals, views, owner, lvec, shadow, materials, rng.uniform(0, 0.3, 3), lights, SHININESS, FRESNEL
+
+
+@pytest.mark.parametrize("shininess", [0.0, 1.0, 32.0, 127.0, 4096.0])
+@pytest.mark.parametrize("fresnel", [-1.0, 0.04])
+def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess, fresnel):
+    """A batch of one material takes illuminate's light-by-light path on vectors; asking
+    for the terms takes the point-by-point loop. Their radiance must be the same to the
+    bit, for both specular models, with and without shadows and either term alone, and
+    the points that are not lit must be left as they were."""
+    from renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate
+
+    count, lights_count = 301, 3
+    normals, views, owner, lvec, shadow, materials, ambient, lights, shininess_column, fresnel_column = (
+        _model_inputs(int(shininess) + 7, count, lights_count))
+    materials[:, shininess_column] = shininess
+    materials[:, fresnel_column] = fresnel
+    material = np.zeros(count, dtype=np.int64)  # every point material 0: the vector path
+    for model in (SPECULAR_PHONG, SPECULAR_BLINN):
+        for do_diffuse, do_specular, do_shadows in ((True, True, False), (True, True, True), (False, True, True),
+                                                    (True, False, False)):
+            fast = np.full((count, 3), -7.0)
+            loop = np.full((count, 3), -7.0)
+            flags = (do_diffuse, do_specular, model, do_shadows)
+            illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights, *flags,
+                       fast, np.zeros((count, 0, 3)))
+            illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights, *flags,
+                       loop, np.zeros((count, 1 + 2 * lights_count, 3)))
+            np.testing.assert_array_equal(fast, loop)
+            assert (fast[owner < 0] == -7.0).all() and (fast[owner >= 0] != -7.0).all()
+            assert np.isfinite(fast).all()
