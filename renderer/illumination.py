@@ -78,6 +78,22 @@ def specular_power(x, n):
 
 
 @njit(cache=True, error_model="numpy")
+def specular_cosine(nx, ny, nz, lx, ly, lz, vx, vy, vz, n_dot_l, specular_model):
+    """cos phi of the specular term: V.R with R = 2(N.L)N - L (Phong), or N.H with
+    H = (L + V)/|L + V| (Blinn; 0 where L + V = 0)."""
+    if specular_model == SPECULAR_PHONG:
+        rx = 2.0 * n_dot_l * nx - lx
+        ry = 2.0 * n_dot_l * ny - ly
+        rz = 2.0 * n_dot_l * nz - lz
+        return vx * rx + vy * ry + vz * rz
+    hx = lx + vx
+    hy = ly + vy
+    hz = lz + vz
+    h_length = np.sqrt(hx * hx + hy * hy + hz * hz)
+    return (nx * hx + ny * hy + nz * hz) / h_length if h_length > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def light_vectors(count, points, owner, lights, do_attenuation, do_spot, out):
     """out[k, i] = (Lx, Ly, Lz, f(d) sp_i): unit L toward light i from point k, and its
     scale; scale 0 where the light contributes nothing (outside a spot's cone, or the
@@ -181,18 +197,8 @@ def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, mate
                 blue[k] = blue[k] + ib * kd_b * ndl if on else blue[k]
             cos_phi = 0.0
             if do_specular:
-                vx, vy, vz = views[k, 0], views[k, 1], views[k, 2]
-                if specular_model == SPECULAR_PHONG:
-                    rx = 2.0 * ndl * nx - lx
-                    ry = 2.0 * ndl * ny - ly
-                    rz = 2.0 * ndl * nz - lz
-                    cos_phi = vx * rx + vy * ry + vz * rz
-                else:
-                    hx = lx + vx
-                    hy = ly + vy
-                    hz = lz + vz
-                    h_length = np.sqrt(hx * hx + hy * hy + hz * hz)
-                    cos_phi = (nx * hx + ny * hy + nz * hz) / h_length if h_length > 0.0 else 0.0
+                cos_phi = specular_cosine(nx, ny, nz, lx, ly, lz, views[k, 0], views[k, 1], views[k, 2], ndl,
+                                          specular_model)
             lit[k] = on & (cos_phi > 0.0)
             base[k] = cos_phi
             power[k] = 1.0
@@ -285,19 +291,7 @@ def illuminate(
                 if with_terms:
                     terms[k, 1 + 2 * i, 0], terms[k, 1 + 2 * i, 1], terms[k, 1 + 2 * i, 2] = dr, dg, db
             if do_specular:
-                if specular_model == SPECULAR_PHONG:
-                    rx = 2.0 * n_dot_l * nx - lx
-                    ry = 2.0 * n_dot_l * ny - ly
-                    rz = 2.0 * n_dot_l * nz - lz
-                    cos_phi = vx * rx + vy * ry + vz * rz
-                else:
-                    hx = lx + vx
-                    hy = ly + vy
-                    hz = lz + vz
-                    h_length = np.sqrt(hx * hx + hy * hy + hz * hz)
-                    cos_phi = 0.0
-                    if h_length > 0.0:
-                        cos_phi = (nx * hx + ny * hy + nz * hz) / h_length
+                cos_phi = specular_cosine(nx, ny, nz, lx, ly, lz, vx, vy, vz, n_dot_l, specular_model)
                 if cos_phi > 0.0:
                     spec = specular_power(cos_phi, shininess)
                     if f0 >= 0.0:
