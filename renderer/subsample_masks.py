@@ -91,10 +91,11 @@ def corner_tests(typingctx, edge_a, edge_b, edge_c, x0, x1, y0, y1):
         edges = args[:3]
         x0, x1, y0, y1 = args[3:]
         i32 = ir.IntType(32)
-        four = ir.VectorType(ir.DoubleType(), 4)
         doubles = ir.VectorType(ir.DoubleType(), lanes)
 
-        def gather(values, pattern):
+        def gather(values, pattern, element=ir.DoubleType()):
+            # four values into the lanes that `pattern` names
+            four = ir.VectorType(element, 4)
             vector = ir.Constant(four, ir.Undefined)
             for k, value in enumerate(values):
                 vector = builder.insert_element(vector, value, ir.Constant(i32, k))
@@ -103,16 +104,12 @@ def corner_tests(typingctx, edge_a, edge_b, edge_c, x0, x1, y0, y1):
 
         by_edge = [min(k // 4, 2) for k in range(lanes)]
 
-        def field(index):
+        def field(index, element=ir.DoubleType()):
             return gather([builder.extract_value(edge, index) for edge in edges] + [builder.extract_value(edges[2], index)],
-                          by_edge)
+                          by_edge, element)
 
         ox, oy, dx, dy, sign = (field(k) for k in range(5))
-        top_left = builder.fcmp_ordered("!=", gather([builder.uitofp(builder.extract_value(edge, 5), ir.DoubleType())
-                                                      for edge in edges]
-                                                     + [builder.uitofp(builder.extract_value(edges[2], 5),
-                                                                       ir.DoubleType())], by_edge),
-                                        ir.Constant(doubles, [0.0] * lanes))
+        top_left = field(5, ir.IntType(1))
         px = gather([x0, x1, x0, x1], [k % 2 for k in range(lanes)])
         py = gather([y0, y0, y1, y1], [k % 4 for k in range(lanes)])
         # raster.edge_value, lane by lane
