@@ -38,7 +38,8 @@ stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH
 in one level): behind many surfaces, most pieces are rejected without reading a pixel.
 A narrow triangle tests each row of its bounding box on vectors, NARROW pixels at once
 (two rows of NARROW // 2 at once where the box is that narrow), and depth-tests the run
-that passes.
+that passes; with the default float64 key, a box at most NARROW // 2 wide has both
+rows' pixels tested, keyed and depth-tested at once (narrow_depth_test.py).
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .narrow_depth_test import narrow_pair_depth_test
 from .raster import band_spans, inside_branch_free, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
@@ -431,6 +433,17 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
                 box = i_hi - i_lo + 1
+                if box <= NARROW // 2 and mode == DEPTH_FLOAT64 and i_lo + NARROW // 2 <= width:
+                    # the default key, the box's 8 lanes inside the frame: both rows on
+                    # vectors, tested and written at once (narrow_depth_test.py)
+                    for j in range(j0, j1 + 1, 2):
+                        taken_fragments, taken = narrow_pair_depth_test(
+                            depth, winner, edges[0], edges[1], edges[2], i_lo, box, j, j < j1, q0, qx, qy, r,
+                            perspective, near, far,
+                        )
+                        fragments += taken_fragments
+                        writes += taken
+                    continue
                 if box <= NARROW // 2:
                     for j in range(j0, j1 + 1, 2):
                         py = j + 0.5
