@@ -24,6 +24,9 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from .lanes import covers, edge_values
+from .lanes import splat as lanes_splat
+
 
 LANES = 16  # two rows of 8: zbuffer.NARROW // 2 pixels each
 
@@ -49,9 +52,7 @@ def narrow_pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_l
             return ir.VectorType(element, lanes)
 
         def splat(value, element=f64, lanes=LANES):
-            undefined = ir.Constant(vector(element, lanes), ir.Undefined)
-            first = builder.insert_element(undefined, value, ir.Constant(i32, 0))
-            return builder.shuffle_vector(first, undefined, ir.Constant(vector(i32, lanes), [0] * lanes))
+            return lanes_splat(builder, value, lanes, element)
 
         def constant(values, element=f64):
             return ir.Constant(vector(element, len(values)), values)
@@ -60,16 +61,11 @@ def narrow_pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_l
         px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([k % 8 + 0.5 for k in range(LANES)]))
         py = builder.fadd(splat(builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))),
                           constant([float(k >= 8) for k in range(LANES)]))
-        zero = constant([0.0] * LANES)
         # raster.inside_branch_free: each edge's raster.edge_value and raster.covers
         inside = None
         for edge in edges:
-            ox, oy, dx, dy, sign = (splat(builder.extract_value(edge, k)) for k in range(5))
-            value = builder.fmul(sign, builder.fsub(builder.fmul(dx, builder.fsub(py, oy)),
-                                                    builder.fmul(dy, builder.fsub(px, ox))))
-            passes = builder.or_(builder.fcmp_ordered(">", value, zero),
-                                 builder.and_(builder.fcmp_ordered("==", value, zero),
-                                              splat(builder.extract_value(edge, 5), i1)))
+            value = edge_values(builder, *(splat(builder.extract_value(edge, k)) for k in range(5)), px, py)
+            passes = covers(builder, value, splat(builder.extract_value(edge, 5), i1))
             inside = passes if inside is None else builder.and_(inside, passes)
         # the box's lanes: u < count, of row 0, and of row 1 where `second`
         in_box = builder.icmp_signed("<", constant([k % 8 for k in range(LANES)], i64), splat(count, i64))

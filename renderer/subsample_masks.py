@@ -26,6 +26,8 @@ from numba.extending import intrinsic
 
 from scenes.sampling import GRIDS
 
+from .lanes import covers, edge_values, splat
+
 
 def _grid_edge_mask(nx: int, ny: int):
     """The mask intrinsic of the nx x ny grid: (ox, oy, dx, dy, sign, top_left) of an
@@ -42,25 +44,11 @@ def _grid_edge_mask(nx: int, ny: int):
         def codegen(context, builder, signature, args):
             ox, oy, dx, dy, sign, top_left, px, py = args
             doubles = ir.VectorType(ir.DoubleType(), lanes)
-            every_lane = ir.Constant(ir.VectorType(ir.IntType(32), lanes), [0] * lanes)
-
-            def splat(value, vector_type=doubles):
-                undefined = ir.Constant(vector_type, ir.Undefined)
-                first = builder.insert_element(undefined, value, ir.Constant(ir.IntType(32), 0))
-                return builder.shuffle_vector(first, undefined, every_lane)
-
-            # raster.edge_value: sign * (dx * (py - oy) - dy * (px - ox)), with
-            # px = i + offset and py = j + offset as the scalar loop adds them
-            x_term = builder.fmul(splat(dy), builder.fsub(builder.fadd(splat(px), ir.Constant(doubles, columns)),
-                                                          splat(ox)))
-            y_term = builder.fmul(splat(dx), builder.fsub(builder.fadd(splat(py), ir.Constant(doubles, rows)),
-                                                          splat(oy)))
-            value = builder.fmul(splat(sign), builder.fsub(y_term, x_term))
-            zero = ir.Constant(doubles, [0.0] * lanes)
-            # raster.covers: e > 0 or (e == 0 and top_left); ordered, so NaN fails both
-            inside = builder.or_(builder.fcmp_ordered(">", value, zero),
-                                 builder.and_(builder.fcmp_ordered("==", value, zero),
-                                              splat(top_left, ir.VectorType(ir.IntType(1), lanes))))
+            edge = (splat(builder, value, lanes) for value in (ox, oy, dx, dy, sign))
+            # px = i + offset and py = j + offset, as the scalar loop adds them
+            value = edge_values(builder, *edge, builder.fadd(splat(builder, px, lanes), ir.Constant(doubles, columns)),
+                                builder.fadd(splat(builder, py, lanes), ir.Constant(doubles, rows)))
+            inside = covers(builder, value, splat(builder, top_left, lanes, ir.IntType(1)))
             # lane k is bit k of the integer (LLVM's order for a vector of bits)
             bits = builder.bitcast(inside, ir.IntType(lanes))
             return bits if lanes == 64 else builder.zext(bits, ir.IntType(64))
@@ -112,13 +100,11 @@ def corner_tests(typingctx, edge_a, edge_b, edge_c, x0, x1, y0, y1):
         top_left = field(5, ir.IntType(1))
         px = gather([x0, x1, x0, x1], [k % 2 for k in range(lanes)])
         py = gather([y0, y0, y1, y1], [k % 4 for k in range(lanes)])
-        # raster.edge_value, lane by lane
-        value = builder.fmul(sign, builder.fsub(builder.fmul(dx, builder.fsub(py, oy)),
-                                                builder.fmul(dy, builder.fsub(px, ox))))
+        value = edge_values(builder, ox, oy, dx, dy, sign, px, py)
         zero = ir.Constant(doubles, [0.0] * lanes)
         above = builder.fcmp_ordered(">", value, zero)
         below = builder.fcmp_ordered("<", value, zero)
-        covered = builder.or_(above, builder.and_(builder.fcmp_ordered("==", value, zero), top_left))
+        covered = covers(builder, value, top_left)
         i64 = ir.IntType(64)
 
         def bits(mask, shift):
