@@ -32,10 +32,10 @@ and cleared a band at a time. A wide triangle's rows are filled span by span
 (raster.band_spans gives exactly the per-pixel predicate's pixels, for a band's rows at
 once) by a branch-free loop that the compiler vectorises (for the default float64 key,
 one copy per projection with no branch on the mode). Before a span is tested pixel by
-pixel, it and
-then each 64-column piece of it are tested at once against a bound of the depths
-stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer, SIGGRAPH 1993,
-in one level): behind many surfaces, most pieces are rejected without reading a pixel.
+pixel, it and then each 64-column piece of it are tested at once against a bound of
+the depths stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer,
+SIGGRAPH 1993, in one level): behind many surfaces, most pieces are rejected without
+reading a pixel.
 A narrow triangle tests each row of its bounding box on vectors, NARROW pixels at once
 (two rows of NARROW // 2 at once where the box is that narrow), and depth-tests the run
 that passes; with the default float64 key, a box at most NARROW // 2 wide has both
