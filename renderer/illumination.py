@@ -77,7 +77,7 @@ def specular_power(x, n):
     return x**n
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def specular_cosine(nx, ny, nz, lx, ly, lz, vx, vy, vz, n_dot_l, specular_model):
     """cos phi of the specular term: V.R with R = 2(N.L)N - L (Phong), or N.H with
     H = (L + V)/|L + V| (Blinn; 0 where L + V = 0)."""
@@ -129,6 +129,12 @@ def light_vectors(count, points, owner, lights, do_attenuation, do_spot, out):
             out[k, i, 3] = scale
 
 
+# Batches smaller than this stay point by point: the light-by-light path's scratch and
+# its extra loops cost more than they save on one pixel's subsample pairs (the
+# A-buffer's `sample` rate), where rows of pixels gain.
+LIGHT_BY_LIGHT_BATCH = 64
+
+
 @njit(cache=True, error_model="numpy")
 def _whole_power(n):
     """Whether specular_power takes x**n by repeated squaring."""
@@ -160,16 +166,9 @@ def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, mate
     repeated squaring a bit of the exponent at a time for every point. So the loops
     over the points run on vectors. The whole shading pass of the 99k height field with
     4 point lights (0.77M pixels), interleaved, the same images: 75.7 to 63.4 ms."""
-    red = np.empty(count)
-    green = np.empty(count)
-    blue = np.empty(count)
-    n_dot_l = np.empty(count)
-    ir_k = np.empty(count)
-    ig_k = np.empty(count)
-    ib_k = np.empty(count)
-    power = np.empty(count)
-    base = np.empty(count)
-    lit = np.empty(count, dtype=np.bool_)
+    scratch = np.empty((10, count))  # one allocation, not ten
+    red, green, blue, n_dot_l = scratch[0], scratch[1], scratch[2], scratch[3]
+    ir_k, ig_k, ib_k, power, base, lit = scratch[4], scratch[5], scratch[6], scratch[7], scratch[8], scratch[9]
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
     kd_r, kd_g, kd_b = materials[m, KD], materials[m, KD + 1], materials[m, KD + 2]
     ks_r, ks_g, ks_b = materials[m, KS], materials[m, KS + 1], materials[m, KS + 2]
@@ -199,7 +198,7 @@ def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, mate
             if do_specular:
                 cos_phi = specular_cosine(nx, ny, nz, lx, ly, lz, views[k, 0], views[k, 1], views[k, 2], ndl,
                                           specular_model)
-            lit[k] = on & (cos_phi > 0.0)
+            lit[k] = 1.0 if on & (cos_phi > 0.0) else 0.0
             base[k] = cos_phi
             power[k] = 1.0
             n_dot_l[k] = ndl
@@ -220,7 +219,7 @@ def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, mate
             spec = power[k]
             if f0 >= 0.0:
                 spec *= f0 + (1.0 - f0) * (1.0 - n_dot_l[k]) ** 5
-            on = lit[k]
+            on = lit[k] != 0.0
             red[k] = red[k] + ir_k[k] * ks_r * spec if on else red[k]
             green[k] = green[k] + ig_k[k] * ks_g * spec if on else green[k]
             blue[k] = blue[k] + ib_k[k] * ks_b * spec if on else blue[k]
@@ -246,12 +245,6 @@ def illuminate(
 ):
     """The radiance (r, g, b) at each of `count` surface points."""
     with_terms = terms.shape[1] > 0
-    if not with_terms:
-        m0 = _one_material(count, owner, material)
-        if m0 >= 0 and (not do_specular or _whole_power(materials[m0, SHININESS])):
-            _illuminate_one_material(count, normals, views, owner, m0, lvec, shadow, materials, ambient, lights,
-                                     do_diffuse, do_specular, specular_model, do_shadows, out)
-            return
     for k in range(count):
         if owner[k] < 0:
             continue
@@ -305,3 +298,21 @@ def illuminate(
                     if with_terms:
                         terms[k, 2 + 2 * i, 0], terms[k, 2 + 2 * i, 1], terms[k, 2 + 2 * i, 2] = sr, sg, sb
         out[k, 0], out[k, 1], out[k, 2] = red, green, blue
+
+
+@njit(cache=True, error_model="numpy")
+def illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
+                     do_diffuse, do_specular, specular_model, do_shadows, out, terms):
+    """`illuminate`, light by light over the whole batch where its points share one
+    material (`_illuminate_one_material`), point by point otherwise: the same radiance
+    to the bit either way. The choice is made here, not inside `illuminate`: there, the
+    untaken branch alone made the A-buffer's `sample`-rate shading (a batch per pixel)
+    7% slower."""
+    if terms.shape[1] == 0 and count >= LIGHT_BY_LIGHT_BATCH:
+        m0 = _one_material(count, owner, material)
+        if m0 >= 0 and (not do_specular or _whole_power(materials[m0, SHININESS])):
+            _illuminate_one_material(count, normals, views, owner, m0, lvec, shadow, materials, ambient, lights,
+                                     do_diffuse, do_specular, specular_model, do_shadows, out)
+            return
+    illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
+               do_diffuse, do_specular, specular_model, do_shadows, out, terms)

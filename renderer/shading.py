@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .illumination import TWO_SIDED, illuminate, light_vectors
+from .illumination import TWO_SIDED, illuminate_batch, light_vectors
 from .shadows import shadow_factors
 
 FLAT, FACETED, GOURAUD, PHONG = 0, 1, 2, 3
@@ -91,8 +91,8 @@ def light_points(count, points, normals, owner, material, perspective, ortho_v, 
     light_vectors(count, points, owner, lights, do_attenuation, do_spot, lvec)
     if do_shadows:
         shadow_factors(count, points, normals, owner, lvec, shadowing, shadow)
-    illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
-               do_diffuse, do_specular, specular_model, do_shadows, out, terms)
+    illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
+                     do_diffuse, do_specular, specular_model, do_shadows, out, terms)
 
 
 @njit(cache=True, error_model="numpy")

@@ -266,11 +266,11 @@ def _model_inputs(seed, count, lights_count):
 @pytest.mark.parametrize("shininess", [0.0, 1.0, 32.0, 127.0, 4096.0])
 @pytest.mark.parametrize("fresnel", [-1.0, 0.04])
 def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess, fresnel):
-    """A batch of one material takes illuminate's light-by-light path on vectors; asking
-    for the terms takes the point-by-point loop. Their radiance must be the same to the
+    """A batch of one material takes illuminate_batch's light-by-light path on vectors;
+    asking for the terms takes the point-by-point loop. Their radiance must be the same to the
     bit, for both specular models, with and without shadows and either term alone, and
     the points that are not lit must be left as they were."""
-    from renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate
+    from renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate_batch
 
     count, lights_count = 301, 3
     normals, views, owner, lvec, shadow, materials, ambient, lights, shininess_column, fresnel_column = (
@@ -284,10 +284,10 @@ def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess,
             fast = np.full((count, 3), -7.0)
             loop = np.full((count, 3), -7.0)
             flags = (do_diffuse, do_specular, model, do_shadows)
-            illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights, *flags,
-                       fast, np.zeros((count, 0, 3)))
-            illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights, *flags,
-                       loop, np.zeros((count, 1 + 2 * lights_count, 3)))
+            illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
+                             *flags, fast, np.zeros((count, 0, 3)))
+            illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
+                             *flags, loop, np.zeros((count, 1 + 2 * lights_count, 3)))
             np.testing.assert_array_equal(fast, loop)
             assert (fast[owner < 0] == -7.0).all() and (fast[owner >= 0] != -7.0).all()
             assert np.isfinite(fast).all()
