@@ -22,12 +22,11 @@ from .clipping import clip_triangle
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _project(x, y, z, perspective, sx, sy, width, height, out, r, k, q):
+def _project(x, y, z, perspective, sx, sy, width, height):
+    """(screen x, screen y, affine depth q) of a view-space point."""
     depth = -z
     w = depth if perspective else 1.0
-    out[r, k, 0] = (sx * x / w + 1.0) * 0.5 * width
-    out[r, k, 1] = (1.0 - sy * y / w) * 0.5 * height
-    q[r, k] = 1.0 / depth if perspective else depth
+    return (sx * x / w + 1.0) * 0.5 * width, (1.0 - sy * y / w) * 0.5 * height, 1.0 / depth if perspective else depth
 
 
 @njit(cache=True, error_model="numpy")
@@ -73,13 +72,21 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
         arrays.empty("screen", (capacity, 3, 2)), arrays.empty("q", (capacity, 3)),
         arrays.empty("source", capacity, np.int64), arrays.empty("clip slot", capacity, np.int64),
         np.empty((3 * crossing, 3, 3)), arrays.empty("facing", t_count),
+        arrays.empty("projected vertices", (view_vertices.shape[0], 3)),
     )
 
 
 @njit(cache=True, error_model="numpy")
 def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
-                         screen, q, source, clip_slot, clip_weights, facing):
+                         screen, q, source, clip_slot, clip_weights, facing, projected):
     t_count = triangles.shape[0]
+    # Every vertex projected once, where a triangle's own projection had projected each
+    # of a mesh's vertices about six times, three divisions each: the 1M height
+    # field's geometry stage was mostly divisions. A vertex outside near and far gets
+    # a value no triangle reads (its triangles are clipped from the source vertices).
+    for v in range(view_vertices.shape[0]):
+        projected[v, 0], projected[v, 1], projected[v, 2] = _project(
+            view_vertices[v, 0], view_vertices[v, 1], view_vertices[v, 2], perspective, sx, sy, width, height)
     polygon = np.empty((5, 3))
     weights = np.empty((5, 3))
     clip_scratch = np.empty((5, 3))
@@ -99,8 +106,7 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
         if d0 >= near and d0 <= far and d1 >= near and d1 <= far and d2 >= near and d2 <= far:
             for k in range(3):
                 v = triangles[t, k]
-                _project(view_vertices[v, 0], view_vertices[v, 1], view_vertices[v, 2],
-                         perspective, sx, sy, width, height, screen, r, k, q)
+                screen[r, k, 0], screen[r, k, 1], q[r, k] = projected[v, 0], projected[v, 1], projected[v, 2]
             source[r] = t
             clip_slot[r] = -1
             r += 1
@@ -121,8 +127,8 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
             raise ValueError("geometry stage: more clipped triangles than the buffers were sized for")
         for k in range(1, n - 1):
             for slot, vertex in ((0, 0), (1, k), (2, k + 1)):
-                _project(polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2],
-                         perspective, sx, sy, width, height, screen, r, slot, q)
+                screen[r, slot, 0], screen[r, slot, 1], q[r, slot] = _project(
+                    polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2], perspective, sx, sy, width, height)
                 clip_weights[c, slot, :] = weights[vertex, :]
             source[r] = t
             clip_slot[r] = c
