@@ -1,12 +1,13 @@
 """The depth buffer's narrow pair of rows on vectors: both rows of a box at most 8
-pixels wide, inside test, depth key and strict depth test of all 16 pixels at once.
+pixels wide, inside test, depth key and strict depth test of all its pixels at once, on
+2, 4 or 8 lanes a row, the fewest that hold the box (`pair_row_width`).
 
 The depth buffer tests most triangles here: 90% of the 99k height field's boxes and 97%
 of the bunny's are at most 8 wide (zbuffer._narrow_row_pair_spans). Through the Python
 loops, each row found its run of inside pixels on vectors, then depth-tested the run's
 two or three pixels one at a time, and the per-run cost dominated: cut piece by piece,
-the runs were 5.3 ms of the bunny kernel's 11.6. Here the 16 lanes are tested at once
-and the buffers read and written as two 8-lane rows, through a select of old and new
+the runs were 5.3 ms of the bunny kernel's 11.6. Here the lanes are tested at once
+and the buffers read and written as two rows of lanes, through a select of old and new
 (what a lane does not take is written back unchanged). Every value is computed with
 the operations, in the order, of the scalar path: raster.edge_value and raster.covers
 for the inside test, zbuffer.plane_q's row term then column term, zbuffer.depth_key's
@@ -20,7 +21,7 @@ triangles and cornell-box, with few narrow boxes, alike.
 from __future__ import annotations
 
 from llvmlite import ir
-from numba import types
+from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
@@ -28,87 +29,123 @@ from .lanes import covers, edge_values
 from .lanes import splat as lanes_splat
 
 
-LANES = 16  # two rows of 8: zbuffer.NARROW // 2 pixels each
+def _pair_depth_test(row_width: int):
+    """The intrinsic for boxes at most `row_width` pixels wide: 2 * row_width lanes."""
+    lanes_count = 2 * row_width
+    bits = ir.IntType(row_width)
+
+    @intrinsic
+    def pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
+                        q0, qx, qy, r, perspective, near, far):
+        """Rows j and j + 1 (the second only where `second`) of a box `count` <= row_width
+        pixels wide from column i_lo, with i_lo + row_width <= the buffers' width: the
+        float64 key (DEPTH_FLOAT64) of raster triangle r (its `triangle_edges` and depth
+        plane q0, qx, qy) tested against depth (H, W) float64, and written with r into
+        winner (H, W) int32 where nearer. Returns (fragments, writes), as the scalar path
+        counts them. A row with no pixel inside is neither read nor written."""
+        signature = types.UniTuple(types.int64, 2)(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
+                                                   q0, qx, qy, r, perspective, near, far)
+
+        def codegen(context, builder, sig, args):
+            depth_value, winner_value, *edges = args[:5]
+            i_lo, count, j, second, q0, qx, qy, r, perspective, near, far = args[5:]
+            i1, i32, i64, f64 = ir.IntType(1), ir.IntType(32), ir.IntType(64), ir.DoubleType()
+
+            def vector(element, lanes=lanes_count):
+                return ir.VectorType(element, lanes)
+
+            def splat(value, element=f64, lanes=lanes_count):
+                return lanes_splat(builder, value, lanes, element)
+
+            def constant(values, element=f64):
+                return ir.Constant(vector(element, len(values)), values)
+
+            column = [k % row_width for k in range(lanes_count)]
+            # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
+            px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))
+            py = builder.fadd(splat(builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))),
+                              constant([float(k >= row_width) for k in range(lanes_count)]))
+            # raster.inside_branch_free: each edge's raster.edge_value and raster.covers
+            inside = None
+            for edge in edges:
+                value = edge_values(builder, *(splat(builder.extract_value(edge, k)) for k in range(5)), px, py)
+                passes = covers(builder, value, splat(builder.extract_value(edge, 5), i1))
+                inside = passes if inside is None else builder.and_(inside, passes)
+            # the box's lanes: u < count, of row 0, and of row 1 where `second`
+            in_box = builder.icmp_signed("<", constant(column, i64), splat(count, i64))
+            in_rows = builder.or_(constant([k < row_width for k in range(lanes_count)], i1), splat(second, i1))
+            inside = builder.and_(inside, builder.and_(in_box, in_rows))
+            # zbuffer: q_row = q0 + qy * py, then q_row + qx * px; depth_key's float64 key
+            q = builder.fadd(builder.fadd(splat(q0), builder.fmul(splat(qy), py)), builder.fmul(splat(qx), px))
+            far_minus_near = builder.fsub(far, near)
+            key = builder.select(
+                perspective,
+                builder.fmul(splat(builder.fdiv(far, far_minus_near)),
+                             builder.fsub(constant([1.0] * lanes_count), builder.fmul(splat(near), q))),
+                builder.fdiv(builder.fsub(q, splat(near)), splat(far_minus_near)),
+            )
+            depth_array = context.make_array(sig.args[0])(context, builder, depth_value)
+            winner_array = context.make_array(sig.args[1])(context, builder, winner_value)
+            population = builder.module.declare_intrinsic("llvm.ctpop", [bits])
+            surface = splat(builder.trunc(r, i32), i32, row_width)
+            fragments = ir.Constant(i64, 0)
+            writes = cgutils.alloca_once_value(builder, ir.Constant(i64, 0))
+            for row in (0, 1):
+                lanes = constant([row_width * row + k for k in range(row_width)], i32)
+                row_inside = builder.shuffle_vector(inside, inside, lanes)
+                row_key = builder.shuffle_vector(key, key, lanes)
+                inside_bits = builder.bitcast(row_inside, bits)
+                fragments = builder.add(fragments, builder.zext(builder.call(population, [inside_bits]), i64))
+                # a row with no lane inside is not touched (row 1 of the last pair may lie
+                # past the buffer)
+                with builder.if_then(builder.icmp_unsigned("!=", inside_bits, ir.Constant(bits, 0))):
+                    at = [builder.add(j, ir.Constant(i64, row)), i_lo]
+                    pointers = []
+                    for array, aryty in ((depth_array, sig.args[0]), (winner_array, sig.args[1])):
+                        item = cgutils.get_item_pointer2(context, builder, array.data,
+                                                         cgutils.unpack_tuple(builder, array.shape, 2),
+                                                         cgutils.unpack_tuple(builder, array.strides, 2), "C", at)
+                        element = f64 if aryty.dtype == types.float64 else i32
+                        pointers.append(builder.bitcast(item, vector(element, row_width).as_pointer()))
+                    stored = builder.load(pointers[0], align=8)
+                    take = builder.and_(row_inside, builder.fcmp_ordered("<", row_key, stored))  # never where NaN
+                    builder.store(builder.select(take, row_key, stored), pointers[0], align=8)
+                    builder.store(builder.select(take, surface, builder.load(pointers[1], align=4)), pointers[1],
+                                  align=4)
+                    taken = builder.zext(builder.call(population, [builder.bitcast(take, bits)]), i64)
+                    builder.store(builder.add(builder.load(writes), taken), writes)
+            return context.make_tuple(builder, sig.return_type, [fragments, builder.load(writes)])
+
+        return signature, codegen
+
+    return pair_depth_test
 
 
-@intrinsic
-def narrow_pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
-                           q0, qx, qy, r, perspective, near, far):
-    """Rows j and j + 1 (the second only where `second`) of a box `count` <= 8 pixels wide
-    from column i_lo, with i_lo + 8 <= the buffers' width: the float64 key
-    (DEPTH_FLOAT64) of raster triangle r (its `triangle_edges` and depth plane q0, qx,
-    qy) tested against depth (H, W) float64, and written with r into winner (H, W)
-    int32 where nearer. Returns (fragments, writes), as the scalar path counts them.
-    A row with no pixel inside is neither read nor written."""
-    signature = types.UniTuple(types.int64, 2)(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
-                                               q0, qx, qy, r, perspective, near, far)
+_pair_depth_test_2 = _pair_depth_test(2)
+_pair_depth_test_4 = _pair_depth_test(4)
+_pair_depth_test_8 = _pair_depth_test(8)
 
-    def codegen(context, builder, sig, args):
-        depth_value, winner_value, *edges = args[:5]
-        i_lo, count, j, second, q0, qx, qy, r, perspective, near, far = args[5:]
-        i1, i8, i32, i64, f64 = ir.IntType(1), ir.IntType(8), ir.IntType(32), ir.IntType(64), ir.DoubleType()
 
-        def vector(element, lanes=LANES):
-            return ir.VectorType(element, lanes)
+@njit(cache=True, inline="always")
+def pair_row_width(box):
+    """The fewest lanes a row, of 2, 4 and 8, that hold a box `box` <= 8 pixels wide.
+    Fewer lanes for a smaller box: most of the 1M height field's boxes are 1 or 2
+    pixels wide, and 8 lanes a row spent most of their work outside them (the kernel
+    alone, interleaved, best of 30: 72.1 ms on 8 lanes, 57.6 with 4 for boxes up to 4,
+    51.8 with 2 as well; the bunny 19.0 to 17.3)."""
+    return 2 if box <= 2 else (4 if box <= 4 else 8)
 
-        def splat(value, element=f64, lanes=LANES):
-            return lanes_splat(builder, value, lanes, element)
 
-        def constant(values, element=f64):
-            return ir.Constant(vector(element, len(values)), values)
-
-        # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
-        px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([k % 8 + 0.5 for k in range(LANES)]))
-        py = builder.fadd(splat(builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))),
-                          constant([float(k >= 8) for k in range(LANES)]))
-        # raster.inside_branch_free: each edge's raster.edge_value and raster.covers
-        inside = None
-        for edge in edges:
-            value = edge_values(builder, *(splat(builder.extract_value(edge, k)) for k in range(5)), px, py)
-            passes = covers(builder, value, splat(builder.extract_value(edge, 5), i1))
-            inside = passes if inside is None else builder.and_(inside, passes)
-        # the box's lanes: u < count, of row 0, and of row 1 where `second`
-        in_box = builder.icmp_signed("<", constant([k % 8 for k in range(LANES)], i64), splat(count, i64))
-        in_rows = builder.or_(constant([k < 8 for k in range(LANES)], i1), splat(second, i1))
-        inside = builder.and_(inside, builder.and_(in_box, in_rows))
-        # zbuffer: q_row = q0 + qy * py, then q_row + qx * px; depth_key's float64 key
-        q = builder.fadd(builder.fadd(splat(q0), builder.fmul(splat(qy), py)), builder.fmul(splat(qx), px))
-        far_minus_near = builder.fsub(far, near)
-        key = builder.select(
-            perspective,
-            builder.fmul(splat(builder.fdiv(far, far_minus_near)),
-                         builder.fsub(constant([1.0] * LANES), builder.fmul(splat(near), q))),
-            builder.fdiv(builder.fsub(q, splat(near)), splat(far_minus_near)),
-        )
-        depth_array = context.make_array(sig.args[0])(context, builder, depth_value)
-        winner_array = context.make_array(sig.args[1])(context, builder, winner_value)
-        population = builder.module.declare_intrinsic("llvm.ctpop", [i8])
-        surface = splat(builder.trunc(r, i32), i32, 8)
-        fragments = ir.Constant(i64, 0)
-        writes = cgutils.alloca_once_value(builder, ir.Constant(i64, 0))
-        for row in (0, 1):
-            lanes = constant([8 * row + k for k in range(8)], i32)
-            row_inside = builder.shuffle_vector(inside, inside, lanes)
-            row_key = builder.shuffle_vector(key, key, lanes)
-            inside_bits = builder.bitcast(row_inside, i8)
-            fragments = builder.add(fragments, builder.zext(builder.call(population, [inside_bits]), i64))
-            # a row with no lane inside is not touched (row 1 of the last pair may lie
-            # past the buffer)
-            with builder.if_then(builder.icmp_unsigned("!=", inside_bits, ir.Constant(i8, 0))):
-                at = [builder.add(j, ir.Constant(i64, row)), i_lo]
-                pointers = []
-                for array, aryty in ((depth_array, sig.args[0]), (winner_array, sig.args[1])):
-                    item = cgutils.get_item_pointer2(context, builder, array.data,
-                                                     cgutils.unpack_tuple(builder, array.shape, 2),
-                                                     cgutils.unpack_tuple(builder, array.strides, 2), "C", at)
-                    pointers.append(builder.bitcast(item, vector(f64 if aryty.dtype == types.float64 else i32,
-                                                                 8).as_pointer()))
-                stored = builder.load(pointers[0], align=8)
-                take = builder.and_(row_inside, builder.fcmp_ordered("<", row_key, stored))  # never where NaN
-                builder.store(builder.select(take, row_key, stored), pointers[0], align=8)
-                builder.store(builder.select(take, surface, builder.load(pointers[1], align=4)), pointers[1], align=4)
-                taken = builder.zext(builder.call(population, [builder.bitcast(take, i8)]), i64)
-                builder.store(builder.add(builder.load(writes), taken), writes)
-        return context.make_tuple(builder, sig.return_type, [fragments, builder.load(writes)])
-
-    return signature, codegen
+@njit(cache=True, inline="always")
+def narrow_pair_depth_test(row_width, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
+                           perspective, near, far):
+    """The pair of rows on `row_width` (2, 4 or 8, as pair_row_width gives) lanes each; see
+    _pair_depth_test's intrinsic. Needs i_lo + row_width <= the buffers' width."""
+    if row_width == 2:
+        return _pair_depth_test_2(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
+                                  perspective, near, far)
+    if row_width == 4:
+        return _pair_depth_test_4(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
+                                  perspective, near, far)
+    return _pair_depth_test_8(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
+                              perspective, near, far)

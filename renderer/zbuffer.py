@@ -47,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .narrow_depth_test import narrow_pair_depth_test
+from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
 from .raster import band_spans, inside_branch_free, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
@@ -433,13 +433,14 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
                 box = i_hi - i_lo + 1
-                if box <= NARROW // 2 and mode == DEPTH_FLOAT64 and i_lo + NARROW // 2 <= width:
-                    # the default key, the box's 8 lanes inside the frame: both rows on
+                row_width = pair_row_width(box)
+                if box <= NARROW // 2 and mode == DEPTH_FLOAT64 and i_lo + row_width <= width:
+                    # the default key, the box's lanes inside the frame: both rows on
                     # vectors, tested and written at once (narrow_depth_test.py)
                     for j in range(j0, j1 + 1, 2):
                         taken_fragments, taken = narrow_pair_depth_test(
-                            depth, winner, edges[0], edges[1], edges[2], i_lo, box, j, j < j1, q0, qx, qy, r,
-                            perspective, near, far,
+                            row_width, depth, winner, edges[0], edges[1], edges[2], i_lo, box, j, j < j1, q0, qx, qy,
+                            r, perspective, near, far,
                         )
                         fragments += taken_fragments
                         writes += taken

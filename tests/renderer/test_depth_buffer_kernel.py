@@ -17,6 +17,7 @@ import pytest
 from numba import njit
 
 from renderer import zbuffer
+from renderer.narrow_depth_test import pair_row_width
 from renderer.raster import (
     _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside,
     triangle_edges,
@@ -127,6 +128,18 @@ def test_bands_and_spans_are_exercised():
     assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW // 2 - 1).sum() > 20
     assert ((widths > zbuffer.NARROW // 2 + 1) & (widths < zbuffer.NARROW - 1)).sum() > 3
     assert (heights > 2 << BAND_SHIFTS[1]).sum() > 10
+    # the pair of rows runs on 2, 4 or 8 lanes a row, by the box's width in pixels, and
+    # takes the scalar path where those lanes would pass the frame's right edge
+    boxes = {2: 0, 4: 0, 8: 0}
+    at_right_edge = 0
+    for r in range(len(screen)):
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(*screen[r].ravel(), 64, 64)
+        box = i_hi - i_lo + 1
+        if 1 <= box <= zbuffer.NARROW // 2 and j_lo <= j_hi:
+            boxes[pair_row_width(box)] += 1
+            at_right_edge += i_lo + pair_row_width(box) > 64
+    assert min(boxes.values()) >= 5, boxes
+    assert at_right_edge >= 1
 
 
 @pytest.mark.parametrize("perspective", [True, False], ids=["perspective", "orthographic"])
