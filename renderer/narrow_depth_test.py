@@ -42,7 +42,7 @@ def _pair_depth_test(row_width: int):
         float64 key (DEPTH_FLOAT64) of raster triangle r (its `triangle_edges` and depth
         plane q0, qx, qy) tested against depth (H, W) float64, and written with r into
         winner (H, W) int32 where nearer. Returns (fragments, writes), as the scalar path
-        counts them. A row with no pixel inside is neither read nor written."""
+        counts them. Row j + 1 is neither read nor written unless `second`."""
         signature = types.UniTuple(types.int64, 2)(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
                                                    q0, qx, qy, r, perspective, near, far)
 
@@ -96,9 +96,14 @@ def _pair_depth_test(row_width: int):
                 row_key = builder.shuffle_vector(key, key, lanes)
                 inside_bits = builder.bitcast(row_inside, bits)
                 fragments = builder.add(fragments, builder.zext(builder.call(population, [inside_bits]), i64))
-                # a row with no lane inside is not touched (row 1 of the last pair may lie
-                # past the buffer)
-                with builder.if_then(builder.icmp_unsigned("!=", inside_bits, ir.Constant(bits, 0))):
+                # Row 0 is always read and written, what no lane takes written back as it
+                # was read: a branch on whether any lane lies inside had been
+                # mispredicted at the triangles' top and bottom rows (the 1M height field's
+                # kernel 62.7-64.4 to 59.1-61.1 ms, best of 25, interleaved; the bunny and
+                # the 99k one alike). Row 1 is touched only where `second`: past the last
+                # pair it may lie past the buffer.
+                touch = ir.Constant(i1, 1) if row == 0 else second
+                with builder.if_then(touch):
                     at = [builder.add(j, ir.Constant(i64, row)), i_lo]
                     pointers = []
                     for array, aryty in ((depth_array, sig.args[0]), (winner_array, sig.args[1])):
