@@ -284,3 +284,64 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, 
     for name, before in kept.items():
         np.testing.assert_array_equal(getattr(first, name), before)
         np.testing.assert_array_equal(getattr(again, name), before)
+
+
+# Run in a child process, so that a read past the buffers is a failed test, not a
+# crashed test run: buffers that end exactly where a page that may not be touched begins.
+_GUARDED_BUFFERS = r'''
+import ctypes, mmap, sys
+import numpy as np
+from renderer import zbuffer
+
+libc = ctypes.CDLL(None, use_errno=True)
+libc.mprotect.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
+regions = []
+
+def guarded(shape, dtype):
+    nbytes = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    pages = -(-nbytes // mmap.PAGESIZE)
+    region = mmap.mmap(-1, (pages + 1) * mmap.PAGESIZE)
+    regions.append(region)
+    start = ctypes.addressof(ctypes.c_char.from_buffer(region))
+    if libc.mprotect(start + pages * mmap.PAGESIZE, mmap.PAGESIZE, 0) != 0:
+        sys.exit("mprotect failed")
+    return np.frombuffer(region, np.uint8, nbytes, pages * mmap.PAGESIZE - nbytes).view(dtype).reshape(shape)
+
+width, height = int(sys.argv[1]), int(sys.argv[2])
+corners = []
+for box in range(1, zbuffer.NARROW // 2 + 1):
+    for rows in (1, 2, 3):  # boxes ending on the last column, over the last rows
+        left, top = width - box, height - rows - 0.25
+        corners.append([[left, top], [width + 40.0, top], [left, height + 40.0]])
+screen = np.ascontiguousarray(corners, dtype=np.float64)
+q = np.ascontiguousarray(np.linspace(0.5, 0.9, 3 * len(screen)).reshape(-1, 3))
+count = len(screen)
+args = (screen, q, width, height, True, 0.5, 50.0, zbuffer.DEPTH_FLOAT64, zbuffer.BAND_SHIFT)
+got = zbuffer.depth_buffer_into(guarded((height, width), np.float64), guarded((height, width), np.int32),
+                                np.empty((count, 4), np.int64), np.empty((count, 3)), np.empty(2 * count, np.int64),
+                                *args)
+expected = zbuffer.depth_buffer(*args)
+same = np.array_equal(got[0], expected[0]) and np.array_equal(got[1], expected[1]) and got[2:] == expected[2:]
+print("same" if same else "differ", got[2])
+'''
+
+
+@pytest.mark.parametrize("size", [(61, 37), (64, 33)], ids=["61x37", "64x33"])
+def test_the_vector_rows_stay_inside_the_buffers(size):
+    """Boxes 1 to 8 wide on the last column, over the last one to three rows: the narrow
+    pair's lanes must not read or write past the buffers, on any row width (a row that
+    would pass the right edge goes the scalar way; row j + 1 past the last row is not
+    touched). The buffers end where a page with no access begins, so a stray access
+    kills the child process."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    run = subprocess.run([sys.executable, "-c", _GUARDED_BUFFERS, *map(str, size)], capture_output=True, text=True,
+                         env=env, cwd=root, timeout=600)
+    assert run.returncode == 0, f"the child process ended with {run.returncode}: {run.stderr[-2000:]}"
+    verdict, fragments = run.stdout.split()
+    assert verdict == "same" and int(fragments) > 0
