@@ -11,6 +11,10 @@ degenerate triangles.
 from __future__ import annotations
 
 import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -333,11 +337,6 @@ def test_the_vector_rows_stay_inside_the_buffers(size):
     would pass the right edge goes the scalar way; row j + 1 past the last row is not
     touched). The buffers end where a page with no access begins, so a stray access
     kills the child process."""
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
-
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": str(root)}
     run = subprocess.run([sys.executable, "-c", _GUARDED_BUFFERS, *map(str, size)], capture_output=True, text=True,
