@@ -30,3 +30,37 @@ def covers(builder, value, top_left):
     zero = ir.Constant(value.type, [0.0] * value.type.count)
     return builder.or_(builder.fcmp_ordered(">", value, zero),
                        builder.and_(builder.fcmp_ordered("==", value, zero), top_left))
+
+
+def _register_copy(builder, value):
+    """`value` through an empty inline assembly statement that keeps it in a vector
+    register: LLVM sees a value it cannot look into."""
+    element = value.type.element
+    bits = value.type.count * (element.width if isinstance(element, ir.IntType) else 64)
+    # a 64-bit vector is no register type of its own: carry it as one double
+    carrier = ir.DoubleType() if bits == 64 else value.type
+    carried = builder.bitcast(value, carrier) if bits == 64 else value
+    copied = builder.asm(ir.FunctionType(carrier, [carrier]), "", "=x,0", [carried], False)
+    return builder.bitcast(copied, value.type) if bits == 64 else copied
+
+
+def opaque(builder, value):
+    """`value`, unchanged, in a form LLVM cannot see through, for a row of lanes that is
+    read, blended with new values and stored back whole.
+
+    LLVM's instruction selection turns store(select(mask, new, load(p)), p) into a
+    masked store. On the AVX2 machine of 2026-12-21 (an AMD EPYC Zen 3), that is
+    vmaskmovpd, and the depth buffer's kernel was faster with a blend and a full
+    store: best of 30, interleaved, the 99k height field 15.1 to 11.6 ms, the bunny
+    18.1 to 14.7, the 1M height field 83.9 to 81.4. Vectors wider than 256 bits are
+    split in halves, since AVX2 has no register for them."""
+    count = value.type.count
+    element = value.type.element
+    if count * (element.width if isinstance(element, ir.IntType) else 64) <= 256:
+        return _register_copy(builder, value)
+    half = count // 2
+    index = ir.IntType(32)
+    low = builder.shuffle_vector(value, value, ir.Constant(ir.VectorType(index, half), list(range(half))))
+    high = builder.shuffle_vector(value, value, ir.Constant(ir.VectorType(index, half), list(range(half, count))))
+    return builder.shuffle_vector(opaque(builder, low), opaque(builder, high),
+                                  ir.Constant(ir.VectorType(index, count), list(range(count))))

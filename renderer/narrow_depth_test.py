@@ -25,7 +25,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .lanes import covers, edge_values
+from .lanes import covers, edge_values, opaque
 from .lanes import splat as lanes_splat
 
 
@@ -114,9 +114,11 @@ def _pair_depth_test(row_width: int):
                         pointers.append(builder.bitcast(item, vector(element, row_width).as_pointer()))
                     stored = builder.load(pointers[0], align=8)
                     take = builder.and_(row_inside, builder.fcmp_ordered("<", row_key, stored))  # never where NaN
-                    builder.store(builder.select(take, row_key, stored), pointers[0], align=8)
-                    builder.store(builder.select(take, surface, builder.load(pointers[1], align=4)), pointers[1],
-                                  align=4)
+                    # stored whole, not as a masked store (lanes.opaque)
+                    kept_key = opaque(builder, builder.select(take, row_key, stored))
+                    kept_winner = opaque(builder, builder.select(take, surface, builder.load(pointers[1], align=4)))
+                    builder.store(kept_key, pointers[0], align=8)
+                    builder.store(kept_winner, pointers[1], align=4)
                     taken = builder.zext(builder.call(population, [builder.bitcast(take, bits)]), i64)
                     builder.store(builder.add(builder.load(writes), taken), writes)
             return context.make_tuple(builder, sig.return_type, [fragments, builder.load(writes)])
