@@ -246,49 +246,60 @@ def _edge_rows_setup(ax, ay, bx, by):
 
 
 @njit(cache=True)
-def _edge_row(edge, py, i_lo, i_hi):
+def _edge_row(edge, py, column_lo, column_hi):
     """(lo, hi, settled) of one edge on one row: `_edge_run`'s guess and the two tests
     its loops begin with, computed whatever the outcome (no branch on it, so that a
     loop over rows runs on vectors); settled is False where a test would move the
-    guess, and the caller then asks `_edge_run`."""
+    guess, and the caller then asks `_edge_run`.
+
+    The columns are whole numbers held as doubles (column_lo, column_hi: the box's
+    i_lo, i_hi), the same values as `_edge_run`'s integers: AVX2 converts between
+    doubles and int64 one lane at a time, and this loop had made four such conversions
+    an edge a row (the depth buffer's kernel alone, best of 30, interleaved: the
+    overlapping triangles 24.7 to 20.5 ms, cornell-box 3.77 to 3.40). A NaN guess takes
+    column_lo, as the integer's clamp took i_lo.
+    """
     ox, oy, dx, dy, sign, top_left, kind = edge
     root = ox + dx * (py - oy) / (dy if kind != 0 else 1.0)
-    guess = int(math.floor(_clamp(root - 0.5))) + 1
-    c = min(max(guess, i_lo), i_hi + 1)
+    guess = math.floor(_clamp(root - 0.5)) + 1.0
+    c = min(max(column_lo, guess), column_hi + 1.0)
     if kind == 0:
-        c = i_lo
+        c = column_lo
     before = covers(edge_value(ox, oy, dx, dy, sign, c - 0.5, py), top_left)
     at = covers(edge_value(ox, oy, dx, dy, sign, c + 0.5, py), top_left)
-    left_settled = (c == i_lo or not before) and (c > i_hi or at)
-    right_settled = (c == i_lo or before) and (c > i_hi or not at)
+    left_settled = (c == column_lo or not before) and (c > column_hi or at)
+    right_settled = (c == column_lo or before) and (c > column_hi or not at)
     if kind > 0:
-        return c, i_hi + 1, left_settled
+        return c, column_hi + 1.0, left_settled
     if kind < 0:
-        return i_lo, c, right_settled
-    # horizontal: the whole row or none of it, by its first pixel (c == i_lo)
-    return i_lo, i_hi + 1 if at else i_lo, True
+        return column_lo, c, right_settled
+    # horizontal: the whole row or none of it, by its first pixel (c == column_lo)
+    return column_lo, column_hi + 1.0 if at else column_lo, True
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def band_spans(xa, ya, xb, yb, xc, yc, j0, n, i_lo, i_hi, lo_out, hi_out, unsettled):
     """`row_span` for the n rows from j0 (n <= len(lo_out)), into lo_out / hi_out.
 
     The same spans to the bit, found for all the rows at once: the depth buffer on
     1000 overlapping triangles took 27 ms instead of 31. Returns how many rows needed
     `row_span` itself (where a guess was off, as at a vertex on a pixel centre).
+    The columns go out through int32, which AVX2 converts on vectors (a frame is far
+    narrower than 2**31 pixels).
     """
     edge_a = _edge_rows_setup(xb, yb, xc, yc)
     edge_b = _edge_rows_setup(xc, yc, xa, ya)
     edge_c = _edge_rows_setup(xa, ya, xb, yb)
+    column_lo, column_hi = float(i_lo), float(i_hi)
     for t in range(n):
         py = (j0 + t) + 0.5
-        lo_a, hi_a, settled_a = _edge_row(edge_a, py, i_lo, i_hi)
-        lo_b, hi_b, settled_b = _edge_row(edge_b, py, i_lo, i_hi)
-        lo_c, hi_c, settled_c = _edge_row(edge_c, py, i_lo, i_hi)
+        lo_a, hi_a, settled_a = _edge_row(edge_a, py, column_lo, column_hi)
+        lo_b, hi_b, settled_b = _edge_row(edge_b, py, column_lo, column_hi)
+        lo_c, hi_c, settled_c = _edge_row(edge_c, py, column_lo, column_hi)
         lo = max(lo_a, max(lo_b, lo_c))
         hi = min(hi_a, min(hi_b, hi_c))
-        lo_out[t] = lo
-        hi_out[t] = hi if hi >= lo else lo
+        lo_out[t] = np.int32(lo)
+        hi_out[t] = np.int32(hi if hi >= lo else lo)
         unsettled[t] = not (settled_a and settled_b and settled_c)
     redone = 0
     for t in range(n):
