@@ -128,14 +128,18 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
     """Depth-test pixels [lo, hi) of row j, all inside triangle r; returns the writes.
 
     Written for the vectoriser: zero-based indices into row slices (no negative-index
-    fix-up), and a select in place of the branch.
+    fix-up), a select in place of the branch, and the pixel centre as (lo + 0.5) plus
+    the lane's offset converted from int32, the same double as (lo + u) + 0.5: AVX2
+    converts int32 lanes to doubles on vectors but int64 ones only one at a time
+    (kernel alone, best of 30, interleaved: cornell-box 4.43 to 3.79 ms, the
+    overlapping triangles 35.9 to 34.3).
     """
     depth_row = depth[j, lo:hi]
     winner_row = winner[j, lo:hi]
     r32 = np.int32(r)
     writes = 0
     for u in range(hi - lo):
-        key = depth_key(q_row + qx * ((lo + u) + 0.5), perspective, near, far, mode)
+        key = depth_key(q_row + qx * ((lo + 0.5) + np.float64(np.int32(u))), perspective, near, far, mode)
         old = depth_row[u]
         take = key < old
         depth_row[u] = key if take else old
@@ -162,20 +166,22 @@ def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _farthest_key(depth, j, a, b):
-    """max(depth[j, a:b]) (b > a), in four chains: the compiler may not reorder a
-    floating-point max, so one chain would wait on every comparison."""
-    m0 = depth[j, a]
+    """max(depth[j, a:b]) (0 <= a < b), in four chains: the compiler may not reorder a
+    floating-point max, so one chain would wait on every comparison. The columns
+    index as unsigned, so no load carries Numba's fix-up of a negative index."""
+    row = depth[j]
+    m0 = row[np.uint64(a)]
     m1, m2, m3 = m0, m0, m0
     t = a + 1
     while t + 4 <= b:
-        v0, v1, v2, v3 = depth[j, t], depth[j, t + 1], depth[j, t + 2], depth[j, t + 3]
+        v0, v1, v2, v3 = row[np.uint64(t)], row[np.uint64(t + 1)], row[np.uint64(t + 2)], row[np.uint64(t + 3)]
         m0 = v0 if v0 > m0 else m0
         m1 = v1 if v1 > m1 else m1
         m2 = v2 if v2 > m2 else m2
         m3 = v3 if v3 > m3 else m3
         t += 4
     while t < b:
-        v0 = depth[j, t]
+        v0 = row[np.uint64(t)]
         m0 = v0 if v0 > m0 else m0
         t += 1
     m0 = m1 if m1 > m0 else m0
@@ -230,8 +236,12 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
     key_next = depth_key(q_row + qx * (lo + 0.5), perspective, near, far, mode)
     key_span = min(key_next, depth_key(q_row + qx * ((hi - 1) + 0.5), perspective, near, far, mode))
     behind_all = True
+    # no branch, so the loop runs on vectors; unsigned, so its loads carry no fix-up of
+    # a negative index (that and _farthest_key's: the kernel alone, best of 40,
+    # interleaved, the overlapping triangles 28.6 to 25.8 ms, cornell-box 3.70 to 3.31)
+    bounds_row = farthest[j]
     for c in range(lo // HIZ_COLUMNS, (hi - 1) // HIZ_COLUMNS + 1):
-        behind_all &= key_span >= farthest[j, c]  # no branch: the loop runs on vectors
+        behind_all &= key_span >= bounds_row[np.uint64(c)]
     if behind_all:
         return 0, hi - lo
     writes = 0
@@ -286,7 +296,7 @@ def _narrow_row_span(edges, i_lo, count, py):
     lo = NARROW
     hi = 0
     for u in range(NARROW):
-        px = (i_lo + u) + 0.5
+        px = (i_lo + 0.5) + np.float64(np.int32(u))  # as in _fill_span
         inside = (u < count) & inside_branch_free(edges, px, py)
         lo = min(lo, u if inside else NARROW)
         hi = max(hi, u + 1 if inside else 0)
@@ -310,7 +320,7 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
     lo0 = lo1 = half
     hi0 = hi1 = 0
     for u in range(half):
-        px = (i_lo + u) + 0.5
+        px = (i_lo + 0.5) + np.float64(np.int32(u))  # as in _fill_span
         inside = (u < count) & inside_branch_free(edges, px, py)
         lo0 = min(lo0, u if inside else half)
         hi0 = max(hi0, u + 1 if inside else 0)
