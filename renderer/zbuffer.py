@@ -48,6 +48,7 @@ import numpy as np
 from numba import njit
 
 from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
+from .prefetch import prefetch_row
 from .raster import band_spans, inside_branch_free, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
@@ -75,6 +76,12 @@ HIZ_COLUMNS = 64
 # at once (_narrow_row_span): through the span path instead, the 99k height field took
 # 1.2x to 2x longer (a band's span set-up costs more than a small box).
 NARROW = 16
+# How many listed triangles ahead the drawing loop prefetches the records of (a band's
+# list skips through the arrays wherever a mesh is not in screen order). The kernel
+# alone, best of 30-40, interleaved (2026-12-21, AVX2): the bunny 13.8 to 12.9 ms and
+# 22.2 to 18.7 in a slower spell, alike at 3, 6 and 12 ahead; the height fields (in
+# grid order), the overlapping triangles and cornell-box alike with and without.
+PREFETCH_AHEAD = 6
 
 
 @njit(cache=True, error_model="numpy")
@@ -434,6 +441,12 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
                 winner[j, i] = -1
         for n in range(start[band], start[band + 1]):
             r = listed[n]
+            if n + PREFETCH_AHEAD < start[band + 1]:
+                ahead = listed[n + PREFETCH_AHEAD]
+                prefetch_row(screen, ahead)
+                prefetch_row(q, ahead)
+                prefetch_row(planes, ahead)
+                prefetch_row(bounds, ahead)
             xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
             q0, qx, qy = planes[r, 0], planes[r, 1], planes[r, 2]
             i_lo, i_hi = bounds[r, 0], bounds[r, 1]
