@@ -166,9 +166,14 @@ def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, mate
     repeated squaring a bit of the exponent at a time for every point. So the loops
     over the points run on vectors. The whole shading pass of the 99k height field with
     4 point lights (0.77M pixels), interleaved, the same images: 75.7 to 63.4 ms."""
-    scratch = np.empty((10, count))  # one allocation, not ten
-    red, green, blue, n_dot_l = scratch[0], scratch[1], scratch[2], scratch[3]
-    ir_k, ig_k, ib_k, power, base, lit = scratch[4], scratch[5], scratch[6], scratch[7], scratch[8], scratch[9]
+    # Ten allocations, not rows of one (10, count) array (2026-12-21): where a batch is
+    # a row of 512 or 1024 pixels covered whole, such rows lie a multiple of 4 KiB
+    # apart, and each load of one waited on the stores to the others, whose addresses
+    # have the same low 12 bits (4K aliasing). Timed alone, 4 lights, interleaved, the
+    # same radiance to the bit: 1024 points 126 to 53 us, 1000 points 51.5 and 51.4.
+    red, green, blue, n_dot_l = np.empty(count), np.empty(count), np.empty(count), np.empty(count)
+    ir_k, ig_k, ib_k = np.empty(count), np.empty(count), np.empty(count)
+    power, base, lit = np.empty(count), np.empty(count), np.empty(count)
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
     kd_r, kd_g, kd_b = materials[m, KD], materials[m, KD + 1], materials[m, KD + 2]
     ks_r, ks_g, ks_b = materials[m, KS], materials[m, KS + 1], materials[m, KS + 2]
