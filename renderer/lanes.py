@@ -7,7 +7,7 @@ lane's outcome is the scalar test's to the bit.
 
 from __future__ import annotations
 
-from llvmlite import ir
+from llvmlite import binding, ir
 
 
 def splat(builder, value, lanes: int, element=ir.DoubleType()):
@@ -32,6 +32,13 @@ def covers(builder, value, top_left):
                        builder.and_(builder.fcmp_ordered("==", value, zero), top_left))
 
 
+# The inline assembly below names x86's vector registers ("x"), so on other targets
+# the blend is stored as LLVM makes it. Without AVX a register holds 128 bits, and a
+# wider vector goes through in pieces.
+_X86 = binding.get_process_triple().startswith(("x86_64", "i686", "i386"))
+_REGISTER_BITS = 256 if _X86 and binding.get_host_cpu_features().get("avx", False) else 128
+
+
 def _register_copy(builder, value):
     """`value` through an empty inline assembly statement that keeps it in a vector
     register: LLVM sees a value it cannot look into."""
@@ -52,11 +59,13 @@ def opaque(builder, value):
     masked store. On the AVX2 machine of 2026-12-21 (an AMD EPYC Zen 3), that is
     vmaskmovpd, and the depth buffer's kernel was faster with a blend and a full
     store: best of 30, interleaved, the 99k height field 15.1 to 11.6 ms, the bunny
-    18.1 to 14.7, the 1M height field 83.9 to 81.4. Vectors wider than 256 bits are
-    split in halves, since AVX2 has no register for them."""
+    18.1 to 14.7, the 1M height field 83.9 to 81.4. Vectors wider than a register
+    (256 bits with AVX, 128 without) are split in halves."""
+    if not _X86:
+        return value
     count = value.type.count
     element = value.type.element
-    if count * (element.width if isinstance(element, ir.IntType) else 64) <= 256:
+    if count * (element.width if isinstance(element, ir.IntType) else 64) <= _REGISTER_BITS:
         return _register_copy(builder, value)
     half = count // 2
     index = ir.IntType(32)
