@@ -156,79 +156,201 @@ def _one_material(count, owner, material):
 
 
 @njit(cache=True, error_model="numpy")
-def _illuminate_one_material(count, normals, views, owner, m, lvec, shadow, materials, ambient, lights,
-                             do_diffuse, do_specular, specular_model, do_shadows, out):
+def toward_viewer(px, py, pz, perspective, ox, oy, oz):
+    """Unit V from the point to the eye (at the origin); (ox, oy, oz) under orthographic projection."""
+    if perspective:
+        length = np.sqrt(px * px + py * py + pz * pz)
+        if length > 0.0:
+            inverse = 1.0 / length
+            return -px * inverse, -py * inverse, -pz * inverse
+    return ox, oy, oz
+
+
+@njit(cache=True, error_model="numpy")
+def _illuminate_one_material(count, points, normals, owner, m, perspective, ortho_v, lvec, shadow, materials, ambient,
+                             lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot, do_shadows,
+                             out):
     """`illuminate` where every point has material m and no terms are asked for, its
-    exponent whole (_whole_power): the same operations on every point, in the same
-    order, so the same radiance to the bit, but light by light over all the points,
-    each term taken or left by a select instead of a branch (a branch per light on N.L,
-    the shadow and the specular's sign, unpredictably), and the specular power's
-    repeated squaring a bit of the exponent at a time for every point. So the loops
-    over the points run on vectors. The whole shading pass of the 99k height field with
-    4 point lights (0.77M pixels), interleaved, the same images: 75.7 to 63.4 ms."""
-    # Ten allocations, not rows of one (10, count) array (2026-12-21): where a batch is
-    # a row of 512 or 1024 pixels covered whole, such rows lie a multiple of 4 KiB
-    # apart, and each load of one waited on the stores to the others, whose addresses
-    # have the same low 12 bits (4K aliasing). Timed alone, 4 lights, interleaved, the
-    # same radiance to the bit: 1024 points 126 to 53 us, 1000 points 51.5 and 51.4.
-    red, green, blue, n_dot_l = np.empty(count), np.empty(count), np.empty(count), np.empty(count)
-    ir_k, ig_k, ib_k = np.empty(count), np.empty(count), np.empty(count)
-    power, base, lit = np.empty(count), np.empty(count), np.empty(count)
+    exponent whole (_whole_power), with V and (unless do_shadows, where lvec and shadow
+    come filled) the light vectors computed here: the same operations on every point,
+    in the same order, as toward_viewer, light_vectors and `illuminate`, so the same
+    radiance to the bit.
+
+    Light by light over all the points, in loops over one row of numbers per quantity
+    (x, y and z apart), each term taken or left by a select instead of a branch, and the
+    specular power's repeated squaring a bit of the exponent at a time for every point.
+    So LLVM runs every loop on vectors, the square roots and divisions included.
+
+    Each loop touches at most a few rows: LLVM vectorises a loop only where it can
+    check at run time that the rows it writes overlap none of the others, and gives up
+    beyond 8 such checks. Fused into one loop per light, with the points' (n, 3) rows
+    as they come, it found vectors "not beneficial" (interleaved loads of 3 and 16) or
+    needed too many checks, and stayed scalar, its divider the bottleneck. The light
+    vectors and the model together, 1024 points, 4 point lights, Blinn, interleaved on
+    the AVX2 machine: 82.4 to 38.9 us, the same radiance to the bit.
+
+    Each row is an allocation of its own: rows of one (rows, count) array lie 8 KiB
+    apart when count is 1024, and loads from one waited on stores to another with the
+    same low 12 bits of address (4K aliasing; 2026-12-21, 126 against 53 us)."""
+    n = count
+    px, py, pz = np.empty(n), np.empty(n), np.empty(n)
+    nx, ny, nz = np.empty(n), np.empty(n), np.empty(n)
+    vx, vy, vz = np.empty(n), np.empty(n), np.empty(n)
+    lx, ly, lz = np.empty(n), np.empty(n), np.empty(n)
+    distance, inverse, scale = np.empty(n), np.empty(n), np.empty(n)
+    n_dot_l, cos_phi, on = np.empty(n), np.empty(n), np.empty(n)
+    sr, sg, sb = np.empty(n), np.empty(n), np.empty(n)
+    power, base = np.empty(n), np.empty(n)
+    red, green, blue = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        px[k] = points[k, 0]
+    for k in range(n):
+        py[k] = points[k, 1]
+    for k in range(n):
+        pz[k] = points[k, 2]
+    for k in range(n):
+        nx[k] = normals[k, 0]
+    for k in range(n):
+        ny[k] = normals[k, 1]
+    for k in range(n):
+        nz[k] = normals[k, 2]
+    if do_specular:  # only the specular term reads V
+        if perspective:  # toward_viewer, a row at a time
+            for k in range(n):
+                distance[k] = np.sqrt(px[k] * px[k] + py[k] * py[k] + pz[k] * pz[k])
+            for k in range(n):
+                vx[k] = -px[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[0]
+            for k in range(n):
+                vy[k] = -py[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[1]
+            for k in range(n):
+                vz[k] = -pz[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[2]
+        else:
+            vx[:n], vy[:n], vz[:n] = ortho_v[0], ortho_v[1], ortho_v[2]
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
     kd_r, kd_g, kd_b = materials[m, KD], materials[m, KD + 1], materials[m, KD + 2]
     ks_r, ks_g, ks_b = materials[m, KS], materials[m, KS + 1], materials[m, KS + 2]
     shininess = materials[m, SHININESS]
     f0 = materials[m, FRESNEL]
-    for k in range(count):
-        red[k], green[k], blue[k] = ka_r, ka_g, ka_b
+    red[:n], green[:n], blue[:n] = ka_r, ka_g, ka_b
     for i in range(lights.shape[0]):
         in_r, in_g, in_b = lights[i, INTENSITY], lights[i, INTENSITY + 1], lights[i, INTENSITY + 2]
-        for k in range(count):
-            nx, ny, nz = normals[k, 0], normals[k, 1], normals[k, 2]
-            lx, ly, lz, scale = lvec[k, i, 0], lvec[k, i, 1], lvec[k, i, 2], lvec[k, i, 3]
-            ndl = nx * lx + ny * ly + nz * lz
-            on = (owner[k] >= 0) & (scale != 0.0) & (ndl > 0.0)
-            sr, sg, sb = 1.0, 1.0, 1.0
-            if do_shadows:
-                sr, sg, sb = shadow[k, i, 0], shadow[k, i, 1], shadow[k, i, 2]
-                on &= ~((sr == 0.0) & (sg == 0.0) & (sb == 0.0))
-            ir = scale * sr * in_r
-            ig = scale * sg * in_g
-            ib = scale * sb * in_b
-            if do_diffuse:
-                red[k] = red[k] + ir * kd_r * ndl if on else red[k]
-                green[k] = green[k] + ig * kd_g * ndl if on else green[k]
-                blue[k] = blue[k] + ib * kd_b * ndl if on else blue[k]
-            cos_phi = 0.0
-            if do_specular:
-                cos_phi = specular_cosine(nx, ny, nz, lx, ly, lz, views[k, 0], views[k, 1], views[k, 2], ndl,
-                                          specular_model)
-            lit[k] = 1.0 if on & (cos_phi > 0.0) else 0.0
-            base[k] = cos_phi
-            power[k] = 1.0
-            n_dot_l[k] = ndl
-            ir_k[k], ig_k[k], ib_k[k] = ir, ig, ib
+        if do_shadows:  # light_vectors and shadow_factors filled lvec and shadow
+            for k in range(n):
+                lx[k] = lvec[k, i, 0]
+            for k in range(n):
+                ly[k] = lvec[k, i, 1]
+            for k in range(n):
+                lz[k] = lvec[k, i, 2]
+            for k in range(n):
+                scale[k] = lvec[k, i, 3]
+            for k in range(n):
+                sr[k] = shadow[k, i, 0]
+            for k in range(n):
+                sg[k] = shadow[k, i, 1]
+            for k in range(n):
+                sb[k] = shadow[k, i, 2]
+        elif lights[i, KIND] == DIRECTIONAL:  # light_vectors, a row at a time
+            lx[:n], ly[:n], lz[:n] = -lights[i, DIRECTION], -lights[i, DIRECTION + 1], -lights[i, DIRECTION + 2]
+            scale[:n] = 1.0
+        else:
+            x, y, z = lights[i, POSITION], lights[i, POSITION + 1], lights[i, POSITION + 2]
+            for k in range(n):
+                dx, dy, dz = x - px[k], y - py[k], z - pz[k]
+                distance[k] = np.sqrt(dx * dx + dy * dy + dz * dz)
+            for k in range(n):
+                inverse[k] = 1.0 / distance[k]
+            # at distance 0 these are NaN, and scale 0 leaves the point unlit
+            for k in range(n):
+                lx[k] = (x - px[k]) * inverse[k]
+            for k in range(n):
+                ly[k] = (y - py[k]) * inverse[k]
+            for k in range(n):
+                lz[k] = (z - pz[k]) * inverse[k]
+            if do_attenuation:  # lights.attenuation_factor, as selects
+                a0, a1, a2 = lights[i, ATTENUATION], lights[i, ATTENUATION + 1], lights[i, ATTENUATION + 2]
+                for k in range(n):
+                    d = distance[k]
+                    denominator = a0 + a1 * d + a2 * d * d
+                    f = 1.0 / denominator
+                    f = f if f < 1.0 else 1.0  # min(1.0, f)
+                    f = 1.0 if denominator <= 0.0 else f
+                    scale[k] = 0.0 if d == 0.0 else f
+            else:
+                for k in range(n):
+                    scale[k] = 0.0 if distance[k] == 0.0 else 1.0
+            if do_spot and lights[i, KIND] == SPOT:
+                for k in range(n):
+                    if scale[k] != 0.0:
+                        scale[k] *= warn_factor(lights, i, -(x - px[k]), -(y - py[k]), -(z - pz[k]))
+        for k in range(n):
+            n_dot_l[k] = nx[k] * lx[k] + ny[k] * ly[k] + nz[k] * lz[k]
+        for k in range(n):
+            on[k] = 1.0 if (owner[k] >= 0) & (scale[k] != 0.0) & (n_dot_l[k] > 0.0) else 0.0
+        if do_shadows:
+            # the light's intensity as it reaches each point, ir = scale * S * I. Where
+            # S = 0 `illuminate` skips the light; here its terms are zeros, added: the
+            # same radiance
+            for k in range(n):
+                sr[k] = scale[k] * sr[k] * in_r
+            for k in range(n):
+                sg[k] = scale[k] * sg[k] * in_g
+            for k in range(n):
+                sb[k] = scale[k] * sb[k] * in_b
+        else:  # S = 1
+            for k in range(n):
+                sr[k] = scale[k] * 1.0 * in_r
+            for k in range(n):
+                sg[k] = scale[k] * 1.0 * in_g
+            for k in range(n):
+                sb[k] = scale[k] * 1.0 * in_b
+        if do_diffuse:
+            for k in range(n):
+                red[k] = red[k] + sr[k] * kd_r * n_dot_l[k] if on[k] != 0.0 else red[k]
+            for k in range(n):
+                green[k] = green[k] + sg[k] * kd_g * n_dot_l[k] if on[k] != 0.0 else green[k]
+            for k in range(n):
+                blue[k] = blue[k] + sb[k] * kd_b * n_dot_l[k] if on[k] != 0.0 else blue[k]
         if not do_specular:
             continue
-        # specular_power's repeated squaring, the same products in the same order, a
-        # bit of the exponent at a time for every point
+        if specular_model == SPECULAR_PHONG:  # V.R, R = 2(N.L)N - L
+            for k in range(n):
+                d = n_dot_l[k]
+                cos_phi[k] = (vx[k] * (2.0 * d * nx[k] - lx[k]) + vy[k] * (2.0 * d * ny[k] - ly[k])
+                              + vz[k] * (2.0 * d * nz[k] - lz[k]))
+        else:  # N.H, H = L + V, in place of L
+            for k in range(n):
+                lx[k] = lx[k] + vx[k]
+            for k in range(n):
+                ly[k] = ly[k] + vy[k]
+            for k in range(n):
+                lz[k] = lz[k] + vz[k]
+            for k in range(n):
+                h_length = np.sqrt(lx[k] * lx[k] + ly[k] * ly[k] + lz[k] * lz[k])
+                dot = nx[k] * lx[k] + ny[k] * ly[k] + nz[k] * lz[k]
+                cos_phi[k] = dot / h_length if h_length > 0.0 else 0.0
+        for k in range(n):
+            on[k] = 1.0 if (on[k] != 0.0) & (cos_phi[k] > 0.0) else 0.0
+        power[:n] = 1.0
+        base[:n] = cos_phi[:n]
+        # specular_power's repeated squaring, the same products in the same order
         e = int(shininess)
         while e > 0:
             if e & 1:
-                for k in range(count):
+                for k in range(n):
                     power[k] *= base[k]
-            for k in range(count):
+            for k in range(n):
                 base[k] *= base[k]
             e >>= 1
-        for k in range(count):
-            spec = power[k]
-            if f0 >= 0.0:
-                spec *= f0 + (1.0 - f0) * (1.0 - n_dot_l[k]) ** 5
-            on = lit[k] != 0.0
-            red[k] = red[k] + ir_k[k] * ks_r * spec if on else red[k]
-            green[k] = green[k] + ig_k[k] * ks_g * spec if on else green[k]
-            blue[k] = blue[k] + ib_k[k] * ks_b * spec if on else blue[k]
-    for k in range(count):
+        if f0 >= 0.0:
+            for k in range(n):
+                power[k] *= f0 + (1.0 - f0) * (1.0 - n_dot_l[k]) ** 5
+        for k in range(n):
+            red[k] = red[k] + sr[k] * ks_r * power[k] if on[k] != 0.0 else red[k]
+        for k in range(n):
+            green[k] = green[k] + sg[k] * ks_g * power[k] if on[k] != 0.0 else green[k]
+        for k in range(n):
+            blue[k] = blue[k] + sb[k] * ks_b * power[k] if on[k] != 0.0 else blue[k]
+    for k in range(n):
         if owner[k] >= 0:
             out[k, 0], out[k, 1], out[k, 2] = red[k], green[k], blue[k]
 
@@ -306,18 +428,30 @@ def illuminate(
 
 
 @njit(cache=True, error_model="numpy")
-def illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
-                     do_diffuse, do_specular, specular_model, do_shadows, out, terms):
-    """`illuminate`, light by light over the whole batch where its points share one
-    material (`_illuminate_one_material`), point by point otherwise: the same radiance
-    to the bit either way. The choice is made here, not inside `illuminate`: there, the
-    untaken branch alone made the A-buffer's `sample`-rate shading (a batch per pixel)
-    7% slower."""
+def illuminate_batch(count, points, normals, owner, material, perspective, ortho_v, views, lvec, shadow, materials,
+                     ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot, do_shadows,
+                     out, terms):
+    """The radiance (and terms, where `terms` has room for them) at `count` camera-relative
+    points with unit normals: light by light over the whole batch where its points
+    share one material (`_illuminate_one_material`), point by point otherwise (V,
+    `light_vectors`, `illuminate`): the same radiance to the bit either way. With
+    do_shadows, lvec and shadow come filled (light_vectors, then shadows.shadow_factors);
+    otherwise views and lvec are scratch. The choice is made here, not inside
+    `illuminate`: there, the untaken branch alone made the A-buffer's `sample`-rate
+    shading (a batch per pixel) 7% slower."""
     if terms.shape[1] == 0 and count >= LIGHT_BY_LIGHT_BATCH:
         m0 = _one_material(count, owner, material)
         if m0 >= 0 and (not do_specular or _whole_power(materials[m0, SHININESS])):
-            _illuminate_one_material(count, normals, views, owner, m0, lvec, shadow, materials, ambient, lights,
-                                     do_diffuse, do_specular, specular_model, do_shadows, out)
+            _illuminate_one_material(count, points, normals, owner, m0, perspective, ortho_v, lvec, shadow, materials,
+                                     ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot,
+                                     do_shadows, out)
             return
+    for k in range(count if do_specular else 0):  # only the specular term reads V
+        if owner[k] < 0:
+            continue
+        views[k, 0], views[k, 1], views[k, 2] = toward_viewer(points[k, 0], points[k, 1], points[k, 2], perspective,
+                                                              ortho_v[0], ortho_v[1], ortho_v[2])
+    if not do_shadows:
+        light_vectors(count, points, owner, lights, do_attenuation, do_spot, lvec)
     illuminate(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
                do_diffuse, do_specular, specular_model, do_shadows, out, terms)

@@ -64,17 +64,6 @@ def interpolation_planes(screen, q, perspective, planes):
 
 
 @njit(cache=True, error_model="numpy")
-def _toward_viewer(px, py, pz, perspective, ox, oy, oz):
-    """Unit V from the point to the eye (at the origin); (ox, oy, oz) under orthographic projection."""
-    if perspective:
-        length = np.sqrt(px * px + py * py + pz * pz)
-        if length > 0.0:
-            inverse = 1.0 / length
-            return -px * inverse, -py * inverse, -pz * inverse
-    return ox, oy, oz
-
-
-@njit(cache=True, error_model="numpy")
 def light_points(count, points, normals, owner, material, perspective, ortho_v, materials, ambient, lights, shadowing,
                  flags, views, lvec, shadow, out, terms):
     """The illumination model at `count` points: V toward the viewer, the light vectors,
@@ -83,16 +72,12 @@ def light_points(count, points, normals, owner, material, perspective, ortho_v, 
     owner < 0 are skipped, their out and terms left as they are. views (n, 3), lvec
     (n, L, 4), shadow (n, L, 3): scratch."""
     do_diffuse, do_specular, do_attenuation, do_spot, specular_model, do_shadows = flags
-    for k in range(count if do_specular else 0):  # only the specular term reads V
-        if owner[k] < 0:
-            continue
-        views[k, 0], views[k, 1], views[k, 2] = _toward_viewer(points[k, 0], points[k, 1], points[k, 2], perspective,
-                                                               ortho_v[0], ortho_v[1], ortho_v[2])
-    light_vectors(count, points, owner, lights, do_attenuation, do_spot, lvec)
     if do_shadows:
+        light_vectors(count, points, owner, lights, do_attenuation, do_spot, lvec)
         shadow_factors(count, points, normals, owner, lvec, shadowing, shadow)
-    illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
-                     do_diffuse, do_specular, specular_model, do_shadows, out, terms)
+    illuminate_batch(count, points, normals, owner, material, perspective, ortho_v, views, lvec, shadow, materials,
+                     ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot, do_shadows,
+                     out, terms)
 
 
 @njit(cache=True, error_model="numpy")

@@ -233,24 +233,27 @@ def test_specular_power_agrees_with_pow(n):
         assert np.array_equal(ours, expected)
 
 
-def _model_inputs(seed, count, lights_count):
+def _model_inputs(seed, count):
+    """Camera-relative points with unit normals, lit by a point light (one of the points
+    exactly on it), a directional light and a spot light; the tables and shadow factors."""
     from renderer.illumination import FRESNEL, KA, KD, KS, MATERIAL_COLUMNS, SHININESS
-    from renderer.lights import INTENSITY, LIGHT_COLUMNS
+    from renderer.lights import pack_lights
+    from scenes.model import Light
 
     rng = np.random.default_rng(seed)
-
-    def unit(n):
-        v = rng.normal(size=(n, 3))
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-    normals, views = unit(count), unit(count)
-    lvec = np.empty((count, lights_count, 4))
-    for i in range(lights_count):
-        lvec[:, i, :3] = unit(count)
-        lvec[:, i, 3] = rng.uniform(0.0, 2.0, count)
-    lvec[::7, :, 3] = 0.0  # outside a spot's cone
-    views[::11] = -lvec[::11, 0, :3]  # H = L + V = 0: Blinn's cos_phi is 0, not NaN
-    shadow = rng.uniform(0.0, 1.0, (count, lights_count, 3))
+    points = rng.uniform(-1.0, 1.0, (count, 3)) + np.array([0.0, 0.0, -3.0])
+    normals = rng.normal(size=(count, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    lights = [
+        Light(type="point", intensity=rng.uniform(0, 2, 3), position=np.array([0.3, 0.8, -2.5]),
+              attenuation=(1.0, 0.2, 0.05)),
+        Light(type="directional", intensity=rng.uniform(0, 2, 3), direction=np.array([0.2, -1.0, -0.3])),
+        Light(type="spot", intensity=rng.uniform(0, 2, 3), position=np.array([0.0, 2.0, -3.0]),
+              direction=np.array([0.0, -1.0, 0.0]), exponent=4.0, cutoff=40.0, attenuation=(0.5, 0.0, 0.1)),
+    ]
+    table = pack_lights(lights, np.zeros(3))
+    points[3] = lights[0].position  # the light on the point: L undefined, no contribution
+    shadow = rng.uniform(0.0, 1.0, (count, len(lights), 3))
     shadow[::5] = 0.0  # wholly in shadow
     owner = np.arange(count, dtype=np.int64)
     owner[::9] = -1  # a one-sided surface seen from behind: left as it was
@@ -258,36 +261,50 @@ def _model_inputs(seed, count, lights_count):
     materials[:, KA:KA + 3] = rng.uniform(0, 1, (2, 3))
     materials[:, KD:KD + 3] = rng.uniform(0, 1, (2, 3))
     materials[:, KS:KS + 3] = rng.uniform(0, 1, (2, 3))
-    lights = np.zeros((lights_count, LIGHT_COLUMNS))
-    lights[:, INTENSITY:INTENSITY + 3] = rng.uniform(0, 2, (lights_count, 3))
-    return normals, views, owner, lvec, shadow, materials, rng.uniform(0, 0.3, 3), lights, SHININESS, FRESNEL
+    return points, normals, owner, shadow, materials, rng.uniform(0, 0.3, 3), table, SHININESS, FRESNEL
 
 
 @pytest.mark.parametrize("shininess", [0.0, 1.0, 32.0, 127.0, 4096.0])
 @pytest.mark.parametrize("fresnel", [-1.0, 0.04])
 def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess, fresnel):
-    """A batch of one material takes illuminate_batch's light-by-light path on vectors;
-    asking for the terms takes the point-by-point loop. Their radiance must be the same to the
-    bit, for both specular models, with and without shadows and either term alone, and
-    the points that are not lit must be left as they were."""
-    from renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate_batch
+    """A batch of one material takes illuminate_batch's light-by-light path on vectors,
+    which finds V and the light vectors itself; asking for the terms takes the
+    point-by-point loop (toward_viewer, light_vectors, illuminate). Their radiance must
+    be the same to the bit, for both specular models and projections, with and without
+    shadows, attenuation and spots, either term alone, and the points that are not lit
+    must be left as they were."""
+    from renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate_batch, light_vectors, toward_viewer
 
-    count, lights_count = 301, 3
-    normals, views, owner, lvec, shadow, materials, ambient, lights, shininess_column, fresnel_column = (
-        _model_inputs(int(shininess) + 7, count, lights_count))
+    count = 301
+    points, normals, owner, shadow, materials, ambient, lights, shininess_column, fresnel_column = (
+        _model_inputs(int(shininess) + 7, count))
     materials[:, shininess_column] = shininess
     materials[:, fresnel_column] = fresnel
     material = np.zeros(count, dtype=np.int64)  # every point material 0: the vector path
+    ortho_v = np.array([0.0, 0.0, 1.0])
+    n_lights = lights.shape[0]
+    cases = 0
     for model in (SPECULAR_PHONG, SPECULAR_BLINN):
-        for do_diffuse, do_specular, do_shadows in ((True, True, False), (True, True, True), (False, True, True),
-                                                    (True, False, False)):
-            fast = np.full((count, 3), -7.0)
-            loop = np.full((count, 3), -7.0)
-            flags = (do_diffuse, do_specular, model, do_shadows)
-            illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
-                             *flags, fast, np.zeros((count, 0, 3)))
-            illuminate_batch(count, normals, views, owner, material, lvec, shadow, materials, ambient, lights,
-                             *flags, loop, np.zeros((count, 1 + 2 * lights_count, 3)))
-            np.testing.assert_array_equal(fast, loop)
-            assert (fast[owner < 0] == -7.0).all() and (fast[owner >= 0] != -7.0).all()
-            assert np.isfinite(fast).all()
+        for perspective in (True, False):
+            for do_diffuse, do_specular, do_shadows in ((True, True, False), (True, True, True), (False, True, True),
+                                                        (True, False, False), (False, True, False)):
+                for do_attenuation, do_spot in ((True, True), (False, False)):
+                    lvec = np.full((count, n_lights, 4), np.nan)
+                    if do_shadows:  # as shading.light_points fills them before the model
+                        light_vectors(count, points, owner, lights, do_attenuation, do_spot, lvec)
+                        if model == SPECULAR_BLINN:  # H = L + V = 0: Blinn's cos_phi is 0, not NaN
+                            for k in range(0, count, 11):
+                                v = toward_viewer(*points[k], perspective, *ortho_v)
+                                lvec[k, 0, :3] = -np.array(v)
+                    flags = (do_diffuse, do_specular, model, do_attenuation, do_spot, do_shadows)
+                    fast = np.full((count, 3), -7.0)
+                    loop = np.full((count, 3), -7.0)
+                    for out, terms in ((fast, np.zeros((count, 0, 3))), (loop, np.zeros((count, 1 + 2 * n_lights, 3)))):
+                        illuminate_batch(count, points, normals, owner, material, perspective, ortho_v,
+                                         np.full((count, 3), np.nan), lvec.copy(), shadow, materials, ambient, lights,
+                                         *flags, out, terms)
+                    np.testing.assert_array_equal(fast, loop)
+                    assert (fast[owner < 0] == -7.0).all() and (fast[owner >= 0] != -7.0).all()
+                    assert np.isfinite(fast).all()
+                    cases += 1
+    assert cases == 2 * 2 * 5 * 2
