@@ -84,6 +84,9 @@ def render(
     shading: Optional[str] = typer.Option(None, "--shading", help="flat | faceted | gouraud | phong."),
     specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
     depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
+    threads: int = typer.Option(
+        1, "--threads", help="Shade on this many threads (the depth buffer and the scan-line method; the same images)."
+    ),
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""
     import renderer
@@ -94,7 +97,7 @@ def render(
     loaded = _load(scene)
     overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
     try:
-        frame = renderer.render(loaded, method, **overrides)
+        frame = renderer.render(loaded, method, threads=threads, **overrides)
     except FragmentMemoryError as err:  # a ValueError: caught first
         _bad_input(f"{loaded.path}: render.fragment_memory: {err}")
     except ShadowMemoryError as err:  # names its own setting
@@ -146,7 +149,9 @@ def _print_summary(scene, frame, written) -> None:
             f"calculation, {c['depth_calculations']:,} depth calculations, {c['span_splits']:,} span splits, {covered}"
         )
     stages = [k for k in t if k not in ("total", "warmup")]
-    say("time: " + ", ".join(f"{name} {t[name] * 1e3:.2f} ms" for name in stages) + f"; total {t['total'] * 1e3:.2f} ms")
+    threaded = f" (shading on {c['shading_threads']} threads)" if c.get("shading_threads", 1) > 1 else ""
+    say("time: " + ", ".join(f"{name} {t[name] * 1e3:.2f} ms" for name in stages) + f"; total {t['total'] * 1e3:.2f} ms"
+        + threaded)
     if "warmup" in t:
         say(f"warm-up (kernel compilation or cache load, not in the total): {t['warmup'] * 1e3:.0f} ms")
     visibility = t.get("visibility", 0.0)

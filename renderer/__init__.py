@@ -8,10 +8,16 @@ diffuse and specular per light) in `Frame.terms`.
 The first call in a process for a method and shading mode compiles (or loads from
 Numba's cache) the kernels it needs on a tiny scene; that time is reported as
 `Frame.timings["warmup"]` and is never part of `Frame.timings["total"]`.
+
+`threads=N` runs the depth buffer's and the scan-line method's shading pass on N
+threads (at most the machine's cores), with the same images; visibility and the
+A-buffer run on one.
 """
 
 from __future__ import annotations
 
+import numbers
+import os
 import time
 
 from scenes.frame import Frame
@@ -22,7 +28,7 @@ from .zbuffer import DEPTH_MODES
 
 __all__ = ["render", "METHODS", "warm_up"]
 
-_warm: set = set()  # (method, shading, terms) already compiled in this process
+_warm: set = set()  # (method, shading, terms, 1 or 2 threads) already compiled in this process
 _ALLOWED = {
     "method": ("zbuffer", "scanline", "abuffer"),
     "shading": tuple(SHADING_MODES),
@@ -32,7 +38,10 @@ _ALLOWED = {
 }
 
 
-def render(scene, method: str | None = None, *, terms: bool = False, **settings) -> Frame:
+def render(scene, method: str | None = None, *, terms: bool = False, threads: int = 1, **settings) -> Frame:
+    cores = os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= cores:
+        raise ValueError(f"threads = {threads!r}: expected a whole number from 1 to {cores} (this machine's cores)")
     resolved = resolve_settings(scene, method, **settings)
     for name, allowed in _ALLOWED.items():
         value = getattr(resolved, name)
@@ -40,31 +49,35 @@ def render(scene, method: str | None = None, *, terms: bool = False, **settings)
             raise ValueError(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
         raise NotImplementedError(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
-    warmup = warm_up(resolved, terms)
-    frame = render_frame(scene, resolved, with_terms=terms)
+    threads = int(threads) if resolved.method != "abuffer" else 1
+    warmup = warm_up(resolved, terms, threads)
+    frame = render_frame(scene, resolved, with_terms=terms, threads=threads)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
 
 
-def warm_up(settings=None, with_terms: bool = False) -> float | None:
+def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float | None:
     """Compile (or load from Numba's cache) the kernels a render with these settings
     needs, once per process, on a tiny scene; returns the seconds it took, or None if
-    they were ready. `settings` None warms every method and mode."""
+    they were ready. `settings` None warms every method and mode on one thread;
+    threads > 1 adds the threaded shading pass."""
     from .warmup import tiny_scene
 
     scene = tiny_scene()
     if settings is None:
-        wanted = [(m, sh, t) for m in METHODS for sh in SHADING_MODES for t in ((False, True) if m != "abuffer" else (False,))]
+        wanted = [(m, sh, t, 1) for m in METHODS for sh in SHADING_MODES
+                  for t in ((False, True) if m != "abuffer" else (False,))]
     else:
-        wanted = [(settings.method, settings.shading, with_terms)]
+        wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2)]
     todo = [w for w in wanted if w not in _warm]
     if not todo:
         return None
     start = time.perf_counter_ns()
-    for method, shading, terms in todo:
-        render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms)
+    for method, shading, terms, threads in todo:
+        render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms,
+                     threads=threads)
         if method == "abuffer":
             render_frame(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample"))
-        _warm.add((method, shading, terms))
+        _warm.add((method, shading, terms, threads))
     return (time.perf_counter_ns() - start) * 1e-9

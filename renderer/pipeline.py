@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import platform
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numba
@@ -24,7 +25,9 @@ from .camera import View, camera_space, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .shadows import build_shadow_maps
-from .shading import FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, vertex_channels
+from .shading import (
+    FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, shade_rows, vertex_channels,
+)
 
 METHODS = ("zbuffer", "scanline", "abuffer")
 _NOT_SIMULATED = {
@@ -215,8 +218,10 @@ def prepare(scene, settings, clock) -> Prepared:
                     clip_slot, clip_weights, v_dot_n > 0.0, counters)
 
 
-def render_frame(scene, settings, with_terms: bool = False) -> Frame:
-    """One frame by the visible-surface method `settings.method`."""
+def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:
+    """One frame by the visible-surface method `settings.method`. With threads > 1 the
+    depth buffer's and the scan-line method's shading pass runs on that many threads
+    (the same images); visibility, and the A-buffer, stay on one."""
     if settings.method == "abuffer":
         from .abuffer import render_abuffer
 
@@ -252,16 +257,49 @@ def render_frame(scene, settings, with_terms: bool = False) -> Frame:
     alpha = np.empty((height, width), dtype=np.float32)
     terms_image = np.zeros((term_count(scene) if with_terms else 0, height, width, 3), dtype=np.float32)
     background = np.asarray(settings.background, dtype=np.float64)
-    shaded = shade_pixels(winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image, ids, alpha,
-                          terms_image)
+    if threads > 1:
+        shaded = shade_on_threads(threads, winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image,
+                                  ids, alpha, terms_image)
+    else:
+        shaded = shade_pixels(winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image, ids, alpha,
+                              terms_image)
     clock.lap("shading")
     return assemble(
         scene, settings, prep, clock,
         ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
         terms=terms_image if with_terms else None,
         counters={**prep.counters, "degenerate": int(degenerate), **visibility_counters,
-                  "pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded)},
+                  "pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded), "shading_threads": threads},
     )
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+# a forked child has the pools' objects but not their threads: it starts its own
+os.register_at_fork(after_in_child=_POOLS.clear)
+# where surface_data's tuple holds the shadow maps' tuple, whose last array counts lookups
+SHADOWING_SLOT = 21
+
+
+def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
+                     terms_image) -> int:
+    """`shading.shade_pixels` on `threads` threads of a pool kept for the process, thread
+    t taking rows t, t + threads, ... (so that a frame whose surfaces fill part of it
+    still shares out evenly). Each pixel is shaded as on one thread, so the images are
+    the same to the bit; the shadow lookups are counted per thread and summed."""
+    pool = _POOLS.get(threads)
+    if pool is None:
+        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="crossrender-shading")
+    shadowing = surfaces[SHADOWING_SLOT]
+    counts = [np.zeros(1, dtype=np.int64) for _ in range(threads)]
+
+    def rows(t):
+        own = surfaces[:SHADOWING_SLOT] + (shadowing[:-1] + (counts[t],),) + surfaces[SHADOWING_SLOT + 1:]
+        return shade_rows(winner, own, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
+                          t, threads)
+
+    shaded = sum(pool.map(rows, range(threads)))
+    shadowing[-1][0] += sum(int(c[0]) for c in counts)
+    return shaded
 
 
 def term_count(scene) -> int:

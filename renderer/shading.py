@@ -265,13 +265,12 @@ def polygon_channels(
                 channels[first + k, 1:, :] = terms[k]
 
 
-@njit(cache=True, error_model="numpy")
-def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image):
-    """Shade every pixel's winning surface once at the pixel centre: radiance, exact eye
-    depth, the normal used, surface id, alpha. A row at a time through `shade_samples`.
-
-    terms_image is (C - 1, H, W, 3) when per-term images were asked for, else (0, H, W, 3).
-    """
+@njit(cache=True, error_model="numpy", nogil=True)
+def shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
+               first, step):
+    """`shade_pixels` over rows first, first + step, ...; returns the pixels shaded.
+    It lets go of Python's lock, so threads can shade rows of one frame at once
+    (pipeline.shade_on_threads)."""
     height, width = winner.shape
     n_terms = terms_image.shape[0]
     buffers = sample_buffers(width, surfaces[20].shape[0], n_terms)
@@ -281,7 +280,7 @@ def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, norm
     sy = np.empty(width)
     column = np.empty(width, dtype=np.int64)
     shaded = 0
-    for j in range(height):
+    for j in range(first, height, step):
         count = np.int64(0)  # not the literal 0: Numba would compile shade_samples for Literal[int](0) too
         for i in range(width):
             r = winner[j, i]
@@ -308,3 +307,14 @@ def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, norm
                 for c in range(3):
                     terms_image[q, j, i, c] = terms[k, q, c]
     return shaded
+
+
+@njit(cache=True, error_model="numpy")
+def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image):
+    """Shade every pixel's winning surface once at the pixel centre: radiance, exact eye
+    depth, the normal used, surface id, alpha. A row at a time through `shade_samples`.
+
+    terms_image is (C - 1, H, W, 3) when per-term images were asked for, else (0, H, W, 3).
+    """
+    return shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
+                      terms_image, 0, 1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
     from renderer import _warm  # the warm-up line shows only for kernels not yet warm in this process
 
     path = scenes.library_dir() / "backface-polyhedron.toml"
-    cold = ("zbuffer", scenes.load(path).render.shading, False) not in _warm
+    cold = ("zbuffer", scenes.load(path).render.shading, False, 1) not in _warm
     code = main(["render", str(path), "-o", str(tmp_path / "out")])
     assert code == EXIT_OK
     printed = capsys.readouterr().out
@@ -56,6 +57,22 @@ def test_render_with_the_scanline_method_prints_its_coherence(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "method scanline" in printed
     assert "pixels filled without a depth calculation" in printed and "span splits" in printed
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no second thread to shade on")
+def test_render_shades_on_threads_and_says_so(tmp_path, capsys):
+    assert main(["render", "cornell-box", "-o", str(tmp_path), "--threads", "2"]) == EXIT_OK
+    assert "(shading on 2 threads)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("threads", ["0", "999"])
+def test_a_thread_count_out_of_range_is_one_line_of_bad_input(tmp_path, capsys, threads):
+    out_dir = tmp_path / "out"
+    assert main(["render", "cornell-box", "-o", str(out_dir), "--threads", threads]) == EXIT_BAD_INPUT
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and f"threads = {threads}" in lines[0], captured.err
+    assert not out_dir.exists()
 
 
 BAD = [
