@@ -7,7 +7,9 @@ numbers are medians with their min and max. Before anything is timed, each pair 
 verified to compute the same thing (ids up to ties, radiance within tolerance): a
 side that disagrees is reported as unverified and its time is not a result.
 
-Threads: the renderer's kernels are serial (one core). Embree (tracing and shadow
+Threads: the renderer's kernels are serial (one core), except that the illumination
+and shadow workloads also time its shading pass on every core (`renderer.render(...,
+threads=N)`; visibility stays on one), beside its one-core side. Embree (tracing and shadow
 rays) is timed with one thread and with all cores; Mitsuba's llvm variant
 (`ray_intersect`, and every render: illumination, shadows, the area mode) with
 `dr.set_thread_count(1)` and with its default pool. The names say which is which.
@@ -235,6 +237,7 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
              "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
              **with_threads("mitsuba pixel-centre estimator",
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
+    sides.update(_threaded_shading_side(scene, frame, "zbuffer", checks))
     result = {"workload": scene.name, "effects": sorted(effects), "verified": checks,
               "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers}
     if llvmpipe is not None:
@@ -247,6 +250,23 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
         if isinstance(stats, dict) and "side" in stats:
             stats["ms_per_megapixel"] = 1e3 * result["times"][stats["side"]]["median"] / megapixels
     return result
+
+
+def _threaded_shading_side(scene, frame, label: str, checks: dict | None = None) -> dict:
+    """The depth buffer's whole render with its shading pass on every core (visibility
+    stays on one), as a side named so; none on one core. Its image must be `frame`'s to
+    the bit, or the side is left out, and the check says so where `checks` is given."""
+    import renderer
+
+    cores = os.cpu_count() or 1
+    if cores < 2:
+        return {}
+    same = bool(np.array_equal(renderer.render(scene, "zbuffer", threads=cores).radiance, frame.radiance))
+    if checks is not None:
+        checks[f"{label}, shading on {cores} threads"] = same
+    if not same:
+        return {}
+    return {f"{label}, shading on {cores} threads": lambda: renderer.render(scene, "zbuffer", threads=cores).timings["total"]}
 
 
 def bench_shadows(scene, repeats: int) -> dict:
@@ -271,6 +291,8 @@ def bench_shadows(scene, repeats: int) -> dict:
              f"embree shadow rays, {os.cpu_count()} threads": lambda: embree_rays(None),
              **with_threads("mitsuba estimator with shadows",
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
+    threaded_check: dict = {}
+    sides.update(_threaded_shading_side(scene, frame, "zbuffer with shadow maps", threaded_check))
     from comparisons.sweep import shadow_errors
 
     import dataclasses
@@ -281,7 +303,8 @@ def bench_shadows(scene, repeats: int) -> dict:
     verified = errors["shadow_misclassified"] is not None and errors["shadow_misclassified"] <= 0.01
     # Mitsuba's side computes the same radiance, its shadows by exact rays
     same = radiance_check(frame, mitsuba.render(scene, effects=effects), effects)[2]
-    return {"workload": scene.name, "verified": {"shadows": bool(verified), "mitsuba radiance": same}, **errors,
+    return {"workload": scene.name, "verified": {"shadows": bool(verified), "mitsuba radiance": same, **threaded_check},
+            **errors,
             "times": interleaved(sides, repeats)}
 
 
