@@ -85,7 +85,7 @@ def render(
     specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
     depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
     threads: int = typer.Option(
-        1, "--threads", help="Shade on this many threads (the depth buffer and the scan-line method; the same images)."
+        1, "--threads", help="Draw the depth buffer's bands and shade on this many threads (the same images)."
     ),
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""
@@ -149,7 +149,7 @@ def _print_summary(scene, frame, written) -> None:
             f"calculation, {c['depth_calculations']:,} depth calculations, {c['span_splits']:,} span splits, {covered}"
         )
     stages = [k for k in t if k not in ("total", "warmup")]
-    threaded = f" (shading on {c['shading_threads']} threads)" if c.get("shading_threads", 1) > 1 else ""
+    threaded = f" ({c['threads']} threads)" if c.get("threads", 1) > 1 else ""
     say("time: " + ", ".join(f"{name} {t[name] * 1e3:.2f} ms" for name in stages) + f"; total {t['total'] * 1e3:.2f} ms"
         + threaded)
     if "warmup" in t:

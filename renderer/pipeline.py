@@ -14,6 +14,7 @@ import platform
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numba
 import numpy as np
@@ -220,8 +221,9 @@ def prepare(scene, settings, clock) -> Prepared:
 
 def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:
     """One frame by the visible-surface method `settings.method`. With threads > 1 the
-    depth buffer's and the scan-line method's shading pass runs on that many threads
-    (the same images); visibility, and the A-buffer, stay on one."""
+    depth buffer (its bands) and the shading pass of it and of the scan-line method run
+    on that many threads, with the same images; the set-up, the geometry stage, the
+    scan-line method's visibility and the A-buffer stay on one."""
     if settings.method == "abuffer":
         from .abuffer import render_abuffer
 
@@ -239,7 +241,8 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
             span_splits=int(splits),
         )
     else:
-        _, winner, fragments, writes, degenerate, bounded = zbuffer.depth_buffer_into(
+        draw = zbuffer.depth_buffer_into if threads == 1 else partial(depth_buffer_on_threads, threads)
+        _, winner, fragments, writes, degenerate, bounded = draw(
             *_depth_buffer_workspace(view.height, view.width, len(prep.screen)),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
             zbuffer.BAND_SHIFT,
@@ -269,7 +272,7 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
         ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
         terms=terms_image if with_terms else None,
         counters={**prep.counters, "degenerate": int(degenerate), **visibility_counters,
-                  "pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded), "shading_threads": threads},
+                  "pixels_covered": int(np.count_nonzero(alpha)), "shaded": int(shaded), "threads": threads},
     )
 
 
@@ -280,15 +283,36 @@ os.register_at_fork(after_in_child=_POOLS.clear)
 SHADOWING_SLOT = 21
 
 
+def _pool(threads: int) -> ThreadPoolExecutor:
+    pool = _POOLS.get(threads)
+    if pool is None:
+        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="crossrender")
+    return pool
+
+
+def depth_buffer_on_threads(threads, depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near,
+                            far, mode, band_shift) -> tuple:
+    """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads of the
+    pool, thread t taking bands t, t + threads, ...: each band's rows are its own, and
+    each is drawn as on one thread, so the buffers and counters are the same."""
+    degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(bounds, planes, listed, screen, q, width, height,
+                                                                     band_shift)
+
+    def bands(t):
+        return zbuffer.draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width, height,
+                                  perspective, near, far, mode, band_shift, t, threads)
+
+    parts = list(_pool(threads).map(bands, range(threads)))
+    fragments, writes, bounded = (sum(part[k] for part in parts) for k in range(3))
+    return depth, winner, fragments, writes, degenerate, bounded
+
+
 def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
                      terms_image) -> int:
     """`shading.shade_pixels` on `threads` threads of a pool kept for the process, thread
     t taking rows t, t + threads, ... (so that a frame whose surfaces fill part of it
     still shares out evenly). Each pixel is shaded as on one thread, so the images are
     the same to the bit; the shadow lookups are counted per thread and summed."""
-    pool = _POOLS.get(threads)
-    if pool is None:
-        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="crossrender-shading")
     shadowing = surfaces[SHADOWING_SLOT]
     counts = [np.zeros(1, dtype=np.int64) for _ in range(threads)]
 
@@ -297,7 +321,7 @@ def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance
         return shade_rows(winner, own, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
                           t, threads)
 
-    shaded = sum(pool.map(rows, range(threads)))
+    shaded = sum(_pool(threads).map(rows, range(threads)))
     shadowing[-1][0] += sum(int(c[0]) for c in counts)
     return shaded
 

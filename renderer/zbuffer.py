@@ -411,8 +411,18 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
     from frame to frame (scratch.py): fresh ones cost a page fault every 4 KiB on first
     touch, 3000 for the pair at 1024x1024, 1500 more for the rest on the 99k height
     field."""
-    # both buffers are cleared a band at a time, just before the band is drawn, so the
-    # clearing writes stay in cache instead of making a pass of their own through memory
+    degenerate, start, listed, farthest = depth_buffer_setup(bounds, planes, listed, screen, q, width, height,
+                                                             band_shift)
+    fragments, writes, bounded = draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width,
+                                            height, perspective, near, far, mode, band_shift, 0, 1)
+    return depth, winner, fragments, writes, degenerate, bounded
+
+
+@njit(cache=True, error_model="numpy")
+def depth_buffer_setup(bounds, planes, listed, screen, q, width, height, band_shift):
+    """Each raster triangle's depth plane and pixel bounds, the bands' lists and the
+    chunk bounds to start from: (degenerate triangles, start, listed, farthest), for
+    `draw_bands`."""
     count = screen.shape[0]
     degenerate = 0
     for r in range(count):
@@ -424,17 +434,30 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
         planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
         bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
     start, listed = _bin_by_band(bounds, height, listed, band_shift)
-    band_rows = 1 << band_shift
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)
+    return degenerate, start, listed, farthest
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width, height, perspective, near,
+               far, mode, band_shift, first, step):
+    """Draw bands first, first + step, ... of `depth_buffer_setup`'s lists into the
+    buffers: (fragments, depth writes, fragments the chunk bounds decided). A band's
+    rows are its own, in the buffers and the chunk bounds alike, so threads can draw
+    bands of one frame at once; it lets go of Python's lock for that
+    (pipeline.depth_buffer_on_threads)."""
+    # both buffers are cleared a band at a time, just before the band is drawn, so the
+    # clearing writes stay in cache instead of making a pass of their own through memory
+    band_rows = 1 << band_shift
     fragments = 0
     writes = 0
     bounded = 0
     span_lo = np.empty(band_rows, dtype=np.int64)
     span_hi = np.empty(band_rows, dtype=np.int64)
     unsettled = np.empty(band_rows, dtype=np.bool_)
-    for band in range(start.shape[0] - 1):
+    for band in range(first, start.shape[0] - 1, step):
         for j in range(band * band_rows, min(height, band * band_rows + band_rows)):
             for i in range(width):
                 depth[j, i] = np.inf
@@ -494,4 +517,4 @@ def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, h
                 )
                 writes += taken
                 bounded += skipped
-    return depth, winner, fragments, writes, degenerate, bounded
+    return fragments, writes, bounded

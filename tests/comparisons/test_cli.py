@@ -60,9 +60,9 @@ def test_render_with_the_scanline_method_prints_its_coherence(tmp_path, capsys):
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no second thread to shade on")
-def test_render_shades_on_threads_and_says_so(tmp_path, capsys):
+def test_render_draws_and_shades_on_threads_and_says_so(tmp_path, capsys):
     assert main(["render", "cornell-box", "-o", str(tmp_path), "--threads", "2"]) == EXIT_OK
-    assert "(shading on 2 threads)" in capsys.readouterr().out
+    assert "(2 threads)" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("threads", ["0", "999"])
