@@ -7,9 +7,10 @@ numbers are medians with their min and max. Before anything is timed, each pair 
 verified to compute the same thing (ids up to ties, radiance within tolerance): a
 side that disagrees is reported as unverified and its time is not a result.
 
-Threads: the renderer's kernels are serial (one core), except that the illumination
-and shadow workloads also time its shading pass on every core (`renderer.render(...,
-threads=N)`; visibility stays on one), beside its one-core side. Embree (tracing and shadow
+Threads: the renderer's sides run on one core, and the depth buffer's also on every
+core (`renderer.render(..., threads=N)`: its bands and its shading pass; the set-up,
+the geometry stage and the shadow maps stay on one), checked against the one-core
+frame first. Embree (tracing and shadow
 rays) is timed with one thread and with all cores; Mitsuba's llvm variant
 (`ray_intersect`, and every render: illumination, shadows, the area mode) with
 `dr.set_thread_count(1)` and with its default pool. The names say which is which.
@@ -191,6 +192,13 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
         "embree trace, 1 thread": lambda: embree.render(scene, threads=1).timings["tracing"],
         f"embree trace, {os.cpu_count()} threads": lambda: embree.render(scene).timings["tracing"],
     }
+    cores = os.cpu_count() or 1
+    if cores > 1:  # the depth buffer's bands on every core (set-up and geometry on one)
+        threaded = renderer.render(scene, "zbuffer", threads=cores)
+        verified[f"zbuffer {cores} threads"] = bool(np.array_equal(threaded.ids, ours["zbuffer"].ids))
+        if verified[f"zbuffer {cores} threads"]:
+            sides[f"zbuffer, {cores} threads"] = lambda: _visibility_seconds(
+                renderer.render(scene, "zbuffer", threads=cores))
     if scene.name.startswith("overlapping"):
         # the issue asks its depth-test rate of render.depth = "float32" too (float32 keys)
         float32 = renderer.render(scene, "zbuffer", depth="float32")
@@ -253,9 +261,10 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
 
 
 def _threaded_shading_side(scene, frame, label: str, checks: dict | None = None) -> dict:
-    """The depth buffer's whole render with its shading pass on every core (visibility
-    stays on one), as a side named so; none on one core. Its image must be `frame`'s to
-    the bit, or the side is left out, and the check says so where `checks` is given."""
+    """The depth buffer's whole render on every core (its bands and its shading pass;
+    the set-up, the geometry stage and the shadow maps stay on one), as a side named
+    so; none on one core. Its image must be `frame`'s to the bit, or the side is left
+    out, and the check says so where `checks` is given."""
     import renderer
 
     cores = os.cpu_count() or 1
@@ -263,10 +272,10 @@ def _threaded_shading_side(scene, frame, label: str, checks: dict | None = None)
         return {}
     same = bool(np.array_equal(renderer.render(scene, "zbuffer", threads=cores).radiance, frame.radiance))
     if checks is not None:
-        checks[f"{label}, shading on {cores} threads"] = same
+        checks[f"{label}, {cores} threads"] = same
     if not same:
         return {}
-    return {f"{label}, shading on {cores} threads": lambda: renderer.render(scene, "zbuffer", threads=cores).timings["total"]}
+    return {f"{label}, {cores} threads": lambda: renderer.render(scene, "zbuffer", threads=cores).timings["total"]}
 
 
 def bench_shadows(scene, repeats: int) -> dict:
