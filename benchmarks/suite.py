@@ -8,9 +8,9 @@ verified to compute the same thing (ids up to ties, radiance within tolerance): 
 side that disagrees is reported as unverified and its time is not a result.
 
 Threads: the renderer's sides run on one core, and the depth buffer's also on every
-core (`renderer.render(..., threads=N)`: its bands and its shading pass; the set-up,
-the geometry stage and the shadow maps stay on one), checked against the one-core
-frame first. Embree (tracing and shadow
+core (`renderer.render(..., threads=N)`: its bands, its shadow maps' faces and its
+shading pass; the set-up and the geometry stage stay on one), checked against the
+one-core frame first. Embree (tracing and shadow
 rays) is timed with one thread and with all cores; Mitsuba's llvm variant
 (`ray_intersect`, and every render: illumination, shadows, the area mode) with
 `dr.set_thread_count(1)` and with its default pool. The names say which is which.
@@ -261,9 +261,9 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
 
 
 def _threaded_shading_side(scene, frame, label: str, checks: dict | None = None) -> dict:
-    """The depth buffer's whole render on every core (its bands and its shading pass;
-    the set-up, the geometry stage and the shadow maps stay on one), as a side named
-    so; none on one core. Its image must be `frame`'s to the bit, or the side is left
+    """The depth buffer's whole render on every core (its bands, its shadow maps' faces
+    and its shading pass; the set-up and the geometry stage stay on one), as a side
+    named so; none on one core. Its image must be `frame`'s to the bit, or the side is left
     out, and the check says so where `checks` is given."""
     import renderer
 

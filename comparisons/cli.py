@@ -85,7 +85,8 @@ def render(
     specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
     depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
     threads: int = typer.Option(
-        1, "--threads", help="Draw the depth buffer's bands and shade on this many threads (the same images)."
+        1, "--threads",
+        help="Draw the depth buffer's bands, the shadow maps and the shading on this many threads (the same images).",
     ),
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""

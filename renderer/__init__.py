@@ -9,10 +9,10 @@ The first call in a process for a method and shading mode compiles (or loads fro
 Numba's cache) the kernels it needs on a tiny scene; that time is reported as
 `Frame.timings["warmup"]` and is never part of `Frame.timings["total"]`.
 
-`threads=N` (at most the machine's cores) draws the depth buffer's bands and shades
-the rows of the depth buffer's and the scan-line method's frames on N threads, with the
-same images; the set-up, the geometry stage, the scan-line method's visibility and the
-A-buffer run on one.
+`threads=N` (at most the machine's cores) draws the depth buffer's bands, renders the
+shadow maps' faces and shades the rows of the depth buffer's and the scan-line
+method's frames on N threads, with the same images; the set-up, the geometry stage,
+the scan-line method's visibility and the A-buffer run on one.
 """
 
 from __future__ import annotations

@@ -61,7 +61,7 @@ def view_of(camera) -> View:
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def camera_space(world, eye, rotation, relative, view_points):
     """World points (N, 3) made camera-relative (world - eye, into `relative`) and
     turned to view space (rotation @ relative, into `view_points`), in one pass: numpy's

@@ -29,7 +29,7 @@ def _project(x, y, z, perspective, sx, sy, width, height):
     return (sx * x / w + 1.0) * 0.5 * width, (1.0 - sy * y / w) * 0.5 * height, 1.0 / depth if perspective else depth
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def raster_capacity(view_vertices, triangles, near, far):
     """(raster triangles the geometry stage may emit, triangles crossing near or far):
     one per triangle, three for one that crosses (a clipped polygon has at most five
@@ -76,7 +76,7 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
     )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
                          screen, q, source, clip_slot, clip_weights, facing, projected):
     t_count = triangles.shape[0]

@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 import platform
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from functools import partial
 
@@ -26,6 +25,7 @@ from .camera import View, camera_space, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .shadows import build_shadow_maps
+from .threads import run as run_on_threads
 from .shading import (
     FLAT, GOURAUD, SHADING_MODES, interpolation_planes, polygon_channels, shade_pixels, shade_rows, vertex_channels,
 )
@@ -221,9 +221,10 @@ def prepare(scene, settings, clock) -> Prepared:
 
 def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:
     """One frame by the visible-surface method `settings.method`. With threads > 1 the
-    depth buffer (its bands) and the shading pass of it and of the scan-line method run
-    on that many threads, with the same images; the set-up, the geometry stage, the
-    scan-line method's visibility and the A-buffer stay on one."""
+    depth buffer (its bands), the shadow maps (their faces) and the shading pass of the
+    depth buffer and the scan-line method run on that many threads, with the same
+    images; the set-up, the geometry stage, the scan-line method's visibility and the
+    A-buffer stay on one."""
     if settings.method == "abuffer":
         from .abuffer import render_abuffer
 
@@ -251,7 +252,7 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
     clock.lap("visibility")
 
     visible = geometry.visible_sources(winner, prep.source, len(prep.soup.triangles))
-    surfaces = surface_data(scene, settings, prep, visible, with_terms, clock)
+    surfaces = surface_data(scene, settings, prep, visible, with_terms, clock, threads)
     height, width = winner.shape
     radiance = np.empty((height, width, 3), dtype=np.float32)
     depth = np.empty((height, width))
@@ -276,24 +277,14 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
     )
 
 
-_POOLS: dict[int, ThreadPoolExecutor] = {}
-# a forked child has the pools' objects but not their threads: it starts its own
-os.register_at_fork(after_in_child=_POOLS.clear)
 # where surface_data's tuple holds the shadow maps' tuple, whose last array counts lookups
 SHADOWING_SLOT = 21
 
 
-def _pool(threads: int) -> ThreadPoolExecutor:
-    pool = _POOLS.get(threads)
-    if pool is None:
-        pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="crossrender")
-    return pool
-
-
 def depth_buffer_on_threads(threads, depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near,
                             far, mode, band_shift) -> tuple:
-    """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads of the
-    pool, thread t taking bands t, t + threads, ...: each band's rows are its own, and
+    """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads
+    (threads.py), thread t taking bands t, t + threads, ...: each band's rows are its own, and
     each is drawn as on one thread, so the buffers and counters are the same."""
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(bounds, planes, listed, screen, q, width, height,
                                                                      band_shift)
@@ -302,14 +293,14 @@ def depth_buffer_on_threads(threads, depth, winner, bounds, planes, listed, scre
         return zbuffer.draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width, height,
                                   perspective, near, far, mode, band_shift, t, threads)
 
-    parts = list(_pool(threads).map(bands, range(threads)))
+    parts = run_on_threads(threads, bands, range(threads))
     fragments, writes, bounded = (sum(part[k] for part in parts) for k in range(3))
     return depth, winner, fragments, writes, degenerate, bounded
 
 
 def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
                      terms_image) -> int:
-    """`shading.shade_pixels` on `threads` threads of a pool kept for the process, thread
+    """`shading.shade_pixels` on `threads` threads (threads.py), thread
     t taking rows t, t + threads, ... (so that a frame whose surfaces fill part of it
     still shares out evenly). Each pixel is shaded as on one thread, so the images are
     the same to the bit; the shadow lookups are counted per thread and summed."""
@@ -321,7 +312,7 @@ def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance
         return shade_rows(winner, own, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
                           t, threads)
 
-    shaded = sum(_pool(threads).map(rows, range(threads)))
+    shaded = sum(run_on_threads(threads, rows, range(threads)))
     shadowing[-1][0] += sum(int(c[0]) for c in counts)
     return shaded
 
@@ -347,7 +338,7 @@ def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alph
     )
 
 
-def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, clock) -> tuple:
+def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, clock, threads: int = 1) -> tuple:
     """Everything `shading.shade_samples` needs, as the one tuple the kernels pass along.
 
     Gouraud and flat shading evaluate the model here, at the vertices or polygons of
@@ -358,7 +349,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
     # reads it, so it is built here, for the visible triangles, not before visibility
     face_normal = scratch.reused("frame face normals", (len(soup.triangles), 3))
     geometry.face_normals(soup.vertices, soup.triangles, visible_triangle, face_normal)
-    maps = build_shadow_maps(scene, soup, lights, materials, simulated, view.eye)
+    maps = build_shadow_maps(scene, soup, lights, materials, simulated, view.eye, threads)
     if maps.counters["shadow_maps"]:
         clock.lap("shadows")
     prep.shadow_counters = maps.counters

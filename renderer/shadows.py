@@ -44,6 +44,7 @@ from numba import njit
 from . import geometry, scratch
 from .camera import camera_space
 from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
+from .threads import run as run_on_threads
 from .zbuffer import NARROW, depth_plane
 
 # Columns of the face table: one row per map face.
@@ -170,7 +171,7 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
     ]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def _opaque_midpoints(first, second, opaque_depth, start):
     """A face's opaque depths into the flat array: the midpoint of the two nearest
     surfaces, +inf with fewer than two. One pass; numpy's where, ravel and slice
@@ -181,7 +182,7 @@ def _opaque_midpoints(first, second, opaque_depth, start):
         opaque_depth[start + k] = 0.5 * (first_flat[k] + s) if np.isfinite(s) else np.inf
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def two_nearest(screen, q, resolution, perspective, first, second):
     """The depth buffer with two depth fields: per texel the eye depths of the nearest and
     the second-nearest opaque surface (+inf where there is none), into `first` and
@@ -222,7 +223,7 @@ def two_nearest(screen, q, resolution, perspective, first, second):
                     second[j, i] = z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def transparent_entries(screen, q, kt, nearest, offset, resolution, perspective, head, capacity_hint):
     """Per texel of one face, the transparent surfaces in front of its nearest opaque one.
 
@@ -266,8 +267,51 @@ def transparent_entries(screen, q, kt, nearest, offset, resolution, perspective,
     return link[:n], depth[:n], tint[:n]
 
 
-def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> ShadowMaps:
-    """Render every shadow-casting light's maps (only if the scene calls for shadows)."""
+def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head, largest):
+    """One map face: its opaque depths into its texels of opaque_depth and, where
+    transparent surfaces cross it, its entries (link, depth, tint), numbered from 0 for
+    its texels of head; None where none do. Its working arrays are this thread's
+    (scratch.py), `largest` texels for the two nearest depths."""
+    rotation = f[ROTATION : ROTATION + 9].reshape(3, 3)
+    resolution = int(f[RESOLUTION])
+    perspective = bool(f[PERSPECTIVE])
+    near, far = float(f[NEAR]), float(f[FAR])
+    # each face's arrays die before the next face's are made (scratch.py)
+    relative = scratch.reused("shadow face vertices", vertices.shape)
+    view_vertices = scratch.reused("shadow face view vertices", vertices.shape)
+    camera_space(vertices, np.ascontiguousarray(f[ORIGIN : ORIGIN + 3]), np.ascontiguousarray(rotation),
+                 relative, view_vertices)
+    screen, q, source, *_ = geometry.geometry_stage(
+        view_vertices, triangles, never_cull, perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
+        resolution, resolution, near, far, reuse="shadow face raster",
+    )
+    is_transparent = transparent[source]
+    any_transparent = bool(is_transparent.any())
+    if any_transparent:
+        keep = ~is_transparent
+        opaque_screen, opaque_q = np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep])
+    else:
+        opaque_screen, opaque_q = screen, q
+    start = int(f[OFFSET])
+    first_scratch = scratch.reused("shadow first", largest)
+    second_scratch = scratch.reused("shadow second", largest)
+    first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
+    second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
+    two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second)
+    _opaque_midpoints(first, second, opaque_depth, start)
+    if not any_transparent:
+        return None
+    return transparent_entries(
+        np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
+        np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],
+        start, resolution, perspective, head, 1024,
+    )
+
+
+def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, threads: int = 1) -> ShadowMaps:
+    """Render every shadow-casting light's maps (only if the scene calls for shadows),
+    their faces on `threads` threads (threads.py): each face writes only its own texels,
+    and its transparent entries are numbered into the one list in face order after."""
     from .illumination import KT
 
     if "shadows" not in simulated or len(soup.triangles) == 0:
@@ -304,59 +348,37 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye) -> S
             f"shadows.resolution: {len(faces)} map faces (up to {largest} x {largest} texels) need "
             f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
     # every texel belongs to one face, and each face writes all of its texels; the two
-    # nearest depths live only while their face renders, in buffers every face reuses
+    # nearest depths live only while their face renders, in buffers every face on the
+    # same thread reuses
     opaque_depth = scratch.reused("shadow opaque depth", offset)
     # no transparent caster, no lists: an empty head array (25M texels of -1 took longer
     # to write than the four lights' maps took to render)
     head = np.full(offset if with_entries else 0, -1, dtype=np.int64)
-    first_scratch = scratch.reused("shadow first", int(faces[:, RESOLUTION].max()) ** 2)
-    second_scratch = scratch.reused("shadow second", int(faces[:, RESOLUTION].max()) ** 2)
+    never_cull = np.zeros(len(soup.triangles), dtype=bool)
+    largest = int(faces[:, RESOLUTION].max()) ** 2
+
+    def render_face(f):
+        return _render_face(f, vertices, soup.triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head,
+                            largest)
+
     links, depths, tints = [], [], []
     entry_count = 0
-    never_cull = np.zeros(len(soup.triangles), dtype=bool)
     texels = 0
-    for f in faces:
-        rotation = f[ROTATION : ROTATION + 9].reshape(3, 3)
+    for f, entries in zip(faces, run_on_threads(threads, render_face, faces)):
         resolution = int(f[RESOLUTION])
-        perspective = bool(f[PERSPECTIVE])
-        near, far = float(f[NEAR]), float(f[FAR])
-        # each face's arrays die before the next face's are made (scratch.py)
-        relative = scratch.reused("shadow face vertices", vertices.shape)
-        view_vertices = scratch.reused("shadow face view vertices", vertices.shape)
-        camera_space(vertices, np.ascontiguousarray(f[ORIGIN : ORIGIN + 3]), np.ascontiguousarray(rotation),
-                     relative, view_vertices)
-        screen, q, source, *_ = geometry.geometry_stage(
-            view_vertices, soup.triangles, never_cull, perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
-            resolution, resolution, near, far, reuse="shadow face raster",
-        )
-        is_transparent = transparent[source]
-        any_transparent = bool(is_transparent.any())
-        if any_transparent:
-            keep = ~is_transparent
-            opaque_screen, opaque_q = np.ascontiguousarray(screen[keep]), np.ascontiguousarray(q[keep])
-        else:
-            opaque_screen, opaque_q = screen, q
-        start = int(f[OFFSET])
-        first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
-        second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
-        two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second)
-        _opaque_midpoints(first, second, opaque_depth, start)
         texels += resolution * resolution
-        if any_transparent:
-            link, depth, tint = transparent_entries(
-                np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
-                np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],
-                start, resolution,
-                perspective, head, 1024,
-            )
-            # entries of this face were numbered from 0: shift them into the global list
-            shifted = np.where(link >= 0, link + entry_count, -1)
-            face_heads = head[start : start + resolution * resolution]
-            head[start : start + resolution * resolution] = np.where(face_heads >= 0, face_heads + entry_count, -1)
-            links.append(shifted)
-            depths.append(depth)
-            tints.append(tint)
-            entry_count += len(depth)
+        if entries is None:
+            continue
+        link, depth, tint = entries
+        start = int(f[OFFSET])
+        # entries of this face were numbered from 0: shift them into the global list
+        shifted = np.where(link >= 0, link + entry_count, -1)
+        face_heads = head[start : start + resolution * resolution]
+        head[start : start + resolution * resolution] = np.where(face_heads >= 0, face_heads + entry_count, -1)
+        links.append(shifted)
+        depths.append(depth)
+        tints.append(tint)
+        entry_count += len(depth)
     return ShadowMaps(
         faces=faces, light_faces=light_rows, opaque_depth=opaque_depth, head=head,
         link=np.concatenate(links) if links else np.zeros(0, dtype=np.int64),
