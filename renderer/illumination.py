@@ -166,6 +166,14 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
     return ox, oy, oz
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_where_lit(channel, intensity, coefficient, factor, on, n):
+    """channel[k] + intensity[k] * coefficient * factor[k] where on[k] (a term of one
+    light, diffuse or specular, in `illuminate`'s order), channel[k] elsewhere."""
+    for k in range(n):
+        channel[k] = channel[k] + intensity[k] * coefficient * factor[k] if on[k] != 0.0 else channel[k]
+
+
 @njit(cache=True, error_model="numpy")
 def _illuminate_one_material(count, points, normals, owner, m, perspective, ortho_v, lvec, shadow, materials, ambient,
                              lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot, do_shadows,
@@ -202,18 +210,8 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
     sr, sg, sb = np.empty(n), np.empty(n), np.empty(n)
     power, base = np.empty(n), np.empty(n)
     red, green, blue = np.empty(n), np.empty(n), np.empty(n)
-    for k in range(n):
-        px[k] = points[k, 0]
-    for k in range(n):
-        py[k] = points[k, 1]
-    for k in range(n):
-        pz[k] = points[k, 2]
-    for k in range(n):
-        nx[k] = normals[k, 0]
-    for k in range(n):
-        ny[k] = normals[k, 1]
-    for k in range(n):
-        nz[k] = normals[k, 2]
+    px[:], py[:], pz[:] = points[:n, 0], points[:n, 1], points[:n, 2]
+    nx[:], ny[:], nz[:] = normals[:n, 0], normals[:n, 1], normals[:n, 2]
     if do_specular:  # only the specular term reads V
         if perspective:  # toward_viewer, a row at a time
             for k in range(n):
@@ -235,20 +233,8 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
     for i in range(lights.shape[0]):
         in_r, in_g, in_b = lights[i, INTENSITY], lights[i, INTENSITY + 1], lights[i, INTENSITY + 2]
         if do_shadows:  # light_vectors and shadow_factors filled lvec and shadow
-            for k in range(n):
-                lx[k] = lvec[k, i, 0]
-            for k in range(n):
-                ly[k] = lvec[k, i, 1]
-            for k in range(n):
-                lz[k] = lvec[k, i, 2]
-            for k in range(n):
-                scale[k] = lvec[k, i, 3]
-            for k in range(n):
-                sr[k] = shadow[k, i, 0]
-            for k in range(n):
-                sg[k] = shadow[k, i, 1]
-            for k in range(n):
-                sb[k] = shadow[k, i, 2]
+            lx[:], ly[:], lz[:], scale[:] = lvec[:n, i, 0], lvec[:n, i, 1], lvec[:n, i, 2], lvec[:n, i, 3]
+            sr[:], sg[:], sb[:] = shadow[:n, i, 0], shadow[:n, i, 1], shadow[:n, i, 2]
         elif lights[i, KIND] == DIRECTIONAL:  # light_vectors, a row at a time
             lx[:n], ly[:n], lz[:n] = -lights[i, DIRECTION], -lights[i, DIRECTION + 1], -lights[i, DIRECTION + 2]
             scale[:n] = 1.0
@@ -304,12 +290,9 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
             for k in range(n):
                 sb[k] = scale[k] * 1.0 * in_b
         if do_diffuse:
-            for k in range(n):
-                red[k] = red[k] + sr[k] * kd_r * n_dot_l[k] if on[k] != 0.0 else red[k]
-            for k in range(n):
-                green[k] = green[k] + sg[k] * kd_g * n_dot_l[k] if on[k] != 0.0 else green[k]
-            for k in range(n):
-                blue[k] = blue[k] + sb[k] * kd_b * n_dot_l[k] if on[k] != 0.0 else blue[k]
+            _add_where_lit(red, sr, kd_r, n_dot_l, on, n)
+            _add_where_lit(green, sg, kd_g, n_dot_l, on, n)
+            _add_where_lit(blue, sb, kd_b, n_dot_l, on, n)
         if not do_specular:
             continue
         if specular_model == SPECULAR_PHONG:  # V.R, R = 2(N.L)N - L
@@ -344,12 +327,9 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
         if f0 >= 0.0:
             for k in range(n):
                 power[k] *= f0 + (1.0 - f0) * (1.0 - n_dot_l[k]) ** 5
-        for k in range(n):
-            red[k] = red[k] + sr[k] * ks_r * power[k] if on[k] != 0.0 else red[k]
-        for k in range(n):
-            green[k] = green[k] + sg[k] * ks_g * power[k] if on[k] != 0.0 else green[k]
-        for k in range(n):
-            blue[k] = blue[k] + sb[k] * ks_b * power[k] if on[k] != 0.0 else blue[k]
+        _add_where_lit(red, sr, ks_r, power, on, n)
+        _add_where_lit(green, sg, ks_g, power, on, n)
+        _add_where_lit(blue, sb, ks_b, power, on, n)
     for k in range(n):
         if owner[k] >= 0:
             out[k, 0], out[k, 1], out[k, 2] = red[k], green[k], blue[k]
