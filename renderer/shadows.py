@@ -340,7 +340,9 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     # refused before anything is allocated: a few large cube maps exceed this machine's memory
     with_entries = bool(transparent.any())
     per_texel = BYTES_PER_TEXEL + (BYTES_PER_TRANSPARENT_TEXEL if with_entries else 0)
-    needed = offset * per_texel + int(faces[:, RESOLUTION].max()) ** 2 * BYTES_PER_FACE_TEXEL
+    # each thread rendering a face at once holds its two nearest depths
+    face_texels = int(faces[:, RESOLUTION].max()) ** 2
+    needed = offset * per_texel + min(threads, len(faces)) * face_texels * BYTES_PER_FACE_TEXEL
     limit = shadow_memory_limit()
     if needed > limit:
         largest = int(faces[:, RESOLUTION].max())

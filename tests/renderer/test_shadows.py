@@ -378,3 +378,19 @@ def test_maps_of_opaque_casters_need_8_bytes_a_texel_and_transparent_ones_16(mon
             renderer.render(scene)
     else:
         np.testing.assert_array_equal(renderer.render(scene).radiance, reference.radiance)
+
+
+@pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no second thread")
+def test_each_thread_rendering_a_face_is_counted_in_the_memory_the_maps_need(monkeypatch):
+    # two threads hold two faces' two nearest depths at once (16 bytes a texel each)
+    import scenes
+    from renderer.shadows import ShadowMemoryError
+
+    scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
+    reference = renderer.render(scene)
+    texels = reference.counters["shadow_texels"]
+    largest = max(reference.counters["shadow_map_resolutions"])
+    monkeypatch.setenv("CROSSRENDER_SHADOW_MEMORY", repr((texels * 8 + largest**2 * 16 + 1024) / 2**30))
+    np.testing.assert_array_equal(renderer.render(scene).radiance, reference.radiance)
+    with pytest.raises(ShadowMemoryError, match="CROSSRENDER_SHADOW_MEMORY"):
+        renderer.render(scene, threads=2)
