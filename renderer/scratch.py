@@ -120,7 +120,16 @@ def kept_bytes() -> int:
 
 
 def release() -> None:
-    """Drops everything this thread keeps (the next frame allocates afresh)."""
+    """Drops everything this thread keeps, and what each thread of the renderer's pools
+    keeps (threads.py: the shadow maps' faces it rendered); the next frame allocates
+    afresh."""
+    from .threads import on_every_thread
+
+    _release_here()
+    on_every_thread(_release_here)
+
+
+def _release_here() -> None:
     _buffers().clear()
     _filled().clear()
 

@@ -11,6 +11,7 @@ threads are Python's, one pool per thread count, kept for the process.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 _POOLS: dict[int, ThreadPoolExecutor] = {}
@@ -27,3 +28,18 @@ def run(threads: int, work, items) -> list:
     if pool is None:
         pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="crossrender")
     return list(pool.map(work, items))
+
+
+def on_every_thread(work) -> list:
+    """work() once on each thread of every pool, its results in a list: a barrier holds
+    each call until all of its pool's have begun, so no thread takes two."""
+    results = []
+    for threads, pool in list(_POOLS.items()):
+        barrier = threading.Barrier(threads, timeout=60.0)
+
+        def held(_):
+            barrier.wait()
+            return work()
+
+        results += list(pool.map(held, range(threads)))
+    return results

@@ -201,3 +201,16 @@ def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
     again = renderer.render(scene, "zbuffer")
     np.testing.assert_array_equal(first.radiance, kept)
     np.testing.assert_array_equal(again.radiance, kept)
+
+
+@pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no pool of threads")
+def test_release_also_drops_what_the_pools_threads_keep():
+    import renderer
+    from renderer.threads import on_every_thread
+
+    scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
+    renderer.render(scene, threads=2)  # its shadow maps' faces rendered on the pool's threads
+    kept = on_every_thread(scratch.kept_bytes)
+    assert len(kept) >= 2 and sum(kept) > 0
+    scratch.release()
+    assert scratch.kept_bytes() == 0 and on_every_thread(scratch.kept_bytes) == [0] * len(kept)
