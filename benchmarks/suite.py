@@ -245,7 +245,7 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
              "scanline (one core)": lambda: renderer.render(scene, "scanline").timings["total"],
              **with_threads("mitsuba pixel-centre estimator",
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
-    sides.update(_threaded_shading_side(scene, frame, "zbuffer", checks))
+    sides.update(_threaded_render_side(scene, frame, "zbuffer", checks))
     result = {"workload": scene.name, "effects": sorted(effects), "verified": checks,
               "radiance_rel_p999": rel, "shadow_outlier_fraction": outliers}
     if llvmpipe is not None:
@@ -260,7 +260,7 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
     return result
 
 
-def _threaded_shading_side(scene, frame, label: str, checks: dict | None = None) -> dict:
+def _threaded_render_side(scene, frame, label: str, checks: dict | None = None) -> dict:
     """The depth buffer's whole render on every core (its bands, its shadow maps' faces
     and its shading pass; the set-up and the geometry stage stay on one), as a side
     named so; none on one core. Its image must be `frame`'s to the bit, or the side is left
@@ -301,7 +301,7 @@ def bench_shadows(scene, repeats: int) -> dict:
              **with_threads("mitsuba estimator with shadows",
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
     threaded_check: dict = {}
-    sides.update(_threaded_shading_side(scene, frame, "zbuffer with shadow maps", threaded_check))
+    sides.update(_threaded_render_side(scene, frame, "zbuffer with shadow maps", threaded_check))
     from comparisons.sweep import shadow_errors
 
     import dataclasses

@@ -62,7 +62,8 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float 
     """Compile (or load from Numba's cache) the kernels a render with these settings
     needs, once per process, on a tiny scene; returns the seconds it took, or None if
     they were ready. `settings` None warms every method and mode on one thread;
-    threads > 1 adds the threaded shading pass."""
+    threads > 1 also the kernels the threads call (pipeline.depth_buffer_on_threads,
+    shade_on_threads, shadows._render_face)."""
     from .warmup import tiny_scene
 
     scene = tiny_scene()

@@ -217,11 +217,13 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
             for k in range(n):
                 distance[k] = np.sqrt(px[k] * px[k] + py[k] * py[k] + pz[k] * pz[k])
             for k in range(n):
-                vx[k] = -px[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[0]
+                inverse[k] = 1.0 / distance[k]
             for k in range(n):
-                vy[k] = -py[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[1]
+                vx[k] = -px[k] * inverse[k] if distance[k] > 0.0 else ortho_v[0]
             for k in range(n):
-                vz[k] = -pz[k] * (1.0 / distance[k]) if distance[k] > 0.0 else ortho_v[2]
+                vy[k] = -py[k] * inverse[k] if distance[k] > 0.0 else ortho_v[1]
+            for k in range(n):
+                vz[k] = -pz[k] * inverse[k] if distance[k] > 0.0 else ortho_v[2]
         else:
             vx[:n], vy[:n], vz[:n] = ortho_v[0], ortho_v[1], ortho_v[2]
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]

@@ -26,6 +26,8 @@ import threading
 
 import numpy as np
 
+from .threads import on_every_thread
+
 # Larger arrays than this are allocated fresh every time. A 1M-triangle mesh's largest
 # (72 MB of interpolation planes) is kept, and so is a shadowed frame's map of four
 # point lights at 1024^2 (200 MB): fresh, that map made one render in three take 0.8
@@ -123,8 +125,6 @@ def release() -> None:
     """Drops everything this thread keeps, and what each thread of the renderer's pools
     keeps (threads.py: the shadow maps' faces it rendered); the next frame allocates
     afresh."""
-    from .threads import on_every_thread
-
     _release_here()
     on_every_thread(_release_here)
 
