@@ -24,8 +24,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 ALL_EFFECTS = (
     "ambient",
     "diffuse",
@@ -72,7 +70,7 @@ def _attenuates(light) -> bool:
 
 def analyse(scene) -> EffectSet:
     used = [scene.materials[m.material] for m in scene.meshes if len(m.triangles)]
-    lit = [light for light in scene.lights if np.any(light.intensity > 0.0)]
+    lit = [light for light in scene.lights if (light.intensity > 0.0).any()]
     called: dict[str, str | None] = {}
 
     def need(effect: str, condition: bool, reason_absent: str) -> None:
@@ -80,11 +78,11 @@ def analyse(scene) -> EffectSet:
 
     need(
         "ambient",
-        bool(np.any(scene.ambient > 0.0)) and any(np.any(m.ka > 0.0) for m in used),
+        bool((scene.ambient > 0.0).any()) and any((m.ka > 0.0).any() for m in used),
         "no ambient light, or ka = 0 on every mesh",
     )
-    need("diffuse", bool(lit) and any(np.any(m.kd > 0.0) for m in used), "no lit light, or kd = 0 on every mesh")
-    need("specular", bool(lit) and any(np.any(m.ks > 0.0) for m in used), "no lit light, or ks = 0 on every mesh")
+    need("diffuse", bool(lit) and any((m.kd > 0.0).any() for m in used), "no lit light, or kd = 0 on every mesh")
+    need("specular", bool(lit) and any((m.ks > 0.0).any() for m in used), "no lit light, or ks = 0 on every mesh")
     need("attenuation", any(_attenuates(light) for light in lit), "no point or spot light attenuates")
     need("spotlights", any(light.type == "spot" for light in lit), "no spot light")
     need(

@@ -20,6 +20,16 @@ import numpy as np
 RGB = np.ndarray  # shape (3,), float64
 
 
+def cross(a, b) -> np.ndarray:
+    """a x b of two 3-vectors, in float64: np.cross's products and differences in its
+    order, so the same bits, without its general axis handling, which took about 60 us
+    a call. Camera.basis runs every frame: the renderer's view set-up went from about
+    160 to 20-30 us (2026-12-21, AMD EPYC Zen 3)."""
+    a0, a1, a2 = np.asarray(a, dtype=np.float64).tolist()
+    b0, b1, b2 = np.asarray(b, dtype=np.float64).tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 @dataclass(frozen=True)
 class Camera:
     eye: np.ndarray
@@ -41,9 +51,9 @@ class Camera:
         """Right-handed view basis (u, v, w); the camera looks down -w (OpenGL)."""
         w = self.eye - self.target
         w = w / np.linalg.norm(w)
-        u = np.cross(self.up, w)
+        u = cross(self.up, w)
         u = u / np.linalg.norm(u)
-        v = np.cross(w, u)
+        v = cross(w, u)
         return u, v, w
 
 
@@ -97,7 +107,7 @@ class Material:
 
     @property
     def opaque(self) -> bool:
-        return not np.any(self.kt > 0.0)
+        return not (self.kt > 0.0).any()
 
 
 @dataclass(frozen=True)
@@ -141,9 +151,9 @@ class Light:
         u = np.array([0.0, 1.0, 0.0])
         if abs(float(a @ u)) > 0.999:
             u = np.array([1.0, 0.0, 0.0])
-        x = np.cross(u, a)
+        x = cross(u, a)
         x = x / np.linalg.norm(x)
-        y = np.cross(a, x)
+        y = cross(a, x)
         return x, y, a
 
 

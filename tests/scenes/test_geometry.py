@@ -390,3 +390,17 @@ def test_overflowing_transform_is_an_error_not_inf():
     with pytest.raises(SceneError) as info:
         g.apply_transform(mesh, g.transform_matrix(scale=10.0), where="meshes[0].transform")
     assert info.value.field == "meshes[0].transform"
+
+
+_COMPONENT = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_COMPONENT, min_size=3, max_size=3), st.lists(_COMPONENT, min_size=3, max_size=3))
+def test_cross_is_numpys_cross_to_the_bit(a, b):
+    # Camera.basis and Light.frame use it in place of np.cross, and every renderer and
+    # reference builds its view from that basis: the same bits keep them all as before
+    from scenes.model import cross
+
+    assert np.array_equal(cross(a, b), np.cross(np.array(a), np.array(b)))
+    assert cross([0, 1, 0], [1.0, 0.0, 0.0]).tolist() == [0.0, 0.0, -1.0]
