@@ -341,13 +341,13 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     with_entries = bool(transparent.any())
     per_texel = BYTES_PER_TEXEL + (BYTES_PER_TRANSPARENT_TEXEL if with_entries else 0)
     # each thread rendering a face at once holds its two nearest depths
-    face_texels = int(faces[:, RESOLUTION].max()) ** 2
+    largest_side = int(faces[:, RESOLUTION].max())
+    face_texels = largest_side**2
     needed = offset * per_texel + min(threads, len(faces)) * face_texels * BYTES_PER_FACE_TEXEL
     limit = shadow_memory_limit()
     if needed > limit:
-        largest = int(faces[:, RESOLUTION].max())
         raise ShadowMemoryError(
-            f"shadows.resolution: {len(faces)} map faces (up to {largest} x {largest} texels) need "
+            f"shadows.resolution: {len(faces)} map faces (up to {largest_side} x {largest_side} texels) need "
             f"{needed / 2**30:.2f} GiB, more than the {limit / 2**30:.2f} GiB allowed (CROSSRENDER_SHADOW_MEMORY)")
     # every texel belongs to one face, and each face writes all of its texels; the two
     # nearest depths live only while their face renders, in buffers every face on the
@@ -357,11 +357,10 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     # to write than the four lights' maps took to render)
     head = np.full(offset if with_entries else 0, -1, dtype=np.int64)
     never_cull = np.zeros(len(soup.triangles), dtype=bool)
-    largest = int(faces[:, RESOLUTION].max()) ** 2
 
     def render_face(f):
         return _render_face(f, vertices, soup.triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head,
-                            largest)
+                            face_texels)
 
     links, depths, tints = [], [], []
     entry_count = 0
