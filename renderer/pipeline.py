@@ -160,8 +160,7 @@ def _depth_buffer_workspace(height: int, width: int, count: int) -> tuple:
     visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height field's 32.5-33.1 to 29.6-29.8 ms,
     the overlapping triangles' 20.7 to 18.1-18.4."""
     return (scratch.reused("depth buffer", (height, width)), scratch.reused("winner", (height, width), np.int32),
-            scratch.reused("depth buffer bounds", (count, 4), np.int64),
-            scratch.reused("depth buffer planes", (count, 3)),
+            scratch.reused("depth buffer band ranges", (count, 2), np.int32),
             # a mesh's triangles touch one band or two; bigger ones get a longer list
             scratch.reused("depth buffer bins", 2 * count, np.int64))
 
@@ -281,17 +280,17 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
 SHADOWING_SLOT = 21
 
 
-def depth_buffer_on_threads(threads, depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near,
+def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, q, width, height, perspective, near,
                             far, mode, band_shift) -> tuple:
     """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads
     (threads.py), thread t taking bands t, t + threads, ...: each band's rows are its own, and
     each is drawn as on one thread, so the buffers and counters are the same."""
-    degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(bounds, planes, listed, screen, q, width, height,
+    degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 
     def bands(t):
-        return zbuffer.draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width, height,
-                                  perspective, near, far, mode, band_shift, t, threads)
+        return zbuffer.draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near,
+                                  far, mode, band_shift, t, threads)
 
     parts = run_on_threads(threads, bands, range(threads))
     fragments, writes, bounded = (sum(part[k] for part in parts) for k in range(3))

@@ -49,7 +49,7 @@ from numba import njit
 
 from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
 from .prefetch import prefetch_row
-from .raster import band_spans, inside_branch_free, oriented_triangle, pixel_bounds, triangle_edges
+from .raster import band_spans, inside_branch_free, oriented, oriented_triangle, pixel_bounds, triangle_edges
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -356,28 +356,6 @@ def _depth_test_run(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, f
 
 
 @njit(cache=True, error_model="numpy")
-def _bin_by_band(bounds, height, kept, band_shift):
-    """Per band of 2**band_shift rows, the triangles whose pixel bounds touch it, in order:
-    (start (bands + 1,), listed), listed the front of `kept` where that is long enough."""
-    bands = ((height - 1) >> band_shift) + 1
-    start = np.zeros(bands + 1, dtype=np.int64)
-    for r in range(bounds.shape[0]):
-        if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
-            for band in range(bounds[r, 2] >> band_shift, (bounds[r, 3] >> band_shift) + 1):
-                start[band + 1] += 1
-    for band in range(bands):
-        start[band + 1] += start[band]
-    fill = start[:-1].copy()
-    listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
-    for r in range(bounds.shape[0]):
-        if bounds[r, 0] <= bounds[r, 1] and bounds[r, 2] <= bounds[r, 3]:
-            for band in range(bounds[r, 2] >> band_shift, (bounds[r, 3] >> band_shift) + 1):
-                listed[fill[band]] = r
-                fill[band] += 1
-    return start, listed
-
-
-@njit(cache=True, error_model="numpy")
 def depth_buffer(screen, q, width, height, perspective, near, far, mode, band_shift):
     """Scan-convert every raster triangle into a depth buffer and a surface buffer.
 
@@ -396,44 +374,66 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode, band_sh
     depth = np.empty((height, width))
     winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
     count = screen.shape[0]
-    return depth_buffer_into(depth, winner, np.empty((count, 4), dtype=np.int64), np.empty((count, 3)),
-                             np.empty(2 * count, dtype=np.int64), screen, q, width, height, perspective, near, far,
-                             mode, band_shift)
+    return depth_buffer_into(depth, winner, np.empty((count, 2), dtype=np.int32), np.empty(2 * count, dtype=np.int64),
+                             screen, q, width, height, perspective, near, far, mode, band_shift)
 
 
 @njit(cache=True, error_model="numpy")
-def depth_buffer_into(depth, winner, bounds, planes, listed, screen, q, width, height, perspective, near, far, mode,
+def depth_buffer_into(depth, winner, band_range, listed, screen, q, width, height, perspective, near, far, mode,
                       band_shift):
     """`depth_buffer` into buffers the caller owns, whatever they hold: the depth and
-    winner buffers (height, width) float64 and int32, each raster triangle's pixel
-    bounds (R, 4) int64 and depth plane (R, 3), and room for the bands' triangle lists
-    (int64; a longer list than it holds is allocated here). The pipeline reuses them
-    from frame to frame (scratch.py): fresh ones cost a page fault every 4 KiB on first
-    touch, 3000 for the pair at 1024x1024, 1500 more for the rest on the 99k height
-    field."""
-    degenerate, start, listed, farthest = depth_buffer_setup(bounds, planes, listed, screen, q, width, height,
-                                                             band_shift)
-    fragments, writes, bounded = draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width,
-                                            height, perspective, near, far, mode, band_shift, 0, 1)
+    winner buffers (height, width) float64 and int32, each raster triangle's first and
+    last band (R, 2) int32, and room for the bands' triangle lists (int64; a longer
+    list than it holds is allocated here). The pipeline reuses them from frame to frame
+    (scratch.py): fresh ones cost a page fault every 4 KiB on first touch, 3000 for the
+    pair at 1024x1024."""
+    degenerate, start, listed, farthest = depth_buffer_setup(band_range, listed, screen, width, height, band_shift)
+    fragments, writes, bounded = draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
+                                            perspective, near, far, mode, band_shift, 0, 1)
     return depth, winner, fragments, writes, degenerate, bounded
 
 
 @njit(cache=True, error_model="numpy")
-def depth_buffer_setup(bounds, planes, listed, screen, q, width, height, band_shift):
-    """Each raster triangle's depth plane and pixel bounds, the bands' lists and the
-    chunk bounds to start from: (degenerate triangles, start, listed, farthest), for
-    `draw_bands`."""
+def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
+    """Which raster triangles each band of 2**band_shift rows draws, in order, and the
+    chunk bounds to start from: (degenerate triangles, start (bands + 1,), listed,
+    farthest), for `draw_bands`; `listed` is the front of `kept` where that is long
+    enough. `band_range` (R, 2) receives each triangle's first and last band (0, -1
+    where it has no pixel centre in its box, or is degenerate).
+
+    Only the screen positions are read here: `draw_bands` finds each triangle's depth
+    plane and pixel bounds itself, from the record it reads anyway. Where the set-up
+    had stored them (56 bytes a triangle, read back by the binning and the drawing),
+    the 1M height field's set-up took 17-19 ms, now 11-12, and the drawing alike
+    (2026-12-21, AVX2; the same buffers to the bit)."""
     count = screen.shape[0]
+    bands = ((height - 1) >> band_shift) + 1
+    start = np.zeros(bands + 1, dtype=np.int64)
     degenerate = 0
     for r in range(count):
-        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
+        xa, ya = screen[r, 0, 0], screen[r, 0, 1]
+        xb, yb = screen[r, 1, 0], screen[r, 1, 1]
+        xc, yc = screen[r, 2, 0], screen[r, 2, 1]
+        # oriented_triangle's test; its swap of b and c leaves the box as it is
+        area2, _ = oriented(xa, ya, xb, yb, xc, yc)
+        first, last = 0, -1
         if not area2 > 0.0:
             degenerate += 1
-            bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = 0, -1, 0, -1
-            continue
-        planes[r, 0], planes[r, 1], planes[r, 2] = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
-        bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-    start, listed = _bin_by_band(bounds, height, listed, band_shift)
+        else:
+            i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+            if i_lo <= i_hi and j_lo <= j_hi:
+                first, last = j_lo >> band_shift, j_hi >> band_shift
+        band_range[r, 0], band_range[r, 1] = first, last
+        for band in range(first, last + 1):
+            start[band + 1] += 1
+    for band in range(bands):
+        start[band + 1] += start[band]
+    fill = start[:-1].copy()
+    listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
+    for r in range(count):
+        for band in range(band_range[r, 0], band_range[r, 1] + 1):
+            listed[fill[band]] = r
+            fill[band] += 1
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)
@@ -441,8 +441,8 @@ def depth_buffer_setup(bounds, planes, listed, screen, q, width, height, band_sh
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q, width, height, perspective, near,
-               far, mode, band_shift, first, step):
+def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far, mode,
+               band_shift, first, step):
     """Draw bands first, first + step, ... of `depth_buffer_setup`'s lists into the
     buffers: (fragments, depth writes, fragments the chunk bounds decided). A band's
     rows are its own, in the buffers and the chunk bounds alike, so threads can draw
@@ -468,14 +468,12 @@ def draw_bands(depth, winner, farthest, bounds, planes, start, listed, screen, q
                 ahead = listed[n + PREFETCH_AHEAD]
                 prefetch_row(screen, ahead)
                 prefetch_row(q, ahead)
-                prefetch_row(planes, ahead)
-                prefetch_row(bounds, ahead)
             xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
-            q0, qx, qy = planes[r, 0], planes[r, 1], planes[r, 2]
-            i_lo, i_hi = bounds[r, 0], bounds[r, 1]
+            q0, qx, qy = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
+            i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
             narrow = i_hi - i_lo < NARROW
-            j0 = max(bounds[r, 2], band * band_rows)
-            j1 = min(bounds[r, 3], band * band_rows + band_rows - 1)
+            j0 = max(j_lo, band * band_rows)
+            j1 = min(j_hi, band * band_rows + band_rows - 1)
             if narrow:
                 edges = triangle_edges(xa, ya, xb, yb, xc, yc)  # only the narrow path tests edges itself
                 box = i_hi - i_lo + 1

@@ -257,10 +257,9 @@ def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
     for bins in (10 * len(screen), 3):
         depth = np.full((height, width), np.nan)
         winner = np.full((height, width), 7, dtype=np.int32)
-        bounds = np.full((len(screen), 4), 5, dtype=np.int64)
-        planes = np.full((len(screen), 3), np.nan)
+        band_range = np.full((len(screen), 2), 5, dtype=np.int32)
         listed = np.full(bins, 1, dtype=np.int64)
-        reused = zbuffer.depth_buffer_into(depth, winner, bounds, planes, listed, *args)
+        reused = zbuffer.depth_buffer_into(depth, winner, band_range, listed, *args)
         assert reused[0] is depth and reused[1] is winner
         np.testing.assert_array_equal(reused[0], fresh[0])
         np.testing.assert_array_equal(reused[1], fresh[1])
@@ -322,8 +321,7 @@ q = np.ascontiguousarray(np.linspace(0.5, 0.9, 3 * len(screen)).reshape(-1, 3))
 count = len(screen)
 args = (screen, q, width, height, True, 0.5, 50.0, zbuffer.DEPTH_FLOAT64, zbuffer.BAND_SHIFT)
 got = zbuffer.depth_buffer_into(guarded((height, width), np.float64), guarded((height, width), np.int32),
-                                np.empty((count, 4), np.int64), np.empty((count, 3)), np.empty(2 * count, np.int64),
-                                *args)
+                                np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), *args)
 expected = zbuffer.depth_buffer(*args)
 same = np.array_equal(got[0], expected[0]) and np.array_equal(got[1], expected[1]) and got[2:] == expected[2:]
 print("same" if same else "differ", got[2])
