@@ -54,8 +54,8 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
 
     view_vertices (V, 3): view space (eye at the origin, looking down -z).
     Returns (screen (R, 3, 2), q (R, 3), source (R,), clip_slot (R,) index into
-    clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), v_dot_n (T,),
-    culled, clipped, clipped_away). With `reuse`, the arrays are this thread's kept
+    clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), back (T,) bool
+    (V.N > 0: seen from its back), culled, clipped, clipped_away). With `reuse`, the arrays are this thread's kept
     under that name (scratch.py): valid until its next call with the same name.
     `depth_range`, the nearest and farthest eye depth of the vertices (as
     camera.camera_space returns it), spares the count of crossing triangles where all
@@ -71,14 +71,14 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
         view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
         arrays.empty("screen", (capacity, 3, 2)), arrays.empty("q", (capacity, 3)),
         arrays.empty("source", capacity, np.int64), arrays.empty("clip slot", capacity, np.int64),
-        np.empty((3 * crossing, 3, 3)), arrays.empty("facing", t_count),
+        np.empty((3 * crossing, 3, 3)), arrays.empty("back", t_count, np.bool_),
         arrays.empty("projected vertices", (view_vertices.shape[0], 3)),
     )
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy, width, height, near, far,
-                         screen, q, source, clip_slot, clip_weights, facing, projected):
+                         screen, q, source, clip_slot, clip_weights, back, projected):
     t_count = triangles.shape[0]
     # Every vertex projected once, where a triangle's own projection had projected each
     # of a mesh's vertices about six times, three divisions each: the 1M height
@@ -98,8 +98,11 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
     clipped_away = 0
     for t in range(t_count):
         i0, i1, i2 = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-        facing[t] = v_dot_n(view_vertices, i0, i1, i2, perspective)
-        if cullable[t] and facing[t] >= 0.0:
+        # the sign only, as a byte: the float64 V.N of every triangle, then compared in
+        # numpy, had cost the 1M height field 16 MB more traffic a frame
+        facing = v_dot_n(view_vertices, i0, i1, i2, perspective)
+        back[t] = facing > 0.0
+        if cullable[t] and facing >= 0.0:
             culled += 1
             continue
         d0, d1, d2 = -view_vertices[i0, 2], -view_vertices[i1, 2], -view_vertices[i2, 2]
@@ -134,7 +137,7 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
             clip_slot[r] = c
             r += 1
             c += 1
-    return screen[:r], q[:r], source[:r], clip_slot[:r], clip_weights[:c], facing, culled, clipped, clipped_away
+    return screen[:r], q[:r], source[:r], clip_slot[:r], clip_weights[:c], back, culled, clipped, clipped_away
 
 
 @njit(cache=True, error_model="numpy")

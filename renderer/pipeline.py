@@ -208,14 +208,14 @@ def prepare(scene, settings, clock) -> Prepared:
         soup.view_vertices, soup.triangles, soup.cullable, view.perspective, view.sx, view.sy,
         view.width, view.height, view.near, view.far, reuse="frame raster", depth_range=soup.depth_range,
     )
-    screen, q, source, clip_slot, clip_weights, v_dot_n, culled, clipped, clipped_away = raster
+    screen, q, source, clip_slot, clip_weights, back, culled, clipped, clipped_away = raster
     clock.lap("geometry")
     counters = dict(
         triangles=int(len(soup.triangles)), culled=int(culled), clipped=int(clipped),
         clipped_away=int(clipped_away), raster_triangles=int(len(source)),
     )
     return Prepared(view, soup, materials, lights, effects, set(effects["simulated"]), screen, q, source,
-                    clip_slot, clip_weights, v_dot_n > 0.0, counters)
+                    clip_slot, clip_weights, back, counters)
 
 
 def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:

@@ -297,7 +297,7 @@ def test_triangles_wholly_outside_near_or_far_are_clipped_away_as_the_clipper_wo
     depths = [(0.5, 0.2, 0.9), (11.0, 12.0, 30.0), (0.5, 2.0, 3.0), (2.0, 3.0, 4.0), (1.0, 0.5, 0.5)]
     vertices = np.array([[x, y, -d] for ds in depths for x, y, d in zip((-1.0, 1.0, 0.0), (-1.0, -1.0, 1.0), ds)])
     triangles = np.arange(len(vertices)).reshape(-1, 3)
-    screen, q, source, clip_slot, weights, facing, culled, clipped, clipped_away = geometry.geometry_stage(
+    screen, q, source, clip_slot, weights, back, culled, clipped, clipped_away = geometry.geometry_stage(
         vertices, triangles, np.zeros(len(triangles), dtype=bool), True, 1.0, 1.0, 64, 64, near, far)
     expected_away = []
     for t, tri in enumerate(triangles):
