@@ -246,6 +246,42 @@ def test_band_spans_are_row_span_to_the_pixel(band_shift):
     assert rows > 500_000 and 0 < redone < 0.2 * rows
 
 
+@pytest.mark.parametrize("band_shift", BAND_SHIFTS)
+def test_each_band_lists_the_triangles_with_a_pixel_centre_in_their_box_there(band_shift):
+    """The set-up's lists, against the definition: band b lists, in drawing order, every
+    triangle that is not degenerate and whose pixel box holds a centre on one of the
+    band's rows; each triangle's band range says the same (0, -1 where it is listed in
+    none). Boxes with no pixel centre and degenerate triangles are listed nowhere, though
+    the drawing would find nothing in them either."""
+    width, height = 97, 41
+    screen, q = workload(4, 400, width, height, True)
+    screen[20] = [[10.6, 10.6], [11.4, 10.6], [10.6, 11.4]]  # a box between pixel centres
+    band_range = np.full((len(screen), 2), 9, dtype=np.int32)
+    degenerate, start, listed, _ = zbuffer.depth_buffer_setup(band_range, np.empty(3, dtype=np.int64), screen, width,
+                                                              height, band_shift)
+    bands = ((height - 1) >> band_shift) + 1
+    expected = [[] for _ in range(bands)]
+    expected_degenerate = 0
+    for r in range(len(screen)):
+        xa, ya, xb, yb, xc, yc, _, _, _, area2 = oriented_triangle(screen, q, r)
+        if not area2 > 0.0:
+            expected_degenerate += 1
+            assert tuple(band_range[r]) == (0, -1)
+            continue
+        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
+        touched = [b for b in range(bands) if i_lo <= i_hi and j_lo <= j_hi
+                   and j_lo <= (b << band_shift) + (1 << band_shift) - 1 and (b << band_shift) <= j_hi]
+        for b in touched:
+            expected[b].append(r)
+        assert tuple(band_range[r]) == ((touched[0], touched[-1]) if touched else (0, -1))
+    assert tuple(band_range[20]) == (0, -1)
+    assert degenerate == expected_degenerate >= 2
+    assert start[0] == 0 and len(start) == bands + 1
+    for b in range(bands):
+        assert listed[start[b]:start[b + 1]].tolist() == expected[b]
+    assert sum(len(e) for e in expected) > len(screen) // 2
+
+
 def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
     """depth_buffer_into clears what it is given, NaN and stale winners included, and
     overwrites the stale set-up and bins it is given room for: too little room for the
