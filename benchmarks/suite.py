@@ -2,7 +2,8 @@
 scaling curves.
 
 Every comparison is timed in one run, interleaved (A B A B ...) so that machine drift
-affects both sides alike, after one warm-up call of each side reported apart; the
+affects both sides alike, each round in a shuffled order (seeded) so that no side
+always follows the same one, after one warm-up call of each side reported apart; the
 numbers are medians with their min and max. Before anything is timed, each pair is
 verified to compute the same thing (ids up to ties, radiance within tolerance): a
 side that disagrees is reported as unverified and its time is not a result.
@@ -47,16 +48,37 @@ TARGETS = {
 }
 
 
+def round_orders(names: list[str], repeats: int, seed: int = 12) -> list[list[str]]:
+    """The order of the sides in each of `repeats` rounds: a fresh shuffle each round
+    (seeded, so a run can be repeated), so that no side always follows the same one.
+
+    In a fixed order the first side always follows the last, and what the last leaves
+    behind is charged to it; a rotation (A B C, B C A, ...) keeps every side's
+    neighbours. Here the last side was the llvmpipe peer: our process waits for its
+    answer, idle, and a run just after an idle wait is slower on these machines. The
+    depth buffer's visibility, medians of 12, after each other side in turn: after
+    llvmpipe's default threads 16.7 ms on the 99k height field and 4.72 on
+    cornell-box, after a 50 ms sleep 14.1 and 4.70, after any side in this process
+    12.7-13.0 and 3.46-3.53 (2026-12-21); a 50 ms busy wait, or 64 MB written
+    between runs, cost nothing. The effect comes and goes: in a quieter spell the
+    whole visibility section of those two workloads, fixed against shuffled, twice,
+    measured alike on every side."""
+    rng = np.random.default_rng(seed)
+    return [[names[k] for k in rng.permutation(len(names))] for _ in range(repeats)]
+
+
 def interleaved(sides: dict[str, Callable[[], float | None]], repeats: int) -> dict:
     """{side: {"warmup", "median", "min", "max", "times"}}; each callable returns its own
-    measured seconds (or None to be timed from outside)."""
+    measured seconds (or None to be timed from outside). Each round runs the sides
+    in an order of its own (`round_orders`)."""
     out = {}
     for name, fn in sides.items():
         start = time.perf_counter()
         own = fn()
         out[name] = {"warmup": own if own is not None else time.perf_counter() - start, "times": []}
-    for _ in range(repeats):
-        for name, fn in sides.items():
+    for order in round_orders(list(sides), repeats):
+        for name in order:
+            fn = sides[name]
             start = time.perf_counter()
             own = fn()
             out[name]["times"].append(own if own is not None else time.perf_counter() - start)

@@ -66,3 +66,25 @@ def test_a_bad_section_or_repeat_count_is_refused_before_anything_runs(tmp_path,
     assert main(["bench", "--quick", *arguments, "--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_each_round_runs_every_side_once_and_no_side_always_follows_the_same_one():
+    from benchmarks.suite import interleaved, round_orders
+
+    names = ["zbuffer", "scanline", "embree", "mitsuba", "llvmpipe 1", "llvmpipe default"]
+    orders = round_orders(names, 9)
+    assert all(sorted(order) == sorted(names) for order in orders)
+    assert orders == round_orders(names, 9)  # seeded: a run can be repeated
+    # in a fixed order zbuffer, first in every round, always followed the peer, last; in
+    # a rotation (A B C, B C A, ...) it still follows it in all rounds but one
+    sequence = [name for order in orders for name in order]
+    for name in names:
+        before = [sequence[k - 1] for k in range(1, len(sequence)) if sequence[k] == name]
+        assert max(before.count(other) for other in set(before)) <= len(orders) // 2, name
+
+    ran = []
+    sides = {name: (lambda name=name: ran.append(name) or 0.001) for name in names}
+    times = interleaved(sides, 4)
+    assert ran[: len(names)] == names  # the warm-up calls, apart
+    assert [ran[len(names) + k * len(names):len(names) + (k + 1) * len(names)] for k in range(4)] == round_orders(names, 4)
+    assert all(stats["times"] == [0.001] * 4 and stats["warmup"] == 0.001 for stats in times.values())
