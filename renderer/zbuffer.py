@@ -430,10 +430,25 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
         start[band + 1] += start[band]
     fill = start[:-1].copy()
     listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
+    # Consecutive triangles mostly fall in one band; the place in that band's list is
+    # kept in a register until a triangle lists elsewhere, rather than read from and
+    # written back to `fill` for every triangle. Interleaved, best of 30, the same
+    # lists: the 1M height field's set-up 10.3 to 9.5 ms, the 99k one's 0.99 to 0.82,
+    # the bunny's (not in screen order) 1.22 to 1.17. Counting the bands that way too
+    # gained as much on the height fields but cost the bunny 1.2 to 1.4 ms, and four
+    # counters a band, in turn, gained nothing.
+    run_band, at = 0, fill[0]
     for r in range(count):
-        for band in range(band_range[r, 0], band_range[r, 1] + 1):
-            listed[fill[band]] = r
-            fill[band] += 1
+        first, last = band_range[r, 0], band_range[r, 1]
+        if first == last and first == run_band:
+            listed[at] = r
+            at += 1
+        elif first <= last:
+            fill[run_band] = at
+            for band in range(first, last + 1):
+                listed[fill[band]] = r
+                fill[band] += 1
+            run_band, at = first, fill[first]
     # The narrow path's writes leave these stale, which only makes them larger: still
     # bounds, so they reject less there and never wrongly.
     farthest = np.full((height, (width + HIZ_COLUMNS - 1) // HIZ_COLUMNS), np.inf)
