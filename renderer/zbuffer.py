@@ -435,8 +435,8 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
     # written back to `fill` for every triangle. Interleaved, best of 30, the same
     # lists: the 1M height field's set-up 10.3 to 9.5 ms, the 99k one's 0.99 to 0.82,
     # the bunny's (not in screen order) 1.22 to 1.17. Counting the bands that way too
-    # gained as much on the height fields but cost the bunny 1.2 to 1.4 ms, and four
-    # counters a band, in turn, gained nothing.
+    # gained a little more on the height fields but cost the bunny 1.2 to 1.4 ms, and
+    # four counters a band, in turn, gained nothing.
     run_band, at = 0, fill[0]
     for r in range(count):
         first, last = band_range[r, 0], band_range[r, 1]
