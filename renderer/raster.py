@@ -87,10 +87,11 @@ def oriented_triangle(screen, q, r):
     """Raster triangle r with its vertex order made positive (b and c swapped if needed),
     as every method orders it: (xa, ya, xb, yb, xc, yc, qa, qb, qc, area2); area2 <= 0
     (or NaN): degenerate."""
-    xa, ya = screen[r, 0, 0], screen[r, 0, 1]
-    xb, yb = screen[r, 1, 0], screen[r, 1, 1]
-    xc, yc = screen[r, 2, 0], screen[r, 2, 1]
-    qa, qb, qc = q[r, 0], q[r, 1], q[r, 2]
+    u = np.uint64(r)  # unsigned: no fix-up of a negative index in every load
+    xa, ya = screen[u, 0, 0], screen[u, 0, 1]
+    xb, yb = screen[u, 1, 0], screen[u, 1, 1]
+    xc, yc = screen[u, 2, 0], screen[u, 2, 1]
+    qa, qb, qc = q[u, 0], q[u, 1], q[u, 2]
     area2, swapped = oriented(xa, ya, xb, yb, xc, yc)
     if swapped:
         xb, yb, xc, yc = xc, yc, xb, yb

@@ -477,10 +477,14 @@ def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
             for i in range(width):
                 depth[j, i] = np.inf
                 winner[j, i] = -1
+        # unsigned indices into the list, and in oriented_triangle into the records: a
+        # listed index's sign is unknown to the compiler, and each load had carried a
+        # fix-up of a negative one (the 1M height field's kernel 39.7 to 38.5 ms, best
+        # of 40, interleaved; the 99k one 10.13 to 10.02, the bunny 11.30 to 11.24)
         for n in range(start[band], start[band + 1]):
-            r = listed[n]
+            r = listed[np.uint64(n)]
             if n + PREFETCH_AHEAD < start[band + 1]:
-                ahead = listed[n + PREFETCH_AHEAD]
+                ahead = listed[np.uint64(n + PREFETCH_AHEAD)]
                 prefetch_row(screen, ahead)
                 prefetch_row(q, ahead)
             xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
