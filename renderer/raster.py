@@ -84,9 +84,10 @@ def oriented(x0, y0, x1, y1, x2, y2):
 
 @njit(cache=True, inline="always")
 def oriented_triangle(screen, q, r):
-    """Raster triangle r with its vertex order made positive (b and c swapped if needed),
-    as every method orders it: (xa, ya, xb, yb, xc, yc, qa, qb, qc, area2); area2 <= 0
-    (or NaN): degenerate."""
+    """Raster triangle r (0 <= r < len(screen): it is read unsigned, so a negative r
+    does not count from the end) with its vertex order made positive (b and c swapped
+    if needed), as every method orders it: (xa, ya, xb, yb, xc, yc, qa, qb, qc,
+    area2); area2 <= 0 (or NaN): degenerate."""
     u = np.uint64(r)  # unsigned: no fix-up of a negative index in every load
     xa, ya = screen[u, 0, 0], screen[u, 0, 1]
     xb, yb = screen[u, 1, 0], screen[u, 1, 1]
