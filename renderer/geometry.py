@@ -55,8 +55,9 @@ def geometry_stage(view_vertices, triangles, cullable, perspective, sx, sy, widt
     view_vertices (V, 3): view space (eye at the origin, looking down -z).
     Returns (screen (R, 3, 2), q (R, 3), source (R,), clip_slot (R,) index into
     clip_weights or -1 for an unclipped triangle, clip_weights (C, 3, 3), back (T,) bool
-    (V.N > 0: seen from its back), culled, clipped, clipped_away). With `reuse`, the arrays are this thread's kept
-    under that name (scratch.py): valid until its next call with the same name.
+    (V.N > 0: seen from its back), culled, clipped, clipped_away). With `reuse`, the
+    arrays are this thread's kept under that name (scratch.py): valid until its next
+    call with the same name.
     `depth_range`, the nearest and farthest eye depth of the vertices (as
     camera.camera_space returns it), spares the count of crossing triangles where all
     of them lie between near and far.

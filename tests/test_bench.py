@@ -86,5 +86,6 @@ def test_each_round_runs_every_side_once_and_no_side_always_follows_the_same_one
     sides = {name: (lambda name=name: ran.append(name) or 0.001) for name in names}
     times = interleaved(sides, 4)
     assert ran[: len(names)] == names  # the warm-up calls, apart
-    assert [ran[len(names) + k * len(names):len(names) + (k + 1) * len(names)] for k in range(4)] == round_orders(names, 4)
+    timed = ran[len(names):]
+    assert [timed[k * len(names):(k + 1) * len(names)] for k in range(4)] == round_orders(names, 4)
     assert all(stats["times"] == [0.001] * 4 and stats["warmup"] == 0.001 for stats in times.values())
