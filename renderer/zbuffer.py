@@ -30,8 +30,9 @@ rows that come through the core's caches in turn, every triangle listed in the b
 touches in drawing order (so each pixel still sees the triangles in the same order),
 and cleared a band at a time. A wide triangle's rows are filled span by span
 (raster.band_spans gives exactly the per-pixel predicate's pixels, for a band's rows at
-once) by a branch-free loop that the compiler vectorises (for the default float64 key,
-one copy per projection with no branch on the mode). Before a span is tested pixel by
+once) on vectors of SPAN_LANES pixels, every lane read and stored whole
+(span_depth_test.py; for the float64 key, one copy per projection with no branch on it,
+and one for float32 in perspective). Before a span is tested pixel by
 pixel, it and then each 64-column piece of it are tested at once against a bound of
 the depths stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer,
 SIGGRAPH 1993, in one level): behind many surfaces, most pieces are rejected without
@@ -50,6 +51,7 @@ from numba import njit
 from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
 from .prefetch import prefetch_row
 from .raster import band_spans, inside_branch_free, oriented, oriented_triangle, pixel_bounds, triangle_edges
+from .span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float32
 
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
@@ -134,7 +136,9 @@ def plane_q(q0, qx, qy, px, py):
 def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     """Depth-test pixels [lo, hi) of row j, all inside triangle r; returns the writes.
 
-    Written for the vectoriser: zero-based indices into row slices (no negative-index
+    The loop of the quantised modes and of frames narrower than SPAN_LANES; the
+    float64 key and float32 in perspective go through span_depth_test.py, which is held
+    to this loop. Written for the vectoriser: zero-based indices into row slices (no negative-index
     fix-up), a select in place of the branch, and the pixel centre as (lo + 0.5) plus
     the lane's offset converted from int32, the same double as (lo + u) + 0.5: AVX2
     converts int32 lanes to doubles on vectors but int64 ones only one at a time
@@ -157,17 +161,19 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    # The default float64 key gets copies with the mode and projection constant, so the
-    # loop carries no branch on them (30% faster on the overlapping triangles), and so
-    # does float32 in perspective, the mode the float32 depth-test target is set in;
-    # the other quantised modes, for studies of depth precision rather than speed,
-    # share one copy.
-    if mode == DEPTH_FLOAT64:
-        if perspective:
-            return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT64)
-        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, False, near, far, DEPTH_FLOAT64)
-    if mode == DEPTH_FLOAT32 and perspective:
-        return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, True, near, far, DEPTH_FLOAT32)
+    # The default float64 key, and float32 in perspective (the mode the float32
+    # depth-test target is set in), go on vectors (span_depth_test.py), with the
+    # projection constant so the loop carries no branch on it (30% faster on the
+    # overlapping triangles, when the vectoriser made the loop). The other quantised
+    # modes, for studies of depth precision rather than speed, and frames narrower than
+    # a step share one scalar copy.
+    if depth.shape[1] >= SPAN_LANES:
+        if mode == DEPTH_FLOAT64:
+            if perspective:
+                return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
+            return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, False, near, far)
+        if mode == DEPTH_FLOAT32 and perspective:
+            return span_depth_test_float32(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
     return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 

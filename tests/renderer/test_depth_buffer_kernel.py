@@ -348,7 +348,8 @@ def guarded(shape, dtype):
 
 width, height = int(sys.argv[1]), int(sys.argv[2])
 corners = []
-for box in range(1, zbuffer.NARROW // 2 + 1):
+# narrow boxes, and wide ones whose spans' last step is not whole (span_depth_test.py)
+for box in [*range(1, zbuffer.NARROW // 2 + 1), zbuffer.NARROW + 1, zbuffer.NARROW + 5, 41]:
     for rows in (1, 2, 3):  # boxes ending on the last column, over the last rows
         left, top = width - box, height - rows - 0.25
         corners.append([[left, top], [width + 40.0, top], [left, height + 40.0]])
@@ -369,8 +370,9 @@ def test_the_vector_rows_stay_inside_the_buffers(size):
     """Boxes 1 to 8 wide on the last column, over the last one to three rows: the narrow
     pair's lanes must not read or write past the buffers, on any row width (a row that
     would pass the right edge goes the scalar way; row j + 1 past the last row is not
-    touched). The buffers end where a page with no access begins, so a stray access
-    kills the child process."""
+    touched). Nor may the span's last step, in wider boxes (it ends at the row's end).
+    The buffers end where a page with no access begins, so a stray access kills the
+    child process."""
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": str(root)}
     run = subprocess.run([sys.executable, "-c", _GUARDED_BUFFERS, *map(str, size)], capture_output=True, text=True,

@@ -1,0 +1,125 @@
+"""The depth buffer's span loop on vectors, every lane of both buffers read and stored
+whole.
+
+`zbuffer._fill_span` had been left to Numba's loop vectoriser. That made its store of
+`key if take else old` a masked store (vmaskmovpd), and its read of the old winner,
+made only where the test failed, a masked load (vpmaskmovd). On the AVX2 machine of
+2026-12-21 (an AMD EPYC Zen 3) both are slow, as lanes.opaque found for the narrow pair
+test. Here a step tests SPAN_LANES pixels at once, reads both buffers' lanes whole and
+stores select(take, new, old) whole through lanes.opaque, so no masked instruction is
+made. The kernel alone, interleaved, best of 30, the same buffers: cornell-box 2.99 to
+2.25 ms, the 1000 overlapping triangles 17.3 to 14.8; the height fields and the bunny,
+whose triangles go the narrow way, alike. 4 and 16 lanes a step measured no better, nor
+a branch that skips the stores where no lane passes.
+
+Every lane is computed with `_fill_span`'s operations in its order: the pixel centre
+(lo + 0.5) + u, q_row + qx * it, `zbuffer.depth_key`'s float64 key (rounded to float32
+and back for DEPTH_FLOAT32), the strict `key < stored` (NaN never passes). So the
+buffers and counts are `_fill_span`'s to the bit.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .lanes import opaque
+from .lanes import splat as lanes_splat
+
+SPAN_LANES = 8
+
+
+def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspective, near, far, float32, part=None):
+    """One step: the lanes of pixels [window, window + SPAN_LANES) of row j, all in the
+    span or (part = (first, hi)) those in [first, hi). Returns the writes (i64). The
+    whole step carries no mask of the lanes: combining it with the depth test's took a
+    dozen instructions of packing and widening, and made the step 1.6x slower (a
+    1024-pixel span, 128 rows). `float32`: the key rounded to float32 and back."""
+    i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
+    lanes_count = SPAN_LANES
+
+    def splat(value, element=f64):
+        return lanes_splat(builder, value, lanes_count, element)
+
+    def offset(value):  # from lo, as int32 lanes: AVX2 converts int32 lanes to doubles, not int64 ones
+        return splat(builder.trunc(builder.sub(value, lo), i32), i32)
+
+    u = builder.add(offset(window), ir.Constant(ir.VectorType(i32, lanes_count), list(range(lanes_count))))
+    # _fill_span's pixel centre: (lo + 0.5) + float64(int32(u))
+    px = builder.fadd(splat(builder.fadd(builder.sitofp(lo, f64), ir.Constant(f64, 0.5))),
+                      builder.sitofp(u, ir.VectorType(f64, lanes_count)))
+    q = builder.fadd(splat(q_row), builder.fmul(splat(qx), px))
+    far_minus_near = builder.fsub(far, near)
+    one = ir.Constant(ir.VectorType(f64, lanes_count), [1.0] * lanes_count)
+    key = builder.select(
+        perspective,
+        builder.fmul(splat(builder.fdiv(far, far_minus_near)), builder.fsub(one, builder.fmul(splat(near), q))),
+        builder.fdiv(builder.fsub(q, splat(near)), splat(far_minus_near)),
+    )
+    if float32:  # depth_key's np.float64(np.float32(d))
+        key = builder.fpext(builder.fptrunc(key, ir.VectorType(ir.FloatType(), lanes_count)), key.type)
+    pointers = []
+    for array, aryty, element in zip(buffers, sig.args[:2], (f64, i32)):
+        item = cgutils.get_item_pointer2(context, builder, array.data, cgutils.unpack_tuple(builder, array.shape, 2),
+                                         cgutils.unpack_tuple(builder, array.strides, 2), "C", [j, window])
+        pointers.append(builder.bitcast(item, ir.VectorType(element, lanes_count).as_pointer()))
+    stored = builder.load(pointers[0], align=8)
+    take = builder.fcmp_ordered("<", key, stored)  # never where NaN
+    if part is not None:
+        first, hi = part
+        take = builder.and_(take, builder.and_(builder.icmp_signed(">=", u, offset(first)),
+                                               builder.icmp_signed("<", u, offset(hi))))
+    bits = ir.IntType(lanes_count)
+    taken = builder.bitcast(take, bits)
+    surface = splat(builder.trunc(r, i32), i32)
+    builder.store(opaque(builder, builder.select(take, key, stored)), pointers[0], align=8)
+    builder.store(opaque(builder, builder.select(take, surface, builder.load(pointers[1], align=4))),
+                  pointers[1], align=4)
+    population = builder.module.declare_intrinsic("llvm.ctpop", [bits])
+    return builder.zext(builder.call(population, [taken]), i64)
+
+
+def _span_depth_test(float32: bool):
+    """The intrinsic for the float64 key, or (`float32`) for it rounded to float32."""
+
+    def codegen(context, builder, sig, args):
+        depth_value, winner_value, j, r, lo, hi, q_row, qx, perspective, near, far = args
+        i64 = ir.IntType(64)
+        buffers = [context.make_array(aryty)(context, builder, value)
+                   for value, aryty in zip((depth_value, winner_value), sig.args[:2])]
+        constants = (q_row, qx, perspective, near, far, float32)
+        step = ir.Constant(i64, SPAN_LANES)
+        writes = cgutils.alloca_once_value(builder, ir.Constant(i64, 0))
+        whole = builder.sdiv(builder.sub(hi, lo), step)
+        with cgutils.for_range(builder, whole) as loop:
+            window = builder.add(lo, builder.mul(loop.index, step))
+            taken = _step(context, builder, sig, buffers, j, r, window, lo, *constants)
+            builder.store(builder.add(builder.load(writes), taken), writes)
+        first = builder.add(lo, builder.mul(whole, step))
+        with builder.if_then(builder.icmp_signed("<", first, hi)):
+            last = builder.sub(cgutils.unpack_tuple(builder, buffers[0].shape, 2)[1], step)
+            window = builder.select(builder.icmp_signed("<", first, last), first, last)
+            taken = _step(context, builder, sig, buffers, j, r, window, lo, *constants, part=(first, hi))
+            builder.store(builder.add(builder.load(writes), taken), writes)
+        return builder.load(writes)
+
+    @intrinsic
+    def span_depth_test(typingctx, depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far):
+        """Pixels [lo, hi) of row j, all inside raster triangle r, depth tested with the
+        key against depth (H, W) float64, and written with r into winner (H, W) int32
+        where nearer: `zbuffer._fill_span`'s outcome and count. Needs 0 <= lo <= hi <=
+        the buffers' width, and that width at least SPAN_LANES. Steps of SPAN_LANES
+        pixels; where the span is not a whole number of them, a last step of the
+        SPAN_LANES pixels that end the span or, if they would run past the row, the
+        row, reading and writing back unchanged the pixels outside the span. The whole
+        loop is one intrinsic: through a loop of Numba's, each step had paid for
+        reference counts on both buffers. Returns the writes."""
+        return types.int64(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far), codegen
+
+    return span_depth_test
+
+
+span_depth_test = _span_depth_test(False)
+span_depth_test_float32 = _span_depth_test(True)
