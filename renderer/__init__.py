@@ -20,12 +20,18 @@ from __future__ import annotations
 import numbers
 import os
 import time
+from pathlib import Path
 
 from scenes.frame import Frame
 
+from . import kernel_cache, zbuffer
 from .pipeline import METHODS, render_frame, resolve_settings
 from .shading import SHADING_MODES
 from .zbuffer import DEPTH_MODES
+
+# before any kernel is loaded: a kernel cached before an edit of a file it calls into
+# would run the old code (kernel_cache.py)
+kernel_cache.drop_stale_kernels(Path(__file__).parent, kernel_cache.cache_directory(zbuffer.draw_bands))
 
 __all__ = ["render", "METHODS", "warm_up"]
 

@@ -1,0 +1,68 @@
+"""renderer.kernel_cache: a kernel cached before an edit of a file it calls into is not
+run after the edit."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from renderer import kernel_cache, zbuffer
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# A package shaped like the renderer: a cached kernel in one file calls a kernel of
+# another, and the package drops stale kernels when it is imported.
+_PACKAGE = {
+    "__init__.py": (
+        "from pathlib import Path\n"
+        "from renderer.kernel_cache import cache_directory, drop_stale_kernels\n"
+        "from .outer import outer\n"
+        "dropped = drop_stale_kernels(Path(__file__).parent, cache_directory(outer))\n"
+    ),
+    "outer.py": (
+        "from numba import njit\nfrom .inner import inner\n\n@njit(cache=True)\ndef outer():\n    return inner()\n"
+    ),
+    "inner.py": "from numba import njit\n\n@njit(cache=True)\ndef inner():\n    return 1\n",
+}
+
+
+def _run(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT)])}
+    env.pop("NUMBA_CACHE_DIR", None)
+    run = subprocess.run([sys.executable, "-c", "import edited; print(edited.outer(), edited.dropped)"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    value, dropped = run.stdout.split()
+    return int(value), dropped == "True"
+
+
+def test_an_edit_of_a_called_file_reaches_the_cached_kernel(tmp_path):
+    package = tmp_path / "edited"
+    package.mkdir()
+    for name, text in _PACKAGE.items():
+        (package / name).write_text(text)
+    assert _run(tmp_path) == (1, True)  # no stamp yet
+    assert _run(tmp_path) == (1, False)  # loaded from the cache, as before any edit
+    assert list((package / "__pycache__").glob("outer.outer-*.nbi"))
+    # outer.py is untouched, so Numba alone would load outer's cached code and return 1
+    (package / "inner.py").write_text(_PACKAGE["inner.py"].replace("return 1", "return 2"))
+    assert _run(tmp_path) == (2, True)
+    assert _run(tmp_path) == (2, False)
+
+
+def test_the_renderer_finds_numbas_cache_and_stamps_it():
+    cache = kernel_cache.cache_directory(zbuffer.draw_bands)
+    assert cache is not None, "Numba's dispatcher no longer shows where its cache is"
+    stamp = cache / kernel_cache.STAMP
+    assert stamp.read_text() == kernel_cache.sources_digest(Path(zbuffer.__file__).parent)
+
+
+def test_the_digest_changes_with_any_source_and_only_then(tmp_path):
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "b.py").write_text("y = 2\n")
+    first = kernel_cache.sources_digest(tmp_path)
+    assert kernel_cache.sources_digest(tmp_path) == first
+    (tmp_path / "notes.txt").write_text("not a source")
+    assert kernel_cache.sources_digest(tmp_path) == first
+    (tmp_path / "b.py").write_text("y = 3\n")
+    assert kernel_cache.sources_digest(tmp_path) != first
