@@ -48,6 +48,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .farthest_in_chunk import farthest_in_chunk
 from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
 from .prefetch import prefetch_row
 from .raster import band_spans, inside_branch_free, oriented, oriented_triangle, pixel_bounds, triangle_edges
@@ -74,6 +75,7 @@ BAND_SHIFT = 7
 # 29 ms (float64; 56 ms without the test): a wider chunk rejects a little less, and a
 # narrower one spends more on its two keys and its bound.
 HIZ_COLUMNS = 64
+_farthest_key_of_chunk = farthest_in_chunk(HIZ_COLUMNS)
 # Triangles whose bounding box is narrower than this many pixels test all of a box row
 # at once (_narrow_row_span): through the span path instead, the 99k height field took
 # 1.2x to 2x longer (a band's span set-up costs more than a small box).
@@ -181,7 +183,10 @@ def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near
 def _farthest_key(depth, j, a, b):
     """max(depth[j, a:b]) (0 <= a < b), in four chains: the compiler may not reorder a
     floating-point max, so one chain would wait on every comparison. The columns
-    index as unsigned, so no load carries Numba's fix-up of a negative index."""
+    index as unsigned, so no load carries Numba's fix-up of a negative index. For the
+    last chunk of a row, in part; a whole chunk goes on vectors (farthest_in_chunk.py:
+    the kernel alone, best of 30, interleaved, the same buffers, cornell-box 2.31 to
+    2.11 ms, the overlapping triangles 14.7 to 14.2)."""
     row = depth[j]
     m0 = row[np.uint64(a)]
     m1, m2, m3 = m0, m0, m0
@@ -272,7 +277,10 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
             key_next = depth_key(q_row + qx * (end + 0.5), perspective, near, far, mode)
             bound = farthest[j, c]
             if bound != bound:
-                bound = _farthest_key(depth, j, c * HIZ_COLUMNS, min(width, (c + 1) * HIZ_COLUMNS))
+                if (c + 1) * HIZ_COLUMNS <= width:
+                    bound = _farthest_key_of_chunk(depth, j, c * HIZ_COLUMNS)
+                else:  # the row's last chunk, in part
+                    bound = _farthest_key(depth, j, c * HIZ_COLUMNS, width)
                 farthest[j, c] = bound
             accept = not (key_first >= bound and key_next >= bound)
         if accept:
