@@ -31,12 +31,18 @@ from .lanes import splat as lanes_splat
 SPAN_LANES = 8
 
 
-def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspective, near, far, float32, part=None):
+def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspective, near, far, float32, part=None,
+          u=None, counts=None):
     """One step: the lanes of pixels [window, window + SPAN_LANES) of row j, all in the
     span or (part = (first, hi)) those in [first, hi). Returns the writes (i64). The
     whole step carries no mask of the lanes: combining it with the depth test's took a
     dozen instructions of packing and widening, and made the step 1.6x slower (a
-    1024-pixel span, 128 rows). `float32`: the key rounded to float32 and back."""
+    1024-pixel span, 128 rows). `float32`: the key rounded to float32 and back. `u`:
+    the lanes' offsets from lo, where the caller carries them; `counts`: where the
+    caller keeps each lane's writes (int32 lanes), added to there instead of returned.
+    Carried so, both spared each whole step a broadcast and a popcount (the kernel
+    alone, best of 30, interleaved: cornell-box 1.90 to 1.83 and 1.89 to 1.80 ms, the
+    overlapping triangles 14.0 to 13.8 and 13.6)."""
     i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
     lanes_count = SPAN_LANES
 
@@ -46,7 +52,8 @@ def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspecti
     def offset(value):  # from lo, as int32 lanes: AVX2 converts int32 lanes to doubles, not int64 ones
         return splat(builder.trunc(builder.sub(value, lo), i32), i32)
 
-    u = builder.add(offset(window), ir.Constant(ir.VectorType(i32, lanes_count), list(range(lanes_count))))
+    if u is None:
+        u = builder.add(offset(window), ir.Constant(ir.VectorType(i32, lanes_count), list(range(lanes_count))))
     # _fill_span's pixel centre: (lo + 0.5) + float64(int32(u))
     px = builder.fadd(splat(builder.fadd(builder.sitofp(lo, f64), ir.Constant(f64, 0.5))),
                       builder.sitofp(u, ir.VectorType(f64, lanes_count)))
@@ -77,6 +84,9 @@ def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspecti
     builder.store(opaque(builder, builder.select(take, key, stored)), pointers[0], align=8)
     builder.store(opaque(builder, builder.select(take, surface, builder.load(pointers[1], align=4))),
                   pointers[1], align=4)
+    if counts is not None:  # each lane's writes, kept on a vector until the loop ends
+        builder.store(builder.sub(builder.load(counts), builder.sext(take, counts.type.pointee)), counts)
+        return None
     population = builder.module.declare_intrinsic("llvm.ctpop", [bits])
     return builder.zext(builder.call(population, [taken]), i64)
 
@@ -91,12 +101,23 @@ def _span_depth_test(float32: bool):
                    for value, aryty in zip((depth_value, winner_value), sig.args[:2])]
         constants = (q_row, qx, perspective, near, far, float32)
         step = ir.Constant(i64, SPAN_LANES)
-        writes = cgutils.alloca_once_value(builder, ir.Constant(i64, 0))
+        i32_lanes = ir.VectorType(ir.IntType(32), SPAN_LANES)
+        counts = cgutils.alloca_once_value(builder, ir.Constant(i32_lanes, [0] * SPAN_LANES))
+        # the steps' lane offsets from lo, carried from step to step rather than
+        # broadcast from the window each time
+        offsets = cgutils.alloca_once_value(builder, ir.Constant(i32_lanes, list(range(SPAN_LANES))))
         whole = builder.sdiv(builder.sub(hi, lo), step)
         with cgutils.for_range(builder, whole) as loop:
             window = builder.add(lo, builder.mul(loop.index, step))
-            taken = _step(context, builder, sig, buffers, j, r, window, lo, *constants)
-            builder.store(builder.add(builder.load(writes), taken), writes)
+            u = builder.load(offsets)
+            _step(context, builder, sig, buffers, j, r, window, lo, *constants, u=u, counts=counts)
+            builder.store(builder.add(u, ir.Constant(i32_lanes, [SPAN_LANES] * SPAN_LANES)), offsets)
+        lane_counts = builder.load(counts)
+        total = ir.Constant(i64, 0)
+        for k in range(SPAN_LANES):
+            total = builder.add(total, builder.zext(builder.extract_element(lane_counts, ir.Constant(ir.IntType(32), k)),
+                                                    i64))
+        writes = cgutils.alloca_once_value(builder, total)
         first = builder.add(lo, builder.mul(whole, step))
         with builder.if_then(builder.icmp_signed("<", first, hi)):
             last = builder.sub(cgutils.unpack_tuple(builder, buffers[0].shape, 2)[1], step)
