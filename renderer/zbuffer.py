@@ -32,8 +32,8 @@ and cleared a band at a time. A wide triangle's rows are filled span by span
 (raster.band_spans gives exactly the per-pixel predicate's pixels, for a band's rows at
 once) on vectors of SPAN_LANES pixels, every lane read and stored whole
 (span_depth_test.py; for the float64 key, one copy per projection with no branch on it,
-and one for float32 in perspective). Before a span is tested pixel by
-pixel, it and then each 64-column piece of it are tested at once against a bound of
+and one for float32 in perspective). Before a span is tested pixel by pixel, it and
+then each 64-column piece of it are tested at once against a bound of
 the depths stored there (N. Greene, M. Kass and G. Miller's hierarchical z-buffer,
 SIGGRAPH 1993, in one level): behind many surfaces, most pieces are rejected without
 reading a pixel.
@@ -140,12 +140,12 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 
     The loop of the quantised modes and of frames narrower than SPAN_LANES; the
     float64 key and float32 in perspective go through span_depth_test.py, which is held
-    to this loop. Written for the vectoriser: zero-based indices into row slices (no negative-index
-    fix-up), a select in place of the branch, and the pixel centre as (lo + 0.5) plus
-    the lane's offset converted from int32, the same double as (lo + u) + 0.5: AVX2
-    converts int32 lanes to doubles on vectors but int64 ones only one at a time
-    (kernel alone, best of 30, interleaved: cornell-box 4.43 to 3.79 ms, the
-    overlapping triangles 35.9 to 34.3).
+    to this loop. Written for the vectoriser: zero-based indices into row slices (no
+    negative-index fix-up), a select in place of the branch, and the pixel centre as
+    (lo + 0.5) plus the lane's offset converted from int32, the same double as
+    (lo + u) + 0.5: AVX2 converts int32 lanes to doubles on vectors but int64 ones only
+    one at a time (kernel alone, best of 30, interleaved: cornell-box 4.43 to 3.79 ms,
+    the overlapping triangles 35.9 to 34.3).
     """
     depth_row = depth[j, lo:hi]
     winner_row = winner[j, lo:hi]
