@@ -15,8 +15,9 @@ from __future__ import annotations
 
 from llvmlite import ir
 from numba import types
-from numba.core import cgutils
 from numba.extending import intrinsic
+
+from .lanes import lanes_at
 
 REGISTER_LANES = 4  # doubles in an AVX2 register
 
@@ -31,13 +32,8 @@ def farthest_in_chunk(columns: int):
 
         def codegen(context, builder, sig, args):
             depth_value, j, a = args
-            f64 = ir.DoubleType()
-            lanes = ir.VectorType(f64, REGISTER_LANES)
             array = context.make_array(sig.args[0])(context, builder, depth_value)
-            item = cgutils.get_item_pointer2(context, builder, array.data,
-                                             cgutils.unpack_tuple(builder, array.shape, 2),
-                                             cgutils.unpack_tuple(builder, array.strides, 2), "C", [j, a])
-            first = builder.bitcast(item, lanes.as_pointer())
+            first = lanes_at(context, builder, array, j, a, ir.DoubleType(), REGISTER_LANES)
             values = [builder.load(builder.gep(first, [ir.Constant(ir.IntType(64), k)]), align=8)
                       for k in range(registers)]
 

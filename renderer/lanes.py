@@ -2,12 +2,15 @@
 test many samples at once (subsample_masks.py, narrow_depth_test.py).
 
 Each lane is computed with the scalar functions' operations in their order, so a
-lane's outcome is the scalar test's to the bit.
+lane's outcome is the scalar test's to the bit. Also what the depth buffer's
+intrinsics share (narrow_depth_test.py, span_depth_test.py, farthest_in_chunk.py): a
+row of lanes' address, and the whole-row store.
 """
 
 from __future__ import annotations
 
 from llvmlite import binding, ir
+from numba.core import cgutils
 
 
 def splat(builder, value, lanes: int, element=ir.DoubleType()):
@@ -16,6 +19,14 @@ def splat(builder, value, lanes: int, element=ir.DoubleType()):
     undefined = ir.Constant(vector, ir.Undefined)
     first = builder.insert_element(undefined, value, ir.Constant(ir.IntType(32), 0))
     return builder.shuffle_vector(first, undefined, ir.Constant(ir.VectorType(ir.IntType(32), lanes), [0] * lanes))
+
+
+def lanes_at(context, builder, array, j, i, element, lanes: int):
+    """A pointer to `lanes` elements of `element` type from [j, i] of `array`, a 2-D C
+    array (Numba's array structure, as context.make_array gives it)."""
+    item = cgutils.get_item_pointer2(context, builder, array.data, cgutils.unpack_tuple(builder, array.shape, 2),
+                                     cgutils.unpack_tuple(builder, array.strides, 2), "C", [j, i])
+    return builder.bitcast(item, ir.VectorType(element, lanes).as_pointer())
 
 
 def edge_values(builder, ox, oy, dx, dy, sign, px, py):

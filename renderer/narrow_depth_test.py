@@ -25,7 +25,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .lanes import covers, edge_values, opaque
+from .lanes import covers, edge_values, lanes_at, opaque
 from .lanes import splat as lanes_splat
 
 
@@ -105,13 +105,8 @@ def _pair_depth_test(row_width: int):
                 touch = ir.Constant(i1, 1) if row == 0 else second
                 with builder.if_then(touch):
                     at = [builder.add(j, ir.Constant(i64, row)), i_lo]
-                    pointers = []
-                    for array, aryty in ((depth_array, sig.args[0]), (winner_array, sig.args[1])):
-                        item = cgutils.get_item_pointer2(context, builder, array.data,
-                                                         cgutils.unpack_tuple(builder, array.shape, 2),
-                                                         cgutils.unpack_tuple(builder, array.strides, 2), "C", at)
-                        element = f64 if aryty.dtype == types.float64 else i32
-                        pointers.append(builder.bitcast(item, vector(element, row_width).as_pointer()))
+                    pointers = [lanes_at(context, builder, array, *at, element, row_width)
+                                for array, element in ((depth_array, f64), (winner_array, i32))]
                     stored = builder.load(pointers[0], align=8)
                     take = builder.and_(row_inside, builder.fcmp_ordered("<", row_key, stored))  # never where NaN
                     # stored whole, not as a masked store (lanes.opaque)

@@ -25,7 +25,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .lanes import opaque
+from .lanes import lanes_at, opaque
 from .lanes import splat as lanes_splat
 
 SPAN_LANES = 8
@@ -67,19 +67,14 @@ def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspecti
     )
     if float32:  # depth_key's np.float64(np.float32(d))
         key = builder.fpext(builder.fptrunc(key, ir.VectorType(ir.FloatType(), lanes_count)), key.type)
-    pointers = []
-    for array, aryty, element in zip(buffers, sig.args[:2], (f64, i32)):
-        item = cgutils.get_item_pointer2(context, builder, array.data, cgutils.unpack_tuple(builder, array.shape, 2),
-                                         cgutils.unpack_tuple(builder, array.strides, 2), "C", [j, window])
-        pointers.append(builder.bitcast(item, ir.VectorType(element, lanes_count).as_pointer()))
+    pointers = [lanes_at(context, builder, array, j, window, element, lanes_count)
+                for array, element in zip(buffers, (f64, i32))]
     stored = builder.load(pointers[0], align=8)
     take = builder.fcmp_ordered("<", key, stored)  # never where NaN
     if part is not None:
         first, hi = part
         take = builder.and_(take, builder.and_(builder.icmp_signed(">=", u, offset(first)),
                                                builder.icmp_signed("<", u, offset(hi))))
-    bits = ir.IntType(lanes_count)
-    taken = builder.bitcast(take, bits)
     surface = splat(builder.trunc(r, i32), i32)
     builder.store(opaque(builder, builder.select(take, key, stored)), pointers[0], align=8)
     builder.store(opaque(builder, builder.select(take, surface, builder.load(pointers[1], align=4))),
@@ -87,8 +82,9 @@ def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspecti
     if counts is not None:  # each lane's writes, kept on a vector until the loop ends
         builder.store(builder.sub(builder.load(counts), builder.sext(take, counts.type.pointee)), counts)
         return None
+    bits = ir.IntType(lanes_count)
     population = builder.module.declare_intrinsic("llvm.ctpop", [bits])
-    return builder.zext(builder.call(population, [taken]), i64)
+    return builder.zext(builder.call(population, [builder.bitcast(take, bits)]), i64)
 
 
 def _span_depth_test(float32: bool):
