@@ -241,7 +241,7 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
             span_splits=int(splits),
         )
     else:
-        draw = zbuffer.depth_buffer_into if threads == 1 else partial(depth_buffer_on_threads, threads)
+        draw = partial(depth_buffer_on_threads, threads)  # on one thread too: one kernel fewer to compile
         _, winner, fragments, writes, degenerate, bounded = draw(
             *_depth_buffer_workspace(view.height, view.width, len(prep.screen)),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
@@ -284,7 +284,11 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
                             far, mode, band_shift) -> tuple:
     """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads
     (threads.py), thread t taking bands t, t + threads, ...: each band's rows are its own, and
-    each is drawn as on one thread, so the buffers and counters are the same."""
+    each is drawn as on one thread, so the buffers and counters are the same.
+
+    The renderer draws this way on one thread as well, so `depth_buffer_into` is never
+    compiled for a render: as a kernel that calls `draw_bands`, it had LLVM optimise the
+    whole drawing loop again, 1.1-1.6 s of the cold compile (2026-12-23)."""
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 

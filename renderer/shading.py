@@ -309,12 +309,15 @@ def shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal
     return shaded
 
 
-@njit(cache=True, error_model="numpy")
 def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image):
     """Shade every pixel's winning surface once at the pixel centre: radiance, exact eye
     depth, the normal used, surface id, alpha. A row at a time through `shade_samples`.
 
     terms_image is (C - 1, H, W, 3) when per-term images were asked for, else (0, H, W, 3).
+
+    Plain Python, not a kernel: a kernel that calls another links in everything below it
+    and has LLVM optimise it all again, and as one, this wrapper of `shade_rows` took 3.4
+    s of the cold compile (2026-12-23) for no code of its own.
     """
     return shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
                       terms_image, 0, 1)
