@@ -50,10 +50,14 @@ def test_each_term_matches_the_renderers_term(name):
     agree = (ours.ids == ref.ids) & (ours.ids >= 0)
     assert agree.mean() > 0.2
     floor = 1e-3 * max(np.abs(image).max() for image in ref.terms.values())
+    # scalar_rgb, where no libLLVM >= 16 is installed, finds shading normals up to 1.2e-5
+    # away from ours (llvm_ad_rgb: 2.1e-6); at grazing incidence that alone is 0.4% of a
+    # diffuse term, and spheres-ka-kd's 99.9th percentile was 1.3e-3 (2.1e-4 with llvm)
+    bound = 3e-4 if LLVM else 2e-3
     for term, image in ref.terms.items():
         a, b = ours.terms[term][agree].astype(np.float64), image[agree].astype(np.float64)
         rel = np.abs(a - b) / np.maximum(np.abs(b), floor)
-        assert np.quantile(rel, 0.999) <= 3e-4, term
+        assert np.quantile(rel, 0.999) <= bound, term
 
 
 def test_terms_need_the_pixel_centre_mode():
