@@ -98,7 +98,9 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
     clipped = 0
     clipped_away = 0
     for t in range(t_count):
-        i0, i1, i2 = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        # unsigned, so that Numba does not wrap each gather's index as a negative one
+        # (a compare and an add each); the loader has checked every index is in range
+        i0, i1, i2 = np.uint64(triangles[t, 0]), np.uint64(triangles[t, 1]), np.uint64(triangles[t, 2])
         # the sign only, as a byte: the float64 V.N of every triangle, then compared in
         # numpy, had cost the 1M height field 16 MB more traffic a frame
         facing = v_dot_n(view_vertices, i0, i1, i2, perspective)
@@ -108,9 +110,9 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
             continue
         d0, d1, d2 = -view_vertices[i0, 2], -view_vertices[i1, 2], -view_vertices[i2, 2]
         if d0 >= near and d0 <= far and d1 >= near and d1 <= far and d2 >= near and d2 <= far:
-            for k in range(3):
-                v = triangles[t, k]
-                screen[r, k, 0], screen[r, k, 1], q[r, k] = projected[v, 0], projected[v, 1], projected[v, 2]
+            screen[r, 0, 0], screen[r, 0, 1], q[r, 0] = projected[i0, 0], projected[i0, 1], projected[i0, 2]
+            screen[r, 1, 0], screen[r, 1, 1], q[r, 1] = projected[i1, 0], projected[i1, 1], projected[i1, 2]
+            screen[r, 2, 0], screen[r, 2, 1], q[r, 2] = projected[i2, 0], projected[i2, 1], projected[i2, 2]
             source[r] = t
             clip_slot[r] = -1
             r += 1
@@ -120,25 +122,46 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
         if (d0 < near and d1 < near and d2 < near) or (d0 > far and d1 > far and d2 > far):
             clipped_away += 1
             continue
-        n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
-                          polygon, weights, clip_scratch, clip_scratch_weights)
-        if n == 0:
+        made = _clipped_into(view_vertices, t, i0, i1, i2, perspective, sx, sy, width, height, near, far,
+                             screen, q, source, clip_slot, clip_weights, r, c,
+                             polygon, weights, clip_scratch, clip_scratch_weights)
+        if made == 0:
             clipped_away += 1
             continue
         clipped += 1
-        if r + n - 2 > screen.shape[0] or c + n - 2 > clip_weights.shape[0]:
-            # only a depth range that was wrong about every vertex lying inside gets here
-            raise ValueError("geometry stage: more clipped triangles than the buffers were sized for")
-        for k in range(1, n - 1):
-            for slot, vertex in ((0, 0), (1, k), (2, k + 1)):
-                screen[r, slot, 0], screen[r, slot, 1], q[r, slot] = _project(
-                    polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2], perspective, sx, sy, width, height)
-                clip_weights[c, slot, :] = weights[vertex, :]
-            source[r] = t
-            clip_slot[r] = c
-            r += 1
-            c += 1
+        r += made
+        c += made
     return screen[:r], q[:r], source[:r], clip_slot[:r], clip_weights[:c], back, culled, clipped, clipped_away
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _clipped_into(view_vertices, t, i0, i1, i2, perspective, sx, sy, width, height, near, far,
+                  screen, q, source, clip_slot, clip_weights, r, c, polygon, weights, clip_scratch,
+                  clip_scratch_weights):
+    """Triangle t clipped to near and far and fanned into raster triangles r, r + 1, ...
+    (clip weights c, c + 1, ...); returns how many, 0 where nothing is left.
+
+    A function of its own, out of the geometry stage's loop: with this path written in
+    the loop, the loop's hot path kept fewer of its values in registers. Out of it, with
+    the unsigned indices, the 1M-triangle height field's geometry stage went from 15.1-15.5
+    to 11.6-12.1 ms, the bunny's from 1.68 to 1.23 (2026-12-23, AMD EPYC Zen 3)."""
+    n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
+                      polygon, weights, clip_scratch, clip_scratch_weights)
+    if n == 0:
+        return 0
+    if r + n - 2 > screen.shape[0] or c + n - 2 > clip_weights.shape[0]:
+        # only a depth range that was wrong about every vertex lying inside gets here
+        raise ValueError("geometry stage: more clipped triangles than the buffers were sized for")
+    for k in range(1, n - 1):
+        for slot, vertex in ((0, 0), (1, k), (2, k + 1)):
+            screen[r, slot, 0], screen[r, slot, 1], q[r, slot] = _project(
+                polygon[vertex, 0], polygon[vertex, 1], polygon[vertex, 2], perspective, sx, sy, width, height)
+            clip_weights[c, slot, :] = weights[vertex, :]
+        source[r] = t
+        clip_slot[r] = c
+        r += 1
+        c += 1
+    return n - 2
 
 
 @njit(cache=True, error_model="numpy")
