@@ -253,12 +253,13 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
     visible = geometry.visible_sources(winner, prep.source, len(prep.soup.triangles))
     surfaces = surface_data(scene, settings, prep, visible, with_terms, clock, threads)
     height, width = winner.shape
-    radiance = np.empty((height, width, 3), dtype=np.float32)
-    depth = np.empty((height, width))
-    normal_image = np.zeros((height, width, 3), dtype=np.float32)
-    ids = np.empty((height, width), dtype=np.int64)
-    alpha = np.empty((height, width), dtype=np.float32)
-    terms_image = np.zeros((term_count(scene) if with_terms else 0, height, width, 3), dtype=np.float32)
+    # the Frame's own arrays, every pixel of them written by the shading pass
+    radiance = scratch.recycled("frame radiance", (height, width, 3), np.float32)
+    depth = scratch.recycled("frame depth", (height, width))
+    normal_image = scratch.recycled("frame normal", (height, width, 3), np.float32)
+    ids = scratch.recycled("frame ids", (height, width), np.int64)
+    alpha = scratch.recycled("frame alpha", (height, width), np.float32)
+    terms_image = scratch.recycled("frame terms", (term_count(scene) if with_terms else 0, height, width, 3), np.float32)
     background = np.asarray(settings.background, dtype=np.float64)
     if threads > 1:
         shaded = shade_on_threads(threads, winner, surfaces, prep.soup.ids, background, radiance, depth, normal_image,

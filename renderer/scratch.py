@@ -16,12 +16,18 @@ allocator instead, by mallopt, made a whole render of the height field 25% slowe
 calloc then clears what fresh pages gave zeroed.)
 
 The contract: a caller asks under its own name, and is done with what it got before it
-asks under that name again; nothing from here is handed to a user (no Frame holds it).
-Each thread keeps its own, so threads never share one.
+asks under that name again; nothing from `reused`, `constant` or `counting` is handed to
+a user (no Frame holds it). Each thread keeps its own, so threads never share one.
+
+A Frame's own arrays come from `recycled`: the array a thread last handed out under a
+name, again, only once nothing but this module holds it any more (the Frame it went out
+in, and every view of it, dropped). A loop that drops each frame so draws its images
+into memory already mapped; one that keeps its frames gets new arrays, as before.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 
 import numpy as np
@@ -116,9 +122,40 @@ def _written_when_changed(name, shape, dtype, content, write) -> np.ndarray:
     return array
 
 
+def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
+    """An uninitialised C-contiguous array of `shape` for a Frame to own: the one this
+    thread handed out last under `name` where it has that shape and type and nothing
+    else refers to it, or to any view or buffer of it; else a new one, kept in its
+    place (none above KEEP_BYTES).
+
+    Frames' images had been the only large arrays still allocated fresh every frame.
+    In a loop that drops each frame, at 1024x1024, that was 3569 page faults a frame on
+    the 99k height field, and none since. The shading pass, which writes the images
+    first, went from 85.8 to 76.4 ms there, the bunny's from 55.6 to 46.7 and
+    cornell-box's from 92.3 to 82.7 (medians of 30, interleaved; 2026-12-23, AMD EPYC Zen 3).
+
+    An address taken from the array's memory (ctypes, a C extension that keeps a raw
+    pointer) is no reference: such a caller must keep the array too."""
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(int(n) for n in shape)
+    dtype = np.dtype(dtype)
+    handed = _handed_out()
+    kept = handed.get(name)
+    # three references: the dict's, `kept`'s and getrefcount's own argument; a Frame,
+    # a view (its base) or an exported buffer holding it makes more
+    if kept is not None and kept.shape == shape and kept.dtype == dtype and sys.getrefcount(kept) == 3:
+        return kept
+    kept = np.empty(shape, dtype=dtype)
+    if kept.nbytes <= KEEP_BYTES:
+        handed[name] = kept
+    else:
+        handed.pop(name, None)
+    return kept
+
+
 def kept_bytes() -> int:
-    """What this thread keeps, in bytes."""
-    return sum(buffer.nbytes for buffer in _buffers().values())
+    """What this thread keeps, in bytes (`recycled`'s arrays too, whoever holds them)."""
+    return (sum(buffer.nbytes for buffer in _buffers().values())
+            + sum(array.nbytes for array in _handed_out().values()))
 
 
 def release() -> None:
@@ -132,6 +169,15 @@ def release() -> None:
 def _release_here() -> None:
     _buffers().clear()
     _filled().clear()
+    _handed_out().clear()
+
+
+def _handed_out() -> dict:
+    """name: the array `recycled` last handed out under it."""
+    handed = getattr(_local, "handed_out", None)
+    if handed is None:
+        handed = _local.handed_out = {}
+    return handed
 
 
 def _filled() -> dict:

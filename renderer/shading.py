@@ -296,6 +296,10 @@ def shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal
                 alpha[j, i] = 0.0
                 for c in range(3):
                     radiance[j, i, c] = background[c]
+                    normal_image[j, i, c] = 0.0
+                for q in range(n_terms):
+                    for c in range(3):
+                        terms_image[q, j, i, c] = 0.0
                 continue
             raster[count], sx[count], sy[count], column[count] = r, i + 0.5, j + 0.5, i
             count += 1
@@ -317,7 +321,8 @@ def shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal
 
 def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image):
     """Shade every pixel's winning surface once at the pixel centre: radiance, exact eye
-    depth, the normal used, surface id, alpha. A row at a time through `shade_samples`.
+    depth, the normal used, surface id, alpha; every pixel of every output written (zero
+    normal and terms on the background). A row at a time through `shade_samples`.
 
     terms_image is (C - 1, H, W, 3) when per-term images were asked for, else (0, H, W, 3).
 
