@@ -293,9 +293,14 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 
-    def bands(t):
-        return zbuffer.draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near,
-                                  far, mode, band_shift, t, threads)
+    if mode == zbuffer.DEPTH_FLOAT64:
+        def bands(t):
+            return zbuffer.draw_bands_float64(depth, winner, farthest, start, listed, screen, q, width, height,
+                                              perspective, near, far, band_shift, t, threads)
+    else:
+        def bands(t):
+            return zbuffer.draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective,
+                                      near, far, mode, band_shift, t, threads)
 
     parts = run_on_threads(threads, bands, range(threads))
     fragments, writes, bounded = (sum(part[k] for part in parts) for k in range(3))

@@ -477,6 +477,32 @@ def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
     rows are its own, in the buffers and the chunk bounds alike, so threads can draw
     bands of one frame at once; it lets go of Python's lock for that
     (pipeline.depth_buffer_on_threads)."""
+    return _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
+                       mode, band_shift, first, step, False)
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def draw_bands_float64(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
+                       band_shift, first, step):
+    """`draw_bands` with the default key (render.depth = "float64"), the one a render
+    uses unless asked for another: the same buffers and counters.
+
+    A kernel of its own, so that LLVM, knowing the key, drops the other keys' code from
+    its loop, and its narrow triangles that cannot go on vectors are drawn by a call
+    (_draw_narrow_rows) rather than by code in the loop. The loop so holds little more
+    than the vector path most narrow triangles take, and keeps more of its values in
+    registers. The kernel alone, against `draw_bands`, interleaved, three runs of 30 to 60
+    in a noisy spell: the 1M-triangle height field's best 40.5-43.0 to 38.7-40.7 ms, the
+    bunny's median 0.2-0.9 ms less, the others alike (2026-12-23, AMD EPYC Zen 3). The
+    other keys keep the one loop with that code in it: through a call, the narrow
+    triangles had cost float32 10% more on the 1M height field."""
+    return _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
+                       DEPTH_FLOAT64, band_shift, first, step, True)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far, mode,
+                band_shift, first, step, default_key):
     # both buffers are cleared a band at a time, just before the band is drawn, so the
     # clearing writes stay in cache instead of making a pass of their own through memory
     band_rows = 1 << band_shift
@@ -522,22 +548,14 @@ def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
                         fragments += taken_fragments
                         writes += taken
                     continue
-                if box <= NARROW // 2:
-                    for j in range(j0, j1 + 1, 2):
-                        py = j + 0.5
-                        lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, box, py, j < j1)
-                        fragments += (hi - lo) + (hi1 - lo1)
-                        writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near,
-                                                  far, mode)
-                        writes += _depth_test_run(depth, winner, j + 1, r, lo1, hi1, q0 + qy * (py + 1.0), qx,
-                                                  perspective, near, far, mode)
-                    continue
-                for j in range(j0, j1 + 1):
-                    py = j + 0.5
-                    lo, hi = _narrow_row_span(edges, i_lo, box, py)
-                    fragments += hi - lo
-                    writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far,
-                                              mode)
+                if default_key:
+                    taken_fragments, taken = _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx,
+                                                               qy, perspective, near, far, mode)
+                else:
+                    taken_fragments, taken = _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy,
+                                                          perspective, near, far, mode)
+                fragments += taken_fragments
+                writes += taken
                 continue
             band_spans(xa, ya, xb, yb, xc, yc, j0, j1 - j0 + 1, i_lo, i_hi, span_lo, span_hi, unsettled)
             for j in range(j0, j1 + 1):
@@ -549,3 +567,33 @@ def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
                 writes += taken
                 bounded += skipped
     return fragments, writes, bounded
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode):
+    """Rows j0..j1 of a narrow triangle that cannot go on vectors (another key than
+    float64, a box too wide for a pair or past the frame's right edge), pixel by pixel:
+    (fragments, depth writes)."""
+    fragments = 0
+    writes = 0
+    if box <= NARROW // 2:
+        for j in range(j0, j1 + 1, 2):
+            py = j + 0.5
+            lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, box, py, j < j1)
+            fragments += (hi - lo) + (hi1 - lo1)
+            writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far, mode)
+            writes += _depth_test_run(depth, winner, j + 1, r, lo1, hi1, q0 + qy * (py + 1.0), qx, perspective,
+                                      near, far, mode)
+        return fragments, writes
+    for j in range(j0, j1 + 1):
+        py = j + 0.5
+        lo, hi = _narrow_row_span(edges, i_lo, box, py)
+        fragments += hi - lo
+        writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far, mode)
+    return fragments, writes
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode):
+    """`_narrow_rows` as a function of its own, called (draw_bands_float64)."""
+    return _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode)

@@ -16,7 +16,7 @@ scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
 for threads in (1, 2):
     renderer.render(scene, "zbuffer", threads=threads)
 print(isinstance(shading.shade_pixels, numba.core.dispatcher.Dispatcher), len(zbuffer.depth_buffer_into.overloads),
-      len(zbuffer.draw_bands.overloads), len(shading.shade_rows.overloads))
+      len(zbuffer.draw_bands_float64.overloads), len(zbuffer.draw_bands.overloads), len(shading.shade_rows.overloads))
 """
 
 
@@ -26,7 +26,8 @@ def test_the_depth_buffer_and_its_shading_compile_no_wrapper():
     run = subprocess.run([sys.executable, "-c", _CHECK], capture_output=True, text=True, env=env, cwd=ROOT,
                          timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
-    shade_pixels_is_kernel, wrapper, drawing, shading_rows = run.stdout.split()
+    shade_pixels_is_kernel, wrapper, drawing, any_key_drawing, shading_rows = run.stdout.split()
     assert shade_pixels_is_kernel == "False"
     assert wrapper == "0"
     assert drawing == "1" and shading_rows == "1"  # what did run was compiled (or loaded) once
+    assert any_key_drawing == "0"  # the default key has a drawing kernel of its own
