@@ -140,9 +140,8 @@ def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
     dtype = np.dtype(dtype)
     handed = _handed_out()
     kept = handed.get(name)
-    # three references: the dict's, `kept`'s and getrefcount's own argument; a Frame,
-    # a view (its base) or an exported buffer holding it makes more
-    if kept is not None and kept.shape == shape and kept.dtype == dtype and sys.getrefcount(kept) == 3:
+    # a Frame, a view (its base) or an exported buffer holding it adds a reference
+    if kept is not None and kept.shape == shape and kept.dtype == dtype and _references(kept) == _UNHELD:
         return kept
     kept = np.empty(shape, dtype=dtype)
     if kept.nbytes <= KEEP_BYTES:
@@ -150,6 +149,22 @@ def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
     else:
         handed.pop(name, None)
     return kept
+
+
+def _references(array) -> int:
+    return sys.getrefcount(array)
+
+
+def _references_of_an_unheld_array() -> int:
+    """What `_references` counts of an array that only a dict holds, reached as
+    `recycled` reaches its own: measured, not assumed, since what the interpreter counts
+    of its own locals and arguments differs between versions."""
+    probe = {"probe": np.empty(1)}
+    kept = probe.get("probe")
+    return _references(kept)
+
+
+_UNHELD = _references_of_an_unheld_array()
 
 
 def kept_bytes() -> int:
