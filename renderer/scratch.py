@@ -52,7 +52,7 @@ def reused(name: str, shape, dtype=np.float64) -> np.ndarray:
     """An uninitialised C-contiguous array of `shape`, the front of the buffer this
     thread keeps under `name` (grown as asked, up to KEEP_BYTES; shrunk when far
     larger than asked, SHRINK_FACTOR)."""
-    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(int(n) for n in shape)
+    shape = _as_shape(shape)
     dtype = np.dtype(dtype)
     count = 1
     for n in shape:
@@ -136,7 +136,7 @@ def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
 
     An address taken from the array's memory (ctypes, a C extension that keeps a raw
     pointer) is no reference: such a caller must keep the array too."""
-    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(int(n) for n in shape)
+    shape = _as_shape(shape)
     dtype = np.dtype(dtype)
     handed = _handed_out()
     kept = handed.get(name)
@@ -179,6 +179,10 @@ def release() -> None:
     afresh."""
     _release_here()
     on_every_thread(_release_here)
+
+
+def _as_shape(shape) -> tuple:
+    return (int(shape),) if isinstance(shape, (int, np.integer)) else tuple(int(n) for n in shape)
 
 
 def _release_here() -> None:
