@@ -35,20 +35,21 @@ def _pair_depth_test(row_width: int):
     bits = ir.IntType(row_width)
 
     @intrinsic
-    def pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
+    def pair_depth_test(typingctx, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j, second,
                         q0, qx, qy, r, perspective, near, far):
         """Rows j and j + 1 (the second only where `second`) of a box `count` <= row_width
         pixels wide from column i_lo, with i_lo + row_width <= the buffers' width: the
         float64 key (DEPTH_FLOAT64) of raster triangle r (its `triangle_edges` and depth
-        plane q0, qx, qy) tested against depth (H, W) float64, and written with r into
+        plane q0, qx, qy) tested against rows depth_j and depth_j + 1 of depth (rows, W)
+        float64 (j's own, or their rows in a band's buffer), and written with r into
         winner (H, W) int32 where nearer. Returns (fragments, writes), as the scalar path
         counts them. Row j + 1 is neither read nor written unless `second`."""
-        signature = types.UniTuple(types.int64, 2)(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second,
-                                                   q0, qx, qy, r, perspective, near, far)
+        signature = types.UniTuple(types.int64, 2)(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j,
+                                                   second, q0, qx, qy, r, perspective, near, far)
 
         def codegen(context, builder, sig, args):
             depth_value, winner_value, *edges = args[:5]
-            i_lo, count, j, second, q0, qx, qy, r, perspective, near, far = args[5:]
+            i_lo, count, j, depth_j, second, q0, qx, qy, r, perspective, near, far = args[5:]
             i1, i32, i64, f64 = ir.IntType(1), ir.IntType(32), ir.IntType(64), ir.DoubleType()
 
             def vector(element, lanes=lanes_count):
@@ -104,9 +105,9 @@ def _pair_depth_test(row_width: int):
                 # pair it may lie past the buffer.
                 touch = ir.Constant(i1, 1) if row == 0 else second
                 with builder.if_then(touch):
-                    at = [builder.add(j, ir.Constant(i64, row)), i_lo]
-                    pointers = [lanes_at(context, builder, array, *at, element, row_width)
-                                for array, element in ((depth_array, f64), (winner_array, i32))]
+                    pointers = [lanes_at(context, builder, array, builder.add(first_row, ir.Constant(i64, row)), i_lo,
+                                         element, row_width)
+                                for array, first_row, element in ((depth_array, depth_j, f64), (winner_array, j, i32))]
                     stored = builder.load(pointers[0], align=8)
                     take = builder.and_(row_inside, builder.fcmp_ordered("<", row_key, stored))  # never where NaN
                     # stored whole, not as a masked store (lanes.opaque)
@@ -139,15 +140,15 @@ def pair_row_width(box):
 
 
 @njit(cache=True, inline="always")
-def narrow_pair_depth_test(row_width, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
-                           perspective, near, far):
+def narrow_pair_depth_test(row_width, depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j, second, q0, qx,
+                           qy, r, perspective, near, far):
     """The pair of rows on `row_width` (2, 4 or 8, as pair_row_width gives) lanes each; see
     _pair_depth_test's intrinsic. Needs i_lo + row_width <= the buffers' width."""
     if row_width == 2:
-        return _pair_depth_test_2(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
-                                  perspective, near, far)
+        return _pair_depth_test_2(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j, second, q0, qx, qy,
+                                  r, perspective, near, far)
     if row_width == 4:
-        return _pair_depth_test_4(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
-                                  perspective, near, far)
-    return _pair_depth_test_8(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, second, q0, qx, qy, r,
+        return _pair_depth_test_4(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j, second, q0, qx, qy,
+                                  r, perspective, near, far)
+    return _pair_depth_test_8(depth, winner, edge_a, edge_b, edge_c, i_lo, count, j, depth_j, second, q0, qx, qy, r,
                               perspective, near, far)

@@ -153,13 +153,23 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
     }
 
 
-def _depth_buffer_workspace(height: int, width: int, count: int) -> tuple:
+def _depth_buffer_workspace(height: int, width: int, count: int, threads: int) -> tuple:
     """zbuffer.depth_buffer_into's buffers, this thread's kept ones (scratch.py): none
     outlives the frame (the winner is read by the shading and dropped). Measured in a
     render loop, before and after keeping the depth and winner pair: cornell-box's
     visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height field's 32.5-33.1 to 29.6-29.8 ms,
-    the overlapping triangles' 20.7 to 18.1-18.4."""
-    return (scratch.reused("depth buffer", (height, width)), scratch.reused("winner", (height, width), np.int32),
+    the overlapping triangles' 20.7 to 18.1-18.4.
+
+    The depth buffer is a band's rows for each thread, not the frame's: nothing reads
+    the keys once a band is drawn (the shading takes its depth from the surfaces), and
+    a band's buffer, drawn into again by the next band, stays in cache where the
+    frame's 8 MiB at 1024x1024 went out to memory every frame and was read back. In
+    a render loop, interleaved, medians of 30-40, set-up to visibility (2026-12-23, a
+    slow spell): cornell-box 3.21 to 2.81 ms and 3.40 to 3.20, the 99k height field
+    14.6 to 13.5, the 1M one 65.6 to 62.4, the bunny 23.2 to 22.4."""
+    band_rows = min(height, 1 << zbuffer.BAND_SHIFT)
+    return (scratch.reused("depth buffer bands", (threads * band_rows, width)),
+            scratch.reused("winner", (height, width), np.int32),
             scratch.reused("depth buffer band ranges", (count, 2), np.int32),
             # a mesh's triangles touch one band or two; bigger ones get a longer list
             scratch.reused("depth buffer bins", 2 * count, np.int64))
@@ -243,7 +253,7 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
     else:
         draw = partial(depth_buffer_on_threads, threads)  # on one thread too: one kernel fewer to compile
         _, winner, fragments, writes, degenerate, bounded = draw(
-            *_depth_buffer_workspace(view.height, view.width, len(prep.screen)),
+            *_depth_buffer_workspace(view.height, view.width, len(prep.screen), threads),
             prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
             zbuffer.BAND_SHIFT,
         )
@@ -285,7 +295,9 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
                             far, mode, band_shift) -> tuple:
     """`zbuffer.depth_buffer_into` with its bands drawn on `threads` threads
     (threads.py), thread t taking bands t, t + threads, ...: each band's rows are its own, and
-    each is drawn as on one thread, so the buffers and counters are the same.
+    each is drawn as on one thread, so the winners and counters are the same. `depth` is
+    either the frame's (height, width) or `threads` bands' rows, thread t drawing into
+    the t-th (zbuffer.draw_bands).
 
     The renderer draws this way on one thread as well, so `depth_buffer_into` is never
     compiled for a render: as a kernel that calls `draw_bands`, it had LLVM optimise the
@@ -293,13 +305,18 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 
+    rows = depth.shape[0] // threads
+
+    def own(t):
+        return depth[t * rows:(t + 1) * rows] if depth.shape[0] < height else depth
+
     if mode == zbuffer.DEPTH_FLOAT64:
         def bands(t):
-            return zbuffer.draw_bands_float64(depth, winner, farthest, start, listed, screen, q, width, height,
+            return zbuffer.draw_bands_float64(own(t), winner, farthest, start, listed, screen, q, width, height,
                                               perspective, near, far, band_shift, t, threads)
     else:
         def bands(t):
-            return zbuffer.draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective,
+            return zbuffer.draw_bands(own(t), winner, farthest, start, listed, screen, q, width, height, perspective,
                                       near, far, mode, band_shift, t, threads)
 
     parts = run_on_threads(threads, bands, range(threads))

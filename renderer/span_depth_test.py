@@ -31,9 +31,10 @@ from .lanes import splat as lanes_splat
 SPAN_LANES = 8
 
 
-def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspective, near, far, float32, part=None,
+def _step(context, builder, sig, buffers, rows, r, window, lo, q_row, qx, perspective, near, far, float32, part=None,
           u=None, counts=None):
-    """One step: the lanes of pixels [window, window + SPAN_LANES) of row j, all in the
+    """One step: the lanes of pixels [window, window + SPAN_LANES) of a row (`rows`: its
+    index in the depth buffer, then in the winner buffer), all in the
     span or (part = (first, hi)) those in [first, hi). Returns the writes (i64). The
     whole step carries no mask of the lanes: combining it with the depth test's took a
     dozen instructions of packing and widening, and made the step 1.6x slower (a
@@ -67,8 +68,8 @@ def _step(context, builder, sig, buffers, j, r, window, lo, q_row, qx, perspecti
     )
     if float32:  # depth_key's np.float64(np.float32(d))
         key = builder.fpext(builder.fptrunc(key, ir.VectorType(ir.FloatType(), lanes_count)), key.type)
-    pointers = [lanes_at(context, builder, array, j, window, element, lanes_count)
-                for array, element in zip(buffers, (f64, i32))]
+    pointers = [lanes_at(context, builder, array, row, window, element, lanes_count)
+                for array, row, element in zip(buffers, rows, (f64, i32))]
     stored = builder.load(pointers[0], align=8)
     take = builder.fcmp_ordered("<", key, stored)  # never where NaN
     if part is not None:
@@ -91,7 +92,8 @@ def _span_depth_test(float32: bool):
     """The intrinsic for the float64 key, or (`float32`) for it rounded to float32."""
 
     def codegen(context, builder, sig, args):
-        depth_value, winner_value, j, r, lo, hi, q_row, qx, perspective, near, far = args
+        depth_value, winner_value, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far = args
+        rows = (depth_j, j)
         i64 = ir.IntType(64)
         buffers = [context.make_array(aryty)(context, builder, value)
                    for value, aryty in zip((depth_value, winner_value), sig.args[:2])]
@@ -106,7 +108,7 @@ def _span_depth_test(float32: bool):
         with cgutils.for_range(builder, whole) as loop:
             window = builder.add(lo, builder.mul(loop.index, step))
             u = builder.load(offsets)
-            _step(context, builder, sig, buffers, j, r, window, lo, *constants, u=u, counts=counts)
+            _step(context, builder, sig, buffers, rows, r, window, lo, *constants, u=u, counts=counts)
             builder.store(builder.add(u, ir.Constant(i32_lanes, [SPAN_LANES] * SPAN_LANES)), offsets)
         lane_counts = builder.load(counts)
         total = ir.Constant(i64, 0)
@@ -118,22 +120,23 @@ def _span_depth_test(float32: bool):
         with builder.if_then(builder.icmp_signed("<", first, hi)):
             last = builder.sub(cgutils.unpack_tuple(builder, buffers[0].shape, 2)[1], step)
             window = builder.select(builder.icmp_signed("<", first, last), first, last)
-            taken = _step(context, builder, sig, buffers, j, r, window, lo, *constants, part=(first, hi))
+            taken = _step(context, builder, sig, buffers, rows, r, window, lo, *constants, part=(first, hi))
             builder.store(builder.add(builder.load(writes), taken), writes)
         return builder.load(writes)
 
     @intrinsic
-    def span_depth_test(typingctx, depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far):
+    def span_depth_test(typingctx, depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far):
         """Pixels [lo, hi) of row j, all inside raster triangle r, depth tested with the
-        key against depth (H, W) float64, and written with r into winner (H, W) int32
-        where nearer: `zbuffer._fill_span`'s outcome and count. Needs 0 <= lo <= hi <=
+        key against row depth_j of depth (rows, W) float64 (j itself, or j's row in a
+        band's buffer), and written with r into row j of winner (H, W) int32 where
+        nearer: `zbuffer._fill_span`'s outcome and count. Needs 0 <= lo <= hi <=
         the buffers' width, and that width at least SPAN_LANES. Steps of SPAN_LANES
         pixels; where the span is not a whole number of them, a last step of the
         SPAN_LANES pixels that end the span or, if they would run past the row, the
         row, reading and writing back unchanged the pixels outside the span. The whole
         loop is one intrinsic: through a loop of Numba's, each step had paid for
         reference counts on both buffers. Returns the writes."""
-        return types.int64(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far), codegen
+        return types.int64(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far), codegen
 
     return span_depth_test
 

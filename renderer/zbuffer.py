@@ -135,8 +135,9 @@ def plane_q(q0, qx, qy, px, py):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    """Depth-test pixels [lo, hi) of row j, all inside triangle r; returns the writes.
+def _fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    """Depth-test pixels [lo, hi) of row j, all inside triangle r, against row depth_j
+    of the depth buffer (j itself, or j's row in a band's buffer); returns the writes.
 
     The loop of the quantised modes and of frames narrower than SPAN_LANES; the
     float64 key and float32 in perspective go through span_depth_test.py, which is held
@@ -147,7 +148,7 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
     one at a time (kernel alone, best of 30, interleaved: cornell-box 4.43 to 3.79 ms,
     the overlapping triangles 35.9 to 34.3).
     """
-    depth_row = depth[j, lo:hi]
+    depth_row = depth[depth_j, lo:hi]
     winner_row = winner[j, lo:hi]
     r32 = np.int32(r)
     writes = 0
@@ -162,7 +163,7 @@ def _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, m
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+def _fill_span_by_mode(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     # The default float64 key, and float32 in perspective (the mode the float32
     # depth-test target is set in), go on vectors (span_depth_test.py), with the
     # projection constant so the loop carries no branch on it (30% faster on the
@@ -172,11 +173,11 @@ def _fill_span_by_mode(depth, winner, j, r, lo, hi, q_row, qx, perspective, near
     if depth.shape[1] >= SPAN_LANES:
         if mode == DEPTH_FLOAT64:
             if perspective:
-                return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
-            return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, False, near, far)
+                return span_depth_test(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
+            return span_depth_test(depth, winner, j, depth_j, r, lo, hi, q_row, qx, False, near, far)
         if mode == DEPTH_FLOAT32 and perspective:
-            return span_depth_test_float32(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
-    return _fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
+            return span_depth_test_float32(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
+    return _fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -232,7 +233,7 @@ def _bound_written_chunks(farthest, j, c_lo, c_hi, lo, hi, q_row, qx, perspectiv
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+def _fill_span_bounded(depth, winner, farthest, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     """_fill_span over [lo, hi), skipping each chunk piece that no pixel of can pass.
 
     Exact, not a heuristic: along a row the key is a monotone function of the pixel's
@@ -278,9 +279,9 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
             bound = farthest[j, c]
             if bound != bound:
                 if (c + 1) * HIZ_COLUMNS <= width:
-                    bound = _farthest_key_of_chunk(depth, j, c * HIZ_COLUMNS)
+                    bound = _farthest_key_of_chunk(depth, depth_j, c * HIZ_COLUMNS)
                 else:  # the row's last chunk, in part
-                    bound = _farthest_key(depth, j, c * HIZ_COLUMNS, width)
+                    bound = _farthest_key(depth, depth_j, c * HIZ_COLUMNS, width)
                 farthest[j, c] = bound
             accept = not (key_first >= bound and key_next >= bound)
         if accept:
@@ -289,7 +290,8 @@ def _fill_span_bounded(depth, winner, farthest, j, r, lo, hi, q_row, qx, perspec
                 run_c = c
         else:
             if run_lo >= 0:
-                taken = _fill_span_by_mode(depth, winner, j, r, run_lo, lo, q_row, qx, perspective, near, far, mode)
+                taken = _fill_span_by_mode(depth, winner, j, depth_j, r, run_lo, lo, q_row, qx, perspective, near, far,
+                                           mode)
                 if taken:
                     writes += taken
                     _bound_written_chunks(farthest, j, run_c, c, run_lo, lo, q_row, qx, perspective, near, far, mode)
@@ -356,14 +358,15 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _depth_test_run(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    """The strict depth test of pixels [lo, hi) of row j, all inside triangle r, one by
-    one (a narrow triangle's run is a few pixels); returns the writes."""
+def _depth_test_run(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    """The strict depth test of pixels [lo, hi) of row j (row depth_j of the depth
+    buffer), all inside triangle r, one by one (a narrow triangle's run is a few
+    pixels); returns the writes."""
     writes = 0
     for i in range(lo, hi):
         key = depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode)
-        if key < depth[j, i]:
-            depth[j, i] = key
+        if key < depth[depth_j, i]:
+            depth[depth_j, i] = key
             winner[j, i] = r
             writes += 1
     return writes
@@ -476,7 +479,9 @@ def draw_bands(depth, winner, farthest, start, listed, screen, q, width, height,
     buffers: (fragments, depth writes, fragments the chunk bounds decided). A band's
     rows are its own, in the buffers and the chunk bounds alike, so threads can draw
     bands of one frame at once; it lets go of Python's lock for that
-    (pipeline.depth_buffer_on_threads)."""
+    (pipeline.depth_buffer_on_threads). `depth` is the frame's (height, width), or,
+    with fewer rows than the frame, a band's: at least 2**band_shift rows, each band
+    drawn into its first ones, so that only the last band's keys are left in it."""
     return _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
                        mode, band_shift, first, step, False)
 
@@ -506,6 +511,11 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
     # both buffers are cleared a band at a time, just before the band is drawn, so the
     # clearing writes stay in cache instead of making a pass of their own through memory
     band_rows = 1 << band_shift
+    # a depth buffer of fewer rows than the frame is a band's: each band is drawn into
+    # its first band_rows rows, at the row's place in the band
+    banded = depth.shape[0] < height
+    if banded and depth.shape[0] < band_rows:
+        raise ValueError("a band's depth buffer needs a band's rows")
     fragments = 0
     writes = 0
     bounded = 0
@@ -513,9 +523,10 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
     span_hi = np.empty(band_rows, dtype=np.int64)
     unsettled = np.empty(band_rows, dtype=np.bool_)
     for band in range(first, start.shape[0] - 1, step):
+        base = band * band_rows if banded else 0
         for j in range(band * band_rows, min(height, band * band_rows + band_rows)):
             for i in range(width):
-                depth[j, i] = np.inf
+                depth[j - base, i] = np.inf
                 winner[j, i] = -1
         # unsigned indices into the list, and in oriented_triangle into the records: a
         # listed index's sign is unknown to the compiler, and each load had carried a
@@ -542,18 +553,18 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
                     # vectors, tested and written at once (narrow_depth_test.py)
                     for j in range(j0, j1 + 1, 2):
                         taken_fragments, taken = narrow_pair_depth_test(
-                            row_width, depth, winner, edges[0], edges[1], edges[2], i_lo, box, j, j < j1, q0, qx, qy,
-                            r, perspective, near, far,
+                            row_width, depth, winner, edges[0], edges[1], edges[2], i_lo, box, j, j - base, j < j1,
+                            q0, qx, qy, r, perspective, near, far,
                         )
                         fragments += taken_fragments
                         writes += taken
                     continue
                 if default_key:
-                    taken_fragments, taken = _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx,
-                                                               qy, perspective, near, far, mode)
+                    taken_fragments, taken = _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, base, q0,
+                                                               qx, qy, perspective, near, far, mode)
                 else:
-                    taken_fragments, taken = _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy,
-                                                          perspective, near, far, mode)
+                    taken_fragments, taken = _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, base, q0, qx,
+                                                          qy, perspective, near, far, mode)
                 fragments += taken_fragments
                 writes += taken
                 continue
@@ -562,7 +573,8 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
                 lo, hi = span_lo[j - j0], span_hi[j - j0]
                 fragments += hi - lo
                 taken, skipped = _fill_span_bounded(
-                    depth, winner, farthest, j, r, lo, hi, q0 + qy * (j + 0.5), qx, perspective, near, far, mode,
+                    depth, winner, farthest, j, j - base, r, lo, hi, q0 + qy * (j + 0.5), qx, perspective, near, far,
+                    mode,
                 )
                 writes += taken
                 bounded += skipped
@@ -570,10 +582,10 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode):
+def _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, base, q0, qx, qy, perspective, near, far, mode):
     """Rows j0..j1 of a narrow triangle that cannot go on vectors (another key than
-    float64, a box too wide for a pair or past the frame's right edge), pixel by pixel:
-    (fragments, depth writes)."""
+    float64, a box too wide for a pair or past the frame's right edge), pixel by pixel,
+    row j at row j - base of the depth buffer: (fragments, depth writes)."""
     fragments = 0
     writes = 0
     if box <= NARROW // 2:
@@ -581,19 +593,21 @@ def _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspec
             py = j + 0.5
             lo, hi, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, box, py, j < j1)
             fragments += (hi - lo) + (hi1 - lo1)
-            writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far, mode)
-            writes += _depth_test_run(depth, winner, j + 1, r, lo1, hi1, q0 + qy * (py + 1.0), qx, perspective,
-                                      near, far, mode)
+            writes += _depth_test_run(depth, winner, j, j - base, r, lo, hi, q0 + qy * py, qx, perspective, near, far,
+                                      mode)
+            writes += _depth_test_run(depth, winner, j + 1, j + 1 - base, r, lo1, hi1, q0 + qy * (py + 1.0), qx,
+                                      perspective, near, far, mode)
         return fragments, writes
     for j in range(j0, j1 + 1):
         py = j + 0.5
         lo, hi = _narrow_row_span(edges, i_lo, box, py)
         fragments += hi - lo
-        writes += _depth_test_run(depth, winner, j, r, lo, hi, q0 + qy * py, qx, perspective, near, far, mode)
+        writes += _depth_test_run(depth, winner, j, j - base, r, lo, hi, q0 + qy * py, qx, perspective, near, far,
+                                  mode)
     return fragments, writes
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode):
+def _draw_narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, base, q0, qx, qy, perspective, near, far, mode):
     """`_narrow_rows` as a function of its own, called (draw_bands_float64)."""
-    return _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, q0, qx, qy, perspective, near, far, mode)
+    return _narrow_rows(depth, winner, r, edges, i_lo, box, j0, j1, base, q0, qx, qy, perspective, near, far, mode)

@@ -59,16 +59,42 @@ def textbook_depth_buffer(screen, q, width, height, perspective, near, far, mode
 BAND_SHIFTS = (2, 4, zbuffer.BAND_SHIFT)
 
 
+def drawn_into_bands(screen, q, width, height, perspective, near, far, mode, band_shift, threads=1):
+    """The pipeline's way: each of `threads` threads draws its bands into a depth buffer
+    of one band's rows (pipeline.depth_buffer_on_threads). Returns (those buffers,
+    winner, fragments, writes, degenerate, bounded)."""
+    from renderer.pipeline import depth_buffer_on_threads
+
+    rows = min(height, 1 << band_shift)
+    depth = np.full((threads * rows, width), np.nan)  # whatever it held
+    winner = np.full((height, width), 7, dtype=np.int32)
+    count = len(screen)
+    return depth_buffer_on_threads(threads, depth, winner, np.empty((count, 2), np.int32), np.empty(2 * count, np.int64),
+                                   screen, q, width, height, perspective, near, far, mode, band_shift)
+
+
 def textbook_equals_fast(*args):
     """The fast kernel's result in the renderer's bands, after holding its buffers and
     counters to the textbook loop's to the bit in bands of every height in BAND_SHIFTS
-    (the chunk bound's count alone may differ between them)."""
+    (the chunk bound's count alone may differ between them); and its winners and
+    counters drawn into a band's depth buffer, on one thread and two, the buffer holding
+    the last band's keys."""
     expected = textbook_depth_buffer(*args)
+    height = args[3]
     for band_shift in BAND_SHIFTS:
         got = zbuffer.depth_buffer(*args, band_shift)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
         assert got[2:5] == expected[2:]
+        rows = 1 << band_shift
+        last = (height - 1) // rows
+        for threads in (1, 2):
+            banded = drawn_into_bands(*args, band_shift, threads)
+            np.testing.assert_array_equal(banded[1], expected[1])
+            assert banded[2:5] == expected[2:]
+            if rows < height:
+                drawn_last = banded[0][(last % threads) * rows:][:height - last * rows]
+                np.testing.assert_array_equal(drawn_last, expected[0][last * rows:])
     return got
 
 
@@ -361,6 +387,14 @@ got = zbuffer.depth_buffer_into(guarded((height, width), np.float64), guarded((h
                                 np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), *args)
 expected = zbuffer.depth_buffer(*args)
 same = np.array_equal(got[0], expected[0]) and np.array_equal(got[1], expected[1]) and got[2:] == expected[2:]
+# a band's depth buffer (4 rows) ending at the page, as the pipeline draws
+band_shift = 2
+bands = zbuffer.depth_buffer_setup(np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), screen, width,
+                                   height, band_shift)
+winner = guarded((height, width), np.int32)
+counts = zbuffer.draw_bands_float64(guarded((1 << band_shift, width), np.float64), winner, bands[3], bands[1],
+                                    bands[2], *args[:7], band_shift, 0, 1)
+same = same and np.array_equal(winner, expected[1]) and counts[:2] == expected[2:4]
 print("same" if same else "differ", got[2])
 '''
 

@@ -12,17 +12,17 @@ from renderer.span_depth_test import SPAN_LANES, span_depth_test, span_depth_tes
 
 
 @njit(cache=False, error_model="numpy")
-def _by_vectors(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+def _by_vectors(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     if mode == zbuffer.DEPTH_FLOAT32:
-        return span_depth_test_float32(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
+        return span_depth_test_float32(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
     if perspective:
-        return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, True, near, far)
-    return span_depth_test(depth, winner, j, r, lo, hi, q_row, qx, False, near, far)
+        return span_depth_test(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
+    return span_depth_test(depth, winner, j, depth_j, r, lo, hi, q_row, qx, False, near, far)
 
 
 @njit(cache=False, error_model="numpy")
-def _by_scalar_loop(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    return zbuffer._fill_span(depth, winner, j, r, lo, hi, q_row, qx, perspective, near, far, mode)
+def _by_scalar_loop(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
+    return zbuffer._fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
 def _spans(width):
@@ -36,7 +36,8 @@ def _spans(width):
 @pytest.mark.parametrize("perspective, mode", [(True, "float64"), (False, "float64"), (True, "float32")],
                          ids=["perspective", "orthographic", "float32-perspective"])
 @pytest.mark.parametrize("width", [SPAN_LANES, SPAN_LANES + 1, 13, 64, 131])
-def test_the_span_on_vectors_is_the_scalar_loop_to_the_bit(perspective, mode, width):
+@pytest.mark.parametrize("j, depth_j", [(1, 1), (1, 2)], ids=["frame-depth", "band-depth"])
+def test_the_span_on_vectors_is_the_scalar_loop_to_the_bit(perspective, mode, width, j, depth_j):
     mode = zbuffer.DEPTH_MODES[mode]
     rng = np.random.default_rng(width + perspective + mode)
     near, far = 0.5, 50.0
@@ -56,12 +57,15 @@ def test_the_span_on_vectors_is_the_scalar_loop_to_the_bit(perspective, mode, wi
             winners = rng.integers(-1, 50, (height, width)).astype(np.int32)
             expected = (stored.copy(), winners.copy())
             got = (stored.copy(), winners.copy())
-            args = (1, 77, lo, hi, q_row + q_shift, qx, perspective, near, far, mode)
+            args = (j, depth_j, 77, lo, hi, q_row + q_shift, qx, perspective, near, far, mode)
             expected_writes = _by_scalar_loop(*expected, *args)
             writes = _by_vectors(*got, *args)
             assert writes == expected_writes, (lo, hi)
-            np.testing.assert_array_equal(got[0], expected[0])  # rows 0 and 2, outside the span, as well
+            np.testing.assert_array_equal(got[0], expected[0])  # the rows outside the span as well
             np.testing.assert_array_equal(got[1], expected[1])
+            # the keys in row depth_j, the winners in row j (a band's depth buffer), no other
+            np.testing.assert_array_equal(np.delete(got[0], depth_j, axis=0), np.delete(stored, depth_j, axis=0))
+            np.testing.assert_array_equal(np.delete(got[1], j, axis=0), np.delete(winners, j, axis=0))
             if q_shift != q_shift:
                 assert writes == 0  # a NaN key never passes
             reached += writes
