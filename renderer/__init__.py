@@ -17,6 +17,7 @@ the scan-line method's visibility and the A-buffer run on one.
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 import os
 import time
@@ -25,7 +26,8 @@ from pathlib import Path
 from scenes.frame import Frame
 
 from . import kernel_cache, zbuffer
-from .pipeline import METHODS, render_frame, resolve_settings
+from .camera import view_of
+from .pipeline import METHODS, render_frame, resolve_settings, triangle_soup
 from .shading import SHADING_MODES
 from .zbuffer import DEPTH_MODES
 
@@ -82,6 +84,8 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float 
     if not todo:
         return None
     start = time.perf_counter_ns()
+    if not _warm:  # a scene of one mesh takes its own way into the soup (camera_space alone)
+        triangle_soup(dataclasses.replace(scene, meshes=scene.meshes[:1]), view_of(scene.camera))
     for method, shading, terms, threads in todo:
         render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms,
                      threads=threads)

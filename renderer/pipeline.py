@@ -24,6 +24,7 @@ from . import geometry, scanline, scratch, zbuffer
 from .camera import View, camera_space, view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
+from .mesh_into_soup import NO_NORMALS, mesh_into_soup
 from .shadows import build_shadow_maps
 from .threads import run as run_on_threads
 from .shading import (
@@ -67,25 +68,19 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     thread's kept under that name (scratch.py), valid until its next call with it.
     Where there is one mesh, its triangles, normals and polygons are used as they are,
     and its per-triangle constants are kept ones, written again only when they change:
-    a 1M-triangle mesh's columns were 4 ms of writing a frame."""
+    a 1M-triangle mesh's columns were 4 ms of writing a frame. Several meshes are
+    written in one kernel call each (mesh_into_soup.py): cornell-box's 7 took 114 us
+    a frame by numpy's operations, 52 so (medians of 400, interleaved)."""
     meshes = scene.meshes
     vertex_count = sum(len(mesh.vertices) for mesh in meshes)
     count = sum(len(mesh.triangles) for mesh in meshes)
     arrays = scratch.Arrays(reuse)
     array, constant = arrays.empty, arrays.constant
     vertices, view_vertices = array("vertices", (vertex_count, 3)), array("view vertices", (vertex_count, 3))
-    ranges = []
-    vertex_offset = 0
-    for mesh in meshes:
-        vertex_end = vertex_offset + len(mesh.vertices)
-        ranges.append(camera_space(np.ascontiguousarray(mesh.vertices, dtype=np.float64), view.eye, view.rotation,
-                                   vertices[vertex_offset:vertex_end], view_vertices[vertex_offset:vertex_end]))
-        vertex_offset = vertex_end
-    depth_range = (min((low for low, _ in ranges), default=np.inf), max((high for _, high in ranges), default=-np.inf))
-    if any(low != low for low, _ in ranges):
-        depth_range = (np.nan, np.nan)
     if len(meshes) == 1:
         mesh = meshes[0]
+        depth_range = _depth_range([camera_space(np.ascontiguousarray(mesh.vertices, dtype=np.float64), view.eye,
+                                                 view.rotation, vertices, view_vertices)])
         opaque_closed = bool(mesh.closed and scene.materials[mesh.material].opaque)
         polygon = np.ascontiguousarray(mesh.triangle_polygon, dtype=np.int64)
         return TriangleSoup(
@@ -105,24 +100,31 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     vertex_offset = 0
     polygon_offset = 0
     first = 0
+    ranges = []
     for mesh_index, mesh in enumerate(meshes):
-        n, v = len(mesh.triangles), len(mesh.vertices)
-        end, vertex_end = first + n, vertex_offset + v
-        np.add(mesh.triangles, vertex_offset, out=triangles[first:end], casting="unsafe")
-        normals[vertex_offset:vertex_end] = 0.0 if mesh.normals is None else mesh.normals
-        has_normals[first:end] = mesh.normals is not None
-        material[first:end] = mesh.material_index
-        np.add(mesh.triangle_polygon, polygon_offset, out=polygon[first:end], casting="unsafe")
-        polygon_offset += int(mesh.triangle_polygon.max()) + 1 if n else 0
-        ids[first:end] = np.arange(n, dtype=np.int64)
-        ids[first:end] |= np.int64(mesh_index) << np.int64(32)
-        cullable[first:end] = bool(mesh.closed and scene.materials[mesh.material].opaque)
-        first, vertex_offset = end, vertex_end
+        mesh_normals = NO_NORMALS if mesh.normals is None else np.ascontiguousarray(mesh.normals, dtype=np.float64)
+        nearest, farthest, polygons = mesh_into_soup(
+            np.ascontiguousarray(mesh.vertices, dtype=np.float64), np.ascontiguousarray(mesh.triangles, dtype=np.int64),
+            np.ascontiguousarray(mesh.triangle_polygon, dtype=np.int64), mesh_normals, mesh.normals is not None,
+            view.eye, view.rotation, vertex_offset, first, polygon_offset, mesh_index, int(mesh.material_index),
+            bool(mesh.closed and scene.materials[mesh.material].opaque),
+            vertices, view_vertices, triangles, normals, has_normals, material, polygon, ids, cullable,
+        )
+        ranges.append((nearest, farthest))
+        polygon_offset += polygons
+        first, vertex_offset = first + len(mesh.triangles), vertex_offset + len(mesh.vertices)
     return TriangleSoup(
         vertices=vertices, view_vertices=view_vertices, normals=normals, triangles=triangles,
         has_vertex_normals=has_normals, material=material, polygon=polygon, ids=ids, cullable=cullable,
-        polygon_count=polygon_offset, depth_range=depth_range,
+        polygon_count=polygon_offset, depth_range=_depth_range(ranges),
     )
+
+
+def _depth_range(ranges) -> tuple[float, float]:
+    """The soup's nearest and farthest eye depth from its meshes' (camera_space's)."""
+    if any(low != low for low, _ in ranges):
+        return np.nan, np.nan
+    return min((low for low, _ in ranges), default=np.inf), max((high for _, high in ranges), default=-np.inf)
 
 
 def frame_effects(scene, method: str, samples: int = 1) -> dict:
