@@ -65,10 +65,15 @@ _FIXED24_MAX = float(2**24 - 1)
 # (2026-12-20), 16 / 64 / 128 / 256 rows, ms: at 1024^2 the bunny 19.1 / 16.0 / 14.6,
 # the 99k height field 12.2 / 11.5 / 11.6, the 1M one 46.7 / 44.8 / 44.3, the overlapping
 # triangles 11.8 / 10.8 / 10.6; at 2048^2 the bunny 33.1 / 32.0 / 29.7 / 28.5, the
-# overlapping triangles 32.2 / 29.9 / 30.2 / 30.9; at 512^2 alike. A band of 128 rows
-# at 1024 wide (1.5 MB of depth and winner) is larger than a core's L2, but the bands'
-# rows still come through it in order.
-BAND_SHIFT = 7
+# overlapping triangles 32.2 / 29.9 / 30.2 / 30.9; at 512^2 alike. Since a render draws
+# into a band's depth buffer rather than the frame's (pipeline._depth_buffer_workspace),
+# a smaller band keeps that buffer in the core's L2 (1 MiB here) beside the band's
+# winners. After a 64 MiB sweep, as after a frame's shading, interleaved, medians of 40,
+# 32 / 64 / 128 rows, ms: cornell-box 1.86 / 1.99 / 2.14 and 1.95 / 2.09 / 2.39, the
+# bunny 11.85 / 11.53 / 11.55 and 12.05 / 11.79 / 11.71, the 99k height field 10.61 /
+# 10.55 / 10.66, the overlapping triangles 15.07 / 14.93 / 15.47, the 1M height field
+# 40.7 / 41.1 / 43.5 (2026-12-23, AMD EPYC Zen 3).
+BAND_SHIFT = 6
 # Columns per depth-bound chunk: the nearest-possible key of a span's piece is tested
 # against the farthest key stored in its chunk of a row before any pixel is. Measured
 # on the 1000 overlapping triangles: 16, 32, 64, 128, 256 columns took 45, 35, 27, 26,
