@@ -11,7 +11,7 @@ translated 1e6 from the origin loses no precision before projection.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -37,6 +37,30 @@ class View:
     def forward(self) -> np.ndarray:
         """World direction the camera looks along (-w)."""
         return -self.rotation[2]
+
+
+_KEPT_VIEWS: dict = {}
+_KEPT_VIEWS_AT_MOST = 16
+
+
+def kept_view_of(camera) -> View:
+    """`view_of(camera)`, the same View object for a camera of the same values as
+    one seen before (every field, the arrays by their bytes and type): the render
+    loop's set-up had spent 130 us a frame on cornell-box recomputing it, of its
+    480 (medians of 60, interleaved, after each frame's shading pass; 2026-12-23). The
+    View's arrays are copies, so an edit of the camera's own arrays made in place is a
+    new key rather than a changed View; none of the renderer writes into a View."""
+    arrays = tuple(np.asarray(a) for a in (camera.eye, camera.target, camera.up))
+    key = (*((a.dtype.str, a.shape, a.tobytes()) for a in arrays), camera.projection, camera.fov_y,
+           camera.ortho_height, camera.width, camera.height, camera.near, camera.far)
+    view = _KEPT_VIEWS.get(key)
+    if view is None:
+        view = view_of(camera)
+        view = replace(view, eye=view.eye.copy())
+        if len(_KEPT_VIEWS) >= _KEPT_VIEWS_AT_MOST:
+            _KEPT_VIEWS.clear()
+        _KEPT_VIEWS[key] = view
+    return view
 
 
 def view_of(camera) -> View:

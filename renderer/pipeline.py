@@ -21,7 +21,7 @@ import numpy as np
 from scenes.frame import Frame, term_names as frame_term_names
 
 from . import geometry, scanline, scratch, zbuffer
-from .camera import View, camera_space, view_of
+from .camera import View, camera_space, kept_view_of
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
 from .mesh_into_soup import NO_NORMALS, mesh_into_soup
@@ -210,7 +210,7 @@ class Prepared:
 
 
 def prepare(scene, settings, clock) -> Prepared:
-    view = view_of(scene.camera)
+    view = kept_view_of(scene.camera)
     soup = triangle_soup(scene, view, reuse="frame soup")
     materials = pack_materials(scene.material_list)
     lights = pack_lights(scene.lights, view.eye)
