@@ -9,11 +9,11 @@ two or three pixels one at a time, and the per-run cost dominated: cut piece by 
 the runs were 5.3 ms of the bunny kernel's 11.6. Here the lanes are tested at once
 and the buffers read and written as two rows of lanes, through a select of old and new
 (what a lane does not take is written back unchanged). Every value is computed with
-the operations, in the order, of the scalar path: raster.edge_value and raster.covers
-for the inside test, zbuffer.plane_q's row term then column term, zbuffer.depth_key's
-float64 key, and the strict `key < stored` (NaN never passes). So the buffers and
-counters are the scalar path's to the bit; the kernel tests hold them to the textbook
-loop. The kernel alone, interleaved, best of 40, the same winners: the bunny 10.8 to
+the operations, in the order, of the scalar path: raster.edge_value (but for the sign
+of a zero, see the codegen) and raster.covers for the inside test, zbuffer.plane_q's
+row term then column term, zbuffer.depth_key's float64 key, and the strict
+`key < stored` (NaN never passes). So the buffers and counters are the scalar path's to
+the bit; the kernel tests hold them to the textbook loop. The kernel alone, interleaved, best of 40, the same winners: the bunny 10.8 to
 7.7 ms, the 99k height field 8.9 to 6.2, the 1M one 41.5 to 38.3; the overlapping
 triangles and cornell-box, with few narrow boxes, alike.
 """
@@ -25,13 +25,12 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .lanes import covers, edge_values, lanes_at, opaque
+from .lanes import lanes_at, opaque
 from .lanes import splat as lanes_splat
 
 
 def _pair_depth_test(row_width: int):
-    """The intrinsic for boxes at most `row_width` pixels wide: 2 * row_width lanes."""
-    lanes_count = 2 * row_width
+    """The intrinsic for boxes at most `row_width` pixels wide: two rows of row_width lanes."""
     bits = ir.IntType(row_width)
 
     @intrinsic
@@ -52,49 +51,68 @@ def _pair_depth_test(row_width: int):
             i_lo, count, j, depth_j, second, q0, qx, qy, r, perspective, near, far = args[5:]
             i1, i32, i64, f64 = ir.IntType(1), ir.IntType(32), ir.IntType(64), ir.DoubleType()
 
-            def vector(element, lanes=lanes_count):
-                return ir.VectorType(element, lanes)
-
-            def splat(value, element=f64, lanes=lanes_count):
-                return lanes_splat(builder, value, lanes, element)
+            def splat(value, element=f64):
+                return lanes_splat(builder, value, row_width, element)
 
             def constant(values, element=f64):
-                return ir.Constant(vector(element, len(values)), values)
+                return ir.Constant(ir.VectorType(element, len(values)), values)
 
-            column = [k % row_width for k in range(lanes_count)]
+            def covered(value, top_left):
+                """raster.covers of every lane of value, for one edge's top_left (a
+                scalar): value >= 0 where top_left, else value > 0. Ordered, so a NaN lane
+                fails. Against the comparisons of both, then and and or, on every lane:
+                the kernel alone, interleaved, best of 50, the bunny 11.0 to 10.7 ms, the
+                99k height field 9.9 to 9.4."""
+                zero = constant([0.0] * row_width)
+                return builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
+                                      builder.fcmp_ordered(">", value, zero))
+
+            # Each row on lanes of its own, from one scalar term of the row and a vector
+            # of column terms, the same in every pair of rows of the triangle (LLVM
+            # takes them out of the loop). raster.edge_value,
+            #   sign * (dx * (py - oy) - dy * (px - ox)),
+            # is computed as (sign * dx) * (py - oy) - (sign * dy) * (px - ox): the same
+            # value but for the sign of a zero (rounding to nearest is symmetric, and
+            # sign is +-1), which raster.covers does not see. Where both rows had been
+            # on one vector, each lane computing both terms, the kernel alone took,
+            # interleaved, best of 40-50: the bunny 11.4-11.9 ms against 10.8-10.8 now,
+            # the 99k height field 10.1-10.2 against 9.3-9.7, the 1M one alike.
+            column = list(range(row_width))
             # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
             px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))
-            py = builder.fadd(splat(builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))),
-                              constant([float(k >= row_width) for k in range(lanes_count)]))
-            # raster.inside_branch_free: each edge's raster.edge_value and raster.covers
-            inside = None
-            for edge in edges:
-                value = edge_values(builder, *(splat(builder.extract_value(edge, k)) for k in range(5)), px, py)
-                passes = covers(builder, value, splat(builder.extract_value(edge, 5), i1))
-                inside = passes if inside is None else builder.and_(inside, passes)
-            # the box's lanes: u < count, of row 0, and of row 1 where `second`
-            in_box = builder.icmp_signed("<", constant(column, i64), splat(count, i64))
-            in_rows = builder.or_(constant([k < row_width for k in range(lanes_count)], i1), splat(second, i1))
-            inside = builder.and_(inside, builder.and_(in_box, in_rows))
+            py_first = builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))
+            column_terms = [builder.fmul(splat(builder.fmul(builder.extract_value(edge, 4),
+                                                            builder.extract_value(edge, 3))),
+                                         builder.fsub(px, splat(builder.extract_value(edge, 0))))
+                            for edge in edges]
             # zbuffer: q_row = q0 + qy * py, then q_row + qx * px; depth_key's float64 key
-            q = builder.fadd(builder.fadd(splat(q0), builder.fmul(splat(qy), py)), builder.fmul(splat(qx), px))
+            column_q = builder.fmul(splat(qx), px)
             far_minus_near = builder.fsub(far, near)
-            key = builder.select(
-                perspective,
-                builder.fmul(splat(builder.fdiv(far, far_minus_near)),
-                             builder.fsub(constant([1.0] * lanes_count), builder.fmul(splat(near), q))),
-                builder.fdiv(builder.fsub(q, splat(near)), splat(far_minus_near)),
-            )
+            in_box = builder.icmp_signed("<", constant(column, i64), splat(count, i64))  # u < count
+            rows_inside, rows_key = [], []
+            for row, py in enumerate((py_first, builder.fadd(py_first, ir.Constant(f64, 1.0)))):
+                inside = in_box if row == 0 else builder.and_(in_box, splat(second, i1))  # row 1 only where `second`
+                for edge, column_term in zip(edges, column_terms):
+                    sign_dx = builder.fmul(builder.extract_value(edge, 4), builder.extract_value(edge, 2))
+                    row_term = builder.fmul(sign_dx, builder.fsub(py, builder.extract_value(edge, 1)))
+                    value = builder.fsub(splat(row_term), column_term)
+                    inside = builder.and_(inside, covered(value, builder.extract_value(edge, 5)))
+                rows_inside.append(inside)
+                q = builder.fadd(splat(builder.fadd(q0, builder.fmul(qy, py))), column_q)
+                rows_key.append(builder.select(
+                    perspective,
+                    builder.fmul(splat(builder.fdiv(far, far_minus_near)),
+                                 builder.fsub(constant([1.0] * row_width), builder.fmul(splat(near), q))),
+                    builder.fdiv(builder.fsub(q, splat(near)), splat(far_minus_near)),
+                ))
             depth_array = context.make_array(sig.args[0])(context, builder, depth_value)
             winner_array = context.make_array(sig.args[1])(context, builder, winner_value)
             population = builder.module.declare_intrinsic("llvm.ctpop", [bits])
-            surface = splat(builder.trunc(r, i32), i32, row_width)
+            surface = splat(builder.trunc(r, i32), i32)
             fragments = ir.Constant(i64, 0)
             writes = cgutils.alloca_once_value(builder, ir.Constant(i64, 0))
             for row in (0, 1):
-                lanes = constant([row_width * row + k for k in range(row_width)], i32)
-                row_inside = builder.shuffle_vector(inside, inside, lanes)
-                row_key = builder.shuffle_vector(key, key, lanes)
+                row_inside, row_key = rows_inside[row], rows_key[row]
                 inside_bits = builder.bitcast(row_inside, bits)
                 fragments = builder.add(fragments, builder.zext(builder.call(population, [inside_bits]), i64))
                 # Row 0 is always read and written, what no lane takes written back as it
