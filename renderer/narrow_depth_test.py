@@ -60,9 +60,10 @@ def _pair_depth_test(row_width: int):
             def covered(value, top_left):
                 """raster.covers of every lane of value, for one edge's top_left (a
                 scalar): value >= 0 where top_left, else value > 0. Ordered, so a NaN lane
-                fails. Against the comparisons of both, then and and or, on every lane:
-                the kernel alone, interleaved, best of 50, the bunny 11.0 to 10.7 ms, the
-                99k height field 9.9 to 9.4."""
+                fails. LLVM makes it a branch on the flag, which cost less than both
+                comparisons, an and and an or on every lane: the kernel alone,
+                interleaved, best of 50, the bunny 11.0 to 10.7 ms, the 99k height field
+                9.9 to 9.4."""
                 zero = constant([0.0] * row_width)
                 return builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
                                       builder.fcmp_ordered(">", value, zero))
@@ -73,10 +74,11 @@ def _pair_depth_test(row_width: int):
             #   sign * (dx * (py - oy) - dy * (px - ox)),
             # is computed as (sign * dx) * (py - oy) - (sign * dy) * (px - ox): the same
             # value but for the sign of a zero (rounding to nearest is symmetric, and
-            # sign is +-1), which raster.covers does not see. Where both rows had been
-            # on one vector, each lane computing both terms, the kernel alone took,
-            # interleaved, best of 40-50: the bunny 11.4-11.9 ms against 10.8-10.8 now,
-            # the 99k height field 10.1-10.2 against 9.3-9.7, the 1M one alike.
+            # sign is +-1), which raster.covers does not see. Both rows had been one
+            # vector, each lane computing both terms. With the select below, the kernel
+            # alone, interleaved, best of 50, went: the bunny 12.6 to 11.1 ms and 12.2 to
+            # 10.7, the 99k height field 10.5 to 9.2 and 10.9 to 9.5, the 1M one 39.1 to
+            # 38.1 (2026-12-23, AMD EPYC Zen 3; docs/benchmarks.md).
             column = list(range(row_width))
             # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
             px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))
