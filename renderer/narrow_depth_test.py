@@ -13,9 +13,10 @@ the operations, in the order, of the scalar path: raster.edge_value (but for the
 of a zero, see the codegen) and raster.covers for the inside test, zbuffer.plane_q's
 row term then column term, zbuffer.depth_key's float64 key, and the strict
 `key < stored` (NaN never passes). So the buffers and counters are the scalar path's to
-the bit; the kernel tests hold them to the textbook loop. The kernel alone, interleaved, best of 40, the same winners: the bunny 10.8 to
-7.7 ms, the 99k height field 8.9 to 6.2, the 1M one 41.5 to 38.3; the overlapping
-triangles and cornell-box, with few narrow boxes, alike.
+the bit; the kernel tests hold them to the textbook loop. The kernel alone,
+interleaved, best of 40, the same winners: the bunny 10.8 to 7.7 ms, the 99k height
+field 8.9 to 6.2, the 1M one 41.5 to 38.3; the overlapping triangles and cornell-box,
+with few narrow boxes, alike.
 """
 
 from __future__ import annotations
