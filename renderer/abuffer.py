@@ -47,6 +47,7 @@ import os
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
@@ -56,7 +57,17 @@ from .illumination import KT
 from .raster import covers, edge_value, row_span, setup_edge, triangle_edges
 from .scanline import polygon_table
 from .shading import sample_buffers, shade_samples, surface_samples
-from .subsample_masks import corner_tests, edge_mask_2x2, edge_mask_4x4, edge_mask_8x4, edge_mask_8x8
+from .subsample_masks import (
+    STATE_ROW_PIXELS,
+    WHOLE_ROW_PIXELS,
+    corner_tests,
+    edge_mask_2x2,
+    edge_mask_4x4,
+    edge_mask_8x4,
+    edge_mask_8x8,
+    row_corner_states,
+    row_whole_pixels,
+)
 from .zbuffer import DEPTH_MODES, depth_key, plane_q
 
 RATE_FRAGMENT, RATE_SAMPLE = 0, 1
@@ -243,68 +254,9 @@ def pixel_mask(edges, i, j, offsets, full):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def covers_whole_mask(edges, i, j, grid):
-    """Whether `pixel_mask` would be full (the opaque prepass asks only this, of mostly
-    partly covered pixels). grid: the subsample grid's extreme offsets (x_lo, x_hi,
-    y_lo, y_hi), so that i + x_lo is bit for bit a subsample's own x.
-
-    Every subsample of the grid passes an edge's test where its four corners do. Exact
-    in floating point too: the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy)
-    and in B = dy (x - ox), each monotone in its coordinate, so its smallest value over
-    the grid is at a corner; and the test passes every value above one it passes.
-    Twelve edge tests, where the pixel corners' states and then every subsample took up
-    to 12 + 3 * S: the prepass of the 99k height field at 4x4, alone, went from 55-63 ms
-    to 27-28 ms. The twelve on one vector (subsample_masks.corner_tests) rather than one
-    at a time with an early return: 23.3 to 19.8 ms there, the bunny's 29.9 to 19.9,
-    cornell-box's 12.8 to 7.4."""
-    x_lo, x_hi, y_lo, y_hi = grid
-    edge_a, edge_b, edge_c = edges
-    tests = corner_tests(edge_a, edge_b, edge_c, i + x_lo, i + x_hi, j + y_lo, j + y_hi)
-    return (tests >> np.uint64(32)) == np.uint64(0xFFF)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def subsample_grid(offsets):
     """(x_lo, x_hi, y_lo, y_hi): the extreme offsets of the regular subsample grid."""
     return offsets[:, 0].min(), offsets[:, 0].max(), offsets[:, 1].min(), offsets[:, 1].max()
-
-
-# The opaque prepass cuts a row to `strip_span` only where its box is wider than this:
-# on a narrow box an outside pixel fails its first corner test for less than the cut
-# costs. At 4x4, interleaved: the 99k height field 26 ms without the cut, 32 with it
-# on every row, 28 with it above this width; cornell-box 27 to 23 ms and 300
-# overlapping triangles 350 to 245, with it above this width.
-PREPASS_STRIP_COLUMNS = 8
-
-
-@njit(cache=True, inline="always")
-def _meet_line(x_min, x_max, px, py, qx, qy, y):
-    """[x_min, x_max] widened to where the edge p -> q meets the line at height y, if it does."""
-    if (py <= y <= qy or qy <= y <= py) and py != qy:
-        x = px + (y - py) * ((qx - px) / (qy - py))
-        return min(x_min, x), max(x_max, x)
-    return x_min, x_max
-
-
-@njit(cache=True)
-def strip_span(xa, ya, xb, yb, xc, yc, j, lo, hi):
-    """The columns [lo', hi') within [lo, hi) of the pixels of row j (heights j to j + 1)
-    that the closed triangle can reach: the x-extent of the triangle cut to that strip,
-    a pixel wider on each side for the rounding of the cuts. No pixel outside it has a
-    subsample in the triangle, so its mask need not be tested."""
-    y0, y1 = j * 1.0, j + 1.0
-    x_min, x_max = np.inf, -np.inf
-    for x, y in ((xa, ya), (xb, yb), (xc, yc)):
-        if y0 <= y <= y1:
-            x_min, x_max = min(x_min, x), max(x_max, x)
-    for y in (y0, y1):
-        x_min, x_max = _meet_line(x_min, x_max, xa, ya, xb, yb, y)
-        x_min, x_max = _meet_line(x_min, x_max, xb, yb, xc, yc, y)
-        x_min, x_max = _meet_line(x_min, x_max, xc, yc, xa, ya, y)
-    if not x_min <= x_max:
-        return lo, lo
-    return (max(lo, int(math.floor(max(x_min, -1e9))) - 1),
-            min(hi, int(math.floor(min(x_max, 1e9))) + 2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -351,6 +303,18 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     With one sample at the pixel centre the pixel is its sample: the bound is then the
     nearest opaque key there, exactly the key the resolve compares, and the covered
     pixels of a row come as one span (raster.row_span: the depth buffer's pixels).
+
+    With more, a fragment covers all of a pixel where every edge passes its test at the
+    four corners of the pixel's subsample grid: then every subsample passes it. Exact in
+    floating point too: the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy) and
+    in B = dy (x - ox), each monotone in its coordinate, so its smallest value over the
+    grid is at a corner; and the test passes every value above one it passes. Twelve edge
+    tests, where the pixel corners' states and then every subsample took up to 12 + 3 S
+    (the prepass of the 99k height field at 4x4 went from 55-63 ms to 27-28). They are
+    made for eight pixels of a row at once (subsample_masks.row_whole_pixels), which also
+    makes cutting a wide row to the triangle's strip needless: at 4x4, interleaved, the
+    prepass of the 99k height field 30.4 to 17.9 ms, against the twelve tests on one
+    vector per pixel and the cut (2026-12-23, AMD EPYC Zen 3).
     """
     bound[:, :] = np.inf
     if _one_centre_sample(offsets):
@@ -366,23 +330,24 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
                     if key < bound[j, i]:
                         bound[j, i] = key
         return bound
-    grid = subsample_grid(offsets)
+    x_lo, x_hi, y_lo, y_hi = subsample_grid(offsets)
     for r in range(vertices.shape[0]):
         if not opaque[r]:
             continue
-        edges = _edges_of(vertices, r)
-        xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
+        edge_a, edge_b, edge_c = _edges_of(vertices, r)
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
+        i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
-            i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
-            if i_hi - i_lo > PREPASS_STRIP_COLUMNS:
-                i_lo, i_hi = strip_span(xa, ya, xb, yb, xc, yc, j, i_lo, i_hi)
-            for i in range(i_lo, i_hi):
-                if not covers_whole_mask(edges, i, j, grid):
-                    continue
-                far_key = _corner_key(q0, dq_dx, dq_dy, i, j, perspective, near, far, mode, False)
-                if far_key < bound[j, i]:
-                    bound[j, i] = far_key
+            # covers_whole_mask of WHOLE_ROW_PIXELS pixels at once (row_whole_pixels)
+            for i_first in range(i_lo, i_hi, WHOLE_ROW_PIXELS):
+                whole = row_whole_pixels(edge_a, edge_b, edge_c, float(i_first), x_lo, x_hi, j + y_lo, j + y_hi)
+                whole &= _low_bits(min(WHOLE_ROW_PIXELS, i_hi - i_first))
+                while whole:
+                    i = i_first + trailing_zeros(whole)
+                    whole &= whole - 1
+                    far_key = _corner_key(q0, dq_dx, dq_dy, i, j, perspective, near, far, mode, False)
+                    if far_key < bound[j, i]:
+                        bound[j, i] = far_key
     return bound
 
 
@@ -429,27 +394,30 @@ def _fragments_from(vertices, bounds, plane, bound, offsets, perspective, near, 
     where j_from >= 0: a pass resumed where the storage ran out) until the storage is
     full: (fragments stored, discarded, where it stopped (r, j, i), whether it ran out)."""
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
-    one_sample = _one_centre_sample(offsets)
+    if _one_centre_sample(offsets):
+        return _centre_fragments_from(vertices, bounds, plane, bound, perspective, near, far, mode, head, length,
+                                      surface, coverage, link, n, discarded, r_from, j_from, i_from, full)
     for r in range(r_from, vertices.shape[0]):
         edges = _edges_of(vertices, r)
-        xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
+        edge_a, edge_b, edge_c = edges
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         resumed = r == r_from and j_from >= 0
         for j in range(j_from if resumed else bounds[r, 2], bounds[r, 3] + 1):
-            if one_sample:  # the covered pixels, without testing the others (opaque_prepass)
-                i_lo, i_hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
-            else:
-                i_lo, i_hi = strip_span(xa, ya, xb, yb, xc, yc, j, bounds[r, 0], bounds[r, 1] + 1)
+            i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
             if resumed and j == j_from:
                 i_lo = max(i_lo, i_from)
-            for i in range(i_lo, i_hi):
-                if one_sample:
-                    mask = full
-                    if depth_key(plane_q(q0, dq_dx, dq_dy, i + 0.5, j + 0.5), perspective, near, far, mode) > bound[j, i]:
-                        discarded += 1  # behind the nearest opaque surface at the only sample
-                        continue
-                else:
-                    mask = pixel_mask(edges, i, j, offsets, full)
+            # pixel_mask's corner states of STATE_ROW_PIXELS pixels at once
+            # (row_corner_states); a pixel that some edge's corners all fail has no
+            # subsample inside, so only the others are masked
+            for i_first in range(i_lo, i_hi, STATE_ROW_PIXELS):
+                states = row_corner_states(edge_a, edge_b, edge_c, float(i_first), float(j))
+                live = ~states & _low_bits(min(STATE_ROW_PIXELS, i_hi - i_first))
+                while live:
+                    k = trailing_zeros(live)
+                    live &= live - 1
+                    i = i_first + k
+                    mask = _subsample_mask(edges, i, j, offsets, full, (states >> (8 + k)) & 1,
+                                           (states >> (16 + k)) & 1, (states >> (24 + k)) & 1)
                     if mask == 0:
                         continue
                     if bound[j, i] < np.inf:
@@ -457,15 +425,49 @@ def _fragments_from(vertices, bounds, plane, bound, offsets, perspective, near, 
                         if near_key > bound[j, i]:
                             discarded += 1
                             continue
+                    if n == surface.shape[0]:
+                        return n, discarded, r, j, i, True
+                    surface[n] = r
+                    coverage[n] = mask
+                    link[n] = head[j, i]
+                    head[j, i] = n
+                    length[j, i] += 1
+                    n += 1
+    return n, discarded, vertices.shape[0], -1, 0, False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _centre_fragments_from(vertices, bounds, plane, bound, perspective, near, far, mode, head, length, surface,
+                           coverage, link, n, discarded, r_from, j_from, i_from, full):
+    """_fragments_from with the one sample at the pixel centre: the covered pixels of a
+    row come as one span (raster.row_span, the depth buffer's pixels), untested."""
+    for r in range(r_from, vertices.shape[0]):
+        xa, ya, xb, yb, xc, yc = _corners_of(vertices, r)
+        q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
+        resumed = r == r_from and j_from >= 0
+        for j in range(j_from if resumed else bounds[r, 2], bounds[r, 3] + 1):
+            i_lo, i_hi = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, bounds[r, 0], bounds[r, 1])
+            if resumed and j == j_from:
+                i_lo = max(i_lo, i_from)
+            for i in range(i_lo, i_hi):
+                if depth_key(plane_q(q0, dq_dx, dq_dy, i + 0.5, j + 0.5), perspective, near, far, mode) > bound[j, i]:
+                    discarded += 1  # behind the nearest opaque surface at the only sample
+                    continue
                 if n == surface.shape[0]:
                     return n, discarded, r, j, i, True
                 surface[n] = r
-                coverage[n] = mask
+                coverage[n] = full
                 link[n] = head[j, i]
                 head[j, i] = n
                 length[j, i] += 1
                 n += 1
     return n, discarded, vertices.shape[0], -1, 0, False
+
+
+@njit(cache=True, inline="always")
+def _low_bits(count):
+    """An int64 with its lowest `count` (0 to 62) bits set."""
+    return (np.int64(1) << count) - 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")

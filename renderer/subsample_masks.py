@@ -16,6 +16,12 @@ and a move of the comparison's bits. The A-buffer's fragment pass, interleaved w
 the written-out scalar masks it replaces, the same lists: the 99k height field at 4x4
 79 to 52 ms, at 8x8 212 to 88; the bunny at 4x4 117 to 78; cornell-box at 4x8 31 to 29.
 The cold compile of every kernel went from 51 to 39 s with the scalar masks gone.
+
+Before any mask, the A-buffer's passes ask each pixel's corners which edges it lies
+wholly inside or outside of. row_corner_states and row_whole_pixels ask it of a row's
+pixels at once, neighbouring pixels sharing their corners' columns: at 4x4, interleaved
+with corner_tests a pixel at a time, the 99k height field's fragment pass went from 63
+to 51 ms and its opaque prepass from 30 to 18 (2026-12-23, AMD EPYC Zen 3).
 """
 
 from __future__ import annotations
@@ -112,5 +118,105 @@ def corner_tests(typingctx, edge_a, edge_b, edge_c, x0, x1, y0, y1):
             return builder.shl(builder.and_(word, ir.Constant(i64, 0xFFF)), ir.Constant(i64, shift))
 
         return builder.or_(bits(above, 0), builder.or_(bits(below, 16), bits(covered, 32)))
+
+    return signature, codegen
+
+
+# The pixels of a row that row_corner_states and row_whole_pixels test at once: eight
+# lanes of columns, which are the corners of seven pixels, or the grid corners of eight.
+# Most of the A-buffer's rows are narrower: the 99k height field's and the bunny's boxes
+# are 4 to 6 pixels wide.
+STATE_ROW_PIXELS = 7
+WHOLE_ROW_PIXELS = 8
+_ROW_LANES = 8
+
+
+def _row_edge_values(builder, edge, px, py):
+    """raster.edge_value of one edge at the lanes px (a vector) of the row py (a scalar),
+    computed as (sign * dx) * (py - oy) - (sign * dy) * (px - ox): the same value but for
+    the sign of a zero (rounding to nearest is symmetric and sign is +-1; see
+    narrow_depth_test.py), which neither > 0, < 0 nor raster.covers sees. The row term is
+    one scalar, the column terms one vector for every row (LLVM shares them)."""
+    ox, oy, dx, dy, sign = (builder.extract_value(edge, k) for k in range(5))
+    row_term = builder.fmul(builder.fmul(sign, dx), builder.fsub(py, oy))
+    column_terms = builder.fmul(splat(builder, builder.fmul(sign, dy), px.type.count),
+                                builder.fsub(px, splat(builder, ox, px.type.count)))
+    return builder.fsub(splat(builder, row_term, px.type.count), column_terms)
+
+
+def _row_columns(builder, x0, offset=None):
+    """The lanes x0 + u (u < _ROW_LANES), each then + offset where one is given: float(i)
+    exactly for a column i, and float(i) + offset as Numba adds an int and a float."""
+    doubles = ir.VectorType(ir.DoubleType(), _ROW_LANES)
+    columns = builder.fadd(splat(builder, x0, _ROW_LANES), ir.Constant(doubles, [float(u) for u in range(_ROW_LANES)]))
+    return columns if offset is None else builder.fadd(columns, splat(builder, offset, _ROW_LANES))
+
+
+def _lane_bits(builder, flags):
+    """A vector of booleans as the low bits of an int64, lane u bit u."""
+    return builder.zext(builder.bitcast(flags, ir.IntType(flags.type.count)), ir.IntType(64))
+
+
+@intrinsic
+def row_corner_states(typingctx, edge_a, edge_b, edge_c, x0, y0):
+    """corner_tests' pixel states for the STATE_ROW_PIXELS pixels (x0 + k, y0) of a row at
+    once (x0 and y0 whole numbers, as floats), from the three edges (raster.triangle_edges)
+    at the row's corners x0 + u and y0 or y0 + 1, which neighbouring pixels share. Bit k:
+    some edge's value is < 0 at all four corners of pixel k (none of its subsamples pass
+    that edge); bit 8 + 8 e + k: edge e's value is > 0 at all four (all of them pass it).
+    Where corner_tests computed twelve values per pixel, this computes six per column."""
+    f64 = types.float64
+    signature = types.int64(edge_a, edge_b, edge_c, f64, f64)
+
+    def codegen(context, builder, signature, args):
+        edges, (x0, y0) = args[:3], args[3:]
+        i64 = ir.IntType(64)
+        px = _row_columns(builder, x0)
+        zero = ir.Constant(px.type, [0.0] * _ROW_LANES)
+        rows = (y0, builder.fadd(y0, ir.Constant(ir.DoubleType(), 1.0)))
+        one = ir.Constant(i64, 1)
+        dead = ir.Constant(i64, 0)
+        states = ir.Constant(i64, 0)
+        for e, edge in enumerate(edges):
+            above = below = ir.Constant(i64, -1)
+            for py in rows:
+                value = _row_edge_values(builder, edge, px, py)
+                above = builder.and_(above, _lane_bits(builder, builder.fcmp_ordered(">", value, zero)))
+                below = builder.and_(below, _lane_bits(builder, builder.fcmp_ordered("<", value, zero)))
+            # pixel k's corners are columns k and k + 1; lane 7's column ends pixel 6
+            above = builder.and_(above, builder.lshr(above, one))
+            below = builder.and_(below, builder.lshr(below, one))
+            dead = builder.or_(dead, below)
+            states = builder.or_(states, builder.shl(above, ir.Constant(i64, 8 + 8 * e)))
+        row = ir.Constant(i64, (1 << STATE_ROW_PIXELS) - 1)
+        return builder.or_(builder.and_(dead, row), builder.and_(states, ir.Constant(i64, 0x7F7F7F00)))
+
+    return signature, codegen
+
+
+@intrinsic
+def row_whole_pixels(typingctx, edge_a, edge_b, edge_c, x0, x_lo, x_hi, y_lo, y_hi):
+    """For the WHOLE_ROW_PIXELS pixels x0 + k of a row (x0 a whole number, as a float):
+    bit k where every edge (raster.triangle_edges) passes raster.covers at the four
+    corners (x0 + k + x_lo or x0 + k + x_hi, y_lo or y_hi) of the subsample grid, which
+    is abuffer.covers_whole_mask's answer (corner_tests' bits 32-43 all set)."""
+    f64 = types.float64
+    signature = types.int64(edge_a, edge_b, edge_c, f64, f64, f64, f64, f64)
+
+    def codegen(context, builder, signature, args):
+        edges, (x0, x_lo, x_hi, y_lo, y_hi) = args[:3], args[3:]
+        columns = (_row_columns(builder, x0, x_lo), _row_columns(builder, x0, x_hi))
+        zero = ir.Constant(columns[0].type, [0.0] * _ROW_LANES)
+        whole = ir.Constant(ir.VectorType(ir.IntType(1), _ROW_LANES), [1] * _ROW_LANES)
+        for edge in edges:
+            top_left = builder.extract_value(edge, 5)
+            for px in columns:
+                for py in (y_lo, y_hi):
+                    value = _row_edge_values(builder, edge, px, py)
+                    # raster.covers: >= 0 where top-left, else > 0; ordered, so NaN fails
+                    passes = builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
+                                            builder.fcmp_ordered(">", value, zero))
+                    whole = builder.and_(whole, passes)
+        return _lane_bits(builder, whole)
 
     return signature, codegen

@@ -17,7 +17,13 @@ from renderer.camera import view_of
 from renderer.pipeline import triangle_soup
 from renderer.raster import covers, edge_value, triangle_edges
 from renderer.scanline import polygon_table
-from renderer.subsample_masks import corner_tests
+from renderer.subsample_masks import (
+    STATE_ROW_PIXELS,
+    WHOLE_ROW_PIXELS,
+    corner_tests,
+    row_corner_states,
+    row_whole_pixels,
+)
 
 from .conftest import ortho_camera, toml_array
 
@@ -334,24 +340,27 @@ def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name,
 @njit(cache=False)
 def _whole_coverage_disagreements(screen, offsets, size):
     full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
-    grid = abuffer.subsample_grid(offsets)
+    x_lo, x_hi, y_lo, y_hi = abuffer.subsample_grid(offsets)
     whole = disagree = 0
     for r in range(screen.shape[0]):
-        edges = triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
-                               screen[r, 2, 0], screen[r, 2, 1])
+        edge_a, edge_b, edge_c = edges = triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0],
+                                                        screen[r, 1, 1], screen[r, 2, 0], screen[r, 2, 1])
         for j in range(size):
-            for i in range(size):
-                by_mask = abuffer.pixel_mask(edges, i, j, offsets, full) == full
-                whole += by_mask
-                disagree += by_mask != abuffer.covers_whole_mask(edges, i, j, grid)
+            for i_first in range(-3, size, WHOLE_ROW_PIXELS):  # rows that start off the frame too
+                row = row_whole_pixels(edge_a, edge_b, edge_c, float(i_first), x_lo, x_hi, j + y_lo, j + y_hi)
+                for k in range(WHOLE_ROW_PIXELS):
+                    by_mask = abuffer.pixel_mask(edges, i_first + k, j, offsets, full) == full
+                    whole += by_mask
+                    disagree += by_mask != ((row >> k) & 1)
     return whole, disagree
 
 
 @pytest.mark.parametrize("samples", SAMPLES)
 def test_whole_coverage_from_the_grid_corners_is_the_full_mask(samples):
     """The opaque prepass asks whether a pixel's mask is full by testing only the four
-    corners of the subsample grid against each edge: the same answer as the mask
-    itself, with vertices and edges on subsample positions, where ties decide."""
+    corners of the subsample grid against each edge, eight pixels of a row at once
+    (row_whole_pixels): the same answer as the mask itself, with vertices and edges on
+    subsample positions, where ties decide."""
     rng = np.random.default_rng(samples)
     nx, ny = GRIDS[samples]
     screen = rng.uniform(-2, 14, (300, 3, 2))
@@ -442,43 +451,46 @@ def test_the_vector_edge_masks_are_the_looped_ones_to_the_bit(samples):
 
 
 @njit(cache=False)
-def _strip_span_misses(screen, offsets, size):
-    """Pixels with a subsample in the triangle outside `strip_span`'s columns (must be
-    none), and how many pixels the span leaves out (so that it does cut)."""
-    full = np.uint64((1 << offsets.shape[0]) - 1) if offsets.shape[0] < 64 else ~np.uint64(0)
-    missed = cut = 0
+def _row_states_against_corner_tests(screen, size):
+    differ = 0
+    kinds = np.zeros(3, dtype=np.int64)  # pixels dead, edges wholly passed, edges crossing
     for r in range(screen.shape[0]):
-        xa, ya, xb, yb, xc, yc = (screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
-                                  screen[r, 2, 0], screen[r, 2, 1])
-        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
+        edge_a, edge_b, edge_c = triangle_edges(screen[r, 0, 0], screen[r, 0, 1], screen[r, 1, 0], screen[r, 1, 1],
+                                                screen[r, 2, 0], screen[r, 2, 1])
         for j in range(size):
-            lo, hi = abuffer.strip_span(xa, ya, xb, yb, xc, yc, j, 0, size)
-            for i in range(size):
-                if lo <= i < hi:
-                    continue
-                cut += 1
-                missed += abuffer.pixel_mask(edges, i, j, offsets, full) != 0
-    return missed, cut
+            for i_first in range(-3, size, STATE_ROW_PIXELS):
+                states = row_corner_states(edge_a, edge_b, edge_c, float(i_first), float(j))
+                for k in range(STATE_ROW_PIXELS):
+                    i = i_first + k
+                    tests = corner_tests(edge_a, edge_b, edge_c, i * 1.0, i + 1.0, j * 1.0, j + 1.0)
+                    dead = False
+                    for e in range(3):
+                        edge_bits = np.uint64(0xF) << np.uint64(4 * e)
+                        dead |= ((tests >> np.uint64(16)) & edge_bits) == edge_bits
+                        passed = (tests & edge_bits) == edge_bits
+                        differ += ((states >> (8 + 8 * e + k)) & 1) != passed
+                        kinds[1] += passed
+                        kinds[2] += not passed and ((tests >> np.uint64(16)) & edge_bits) != edge_bits
+                    differ += ((states >> k) & 1) != dead
+                    kinds[0] += dead
+                differ += (states >> STATE_ROW_PIXELS) & 1  # no stray bits
+                differ += (states >> (8 + 8 * 3)) != 0
+    return differ, kinds
 
 
-@pytest.mark.parametrize("samples", SAMPLES)
-def test_a_row_cut_to_the_triangle_strip_leaves_out_no_covered_pixel(samples):
-    """The fragment pass tests only the columns `strip_span` gives a row: none of the
-    pixels it leaves out may have a subsample inside, with vertices on pixel and
-    subsample lines, horizontal edges on a row's boundary, and slivers."""
-    rng = np.random.default_rng(100 + samples)
-    nx, ny = GRIDS[samples]
-    screen = rng.uniform(-3, 15, (400, 3, 2))
-    screen[::3] = np.round(screen[::3])  # vertices on pixel corners: edges along a row's boundary
-    screen[1::3, :, 0] = np.round(screen[1::3, :, 0] * nx * 2) / (nx * 2)  # on subsample columns
-    screen[1::3, :, 1] = np.round(screen[1::3, :, 1] * ny * 2) / (ny * 2)
-    screen[2::9, 2] = screen[2::9, 0] + 1e-9 * (screen[2::9, 1] - screen[2::9, 0])  # slivers
-    area2 = ((screen[:, 1, 0] - screen[:, 0, 0]) * (screen[:, 2, 1] - screen[:, 0, 1])
-             - (screen[:, 1, 1] - screen[:, 0, 1]) * (screen[:, 2, 0] - screen[:, 0, 0]))
-    screen[area2 < 0, 1], screen[area2 < 0, 2] = screen[area2 < 0, 2].copy(), screen[area2 < 0, 1].copy()
-    missed, cut = _strip_span_misses(np.ascontiguousarray(screen), subsample_offsets(samples), 12)
-    assert missed == 0
-    assert cut > 400 * 12 * 3  # it does leave out most pixels beside a triangle
+def test_a_row_s_corner_states_are_the_corner_tests_of_each_pixel():
+    """The fragment pass takes each pixel's corner states from row_corner_states, seven
+    pixels of a row at once: for every pixel and edge, the same states (all four
+    corners < 0, all > 0) as corner_tests at that pixel's corners, with vertices on
+    pixel corners and edges along rows and columns (values exactly 0)."""
+    rng = np.random.default_rng(46)
+    screen = rng.uniform(-3, 15, (300, 3, 2))
+    screen[::2] = np.round(screen[::2] * 2) / 2  # on pixel corners and mid-lines
+    screen[1::6, 1, 1] = screen[1::6, 0, 1]  # horizontal edges
+    screen[3::6, 1, 0] = screen[3::6, 0, 0]  # vertical edges
+    differ, kinds = _row_states_against_corner_tests(np.ascontiguousarray(screen), 12)
+    assert differ == 0
+    assert kinds.min() > 1000, kinds
 
 
 def _overlapping_polygon_table():
@@ -492,9 +504,10 @@ def _overlapping_polygon_table():
     return view, plane, centre_bounds, vertices
 
 
-def test_cutting_rows_to_the_strip_changes_no_fragment():
-    """The fragment pass, its rows cut to `strip_span`, stores a fragment at exactly the
-    pixels where a pass over every pixel of each box finds a subsample inside."""
+def test_the_fragment_pass_stores_a_fragment_exactly_where_a_subsample_is_inside():
+    """The fragment pass, which masks only the pixels its rows' corner states leave
+    alive, stores a fragment at exactly the pixels where a pass over every pixel of each
+    box finds a subsample inside."""
     view, plane, _, vertices = _overlapping_polygon_table()
     bounds = abuffer._cover_bounds(vertices, plane, view.width, view.height)
     offsets = subsample_offsets(16)
