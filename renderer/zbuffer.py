@@ -430,7 +430,7 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
     (2026-12-21, AVX2; the same buffers to the bit)."""
     count = screen.shape[0]
     bands = ((height - 1) >> band_shift) + 1
-    start = np.zeros(bands + 1, dtype=np.int64)
+    start = np.zeros(bands + 2, dtype=np.int64)
     degenerate = 0
     for r in range(count):
         xa, ya = screen[r, 0, 0], screen[r, 0, 1]
@@ -446,10 +446,17 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
             if i_lo <= i_hi and j_lo <= j_hi:
                 first, last = j_lo >> band_shift, j_hi >> band_shift
         band_range[r, 0], band_range[r, 1] = first, last
-        for band in range(first, last + 1):
-            start[band + 1] += 1
+        # each band from first to last counts the triangle: +1 at first, -1 after last,
+        # summed below (for no band, first = 0 and last = -1 cancel). Where a loop over
+        # the triangle's bands counted it, its exit was a branch per triangle: the
+        # set-up alone, hot, best of 40, the bunny 1.23 to 1.05 ms (2026-12-23)
+        start[first + 1] += 1
+        start[last + 2] -= 1
+    for band in range(bands):
+        start[band + 2] += start[band + 1]
     for band in range(bands):
         start[band + 1] += start[band]
+    start = start[: bands + 1]  # the last entry had only closed the sums
     fill = start[:-1].copy()
     listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
     # Consecutive triangles mostly fall in one band; the place in that band's list is
