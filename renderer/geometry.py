@@ -85,9 +85,16 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
     # of a mesh's vertices about six times, three divisions each: the 1M height
     # field's geometry stage was mostly divisions. A vertex outside near and far gets
     # a value no triangle reads (its triangles are clipped from the source vertices).
+    # Through flat views, so that LLVM sees the three coordinates' stride and projects
+    # four vertices at once on vectors (the same operations, lane by lane): with the
+    # (V, 3) arrays' strides known only at run time it had stayed scalar. The stage
+    # alone, interleaved, best of 40: the 1M height field 11.4 to 10.1 ms, the bunny
+    # 1.08 to 0.95 (2026-12-23, AMD EPYC Zen 3).
+    points = np.ascontiguousarray(view_vertices).reshape(-1)
+    out = projected.reshape(-1)
     for v in range(view_vertices.shape[0]):
-        projected[v, 0], projected[v, 1], projected[v, 2] = _project(
-            view_vertices[v, 0], view_vertices[v, 1], view_vertices[v, 2], perspective, sx, sy, width, height)
+        out[3 * v], out[3 * v + 1], out[3 * v + 2] = _project(
+            points[3 * v], points[3 * v + 1], points[3 * v + 2], perspective, sx, sy, width, height)
     polygon = np.empty((5, 3))
     weights = np.empty((5, 3))
     clip_scratch = np.empty((5, 3))
