@@ -427,12 +427,7 @@ def _fragments_from(vertices, bounds, plane, bound, offsets, perspective, near, 
                             continue
                     if n == surface.shape[0]:
                         return n, discarded, r, j, i, True
-                    surface[n] = r
-                    coverage[n] = mask
-                    link[n] = head[j, i]
-                    head[j, i] = n
-                    length[j, i] += 1
-                    n += 1
+                    n = _stored_fragment(head, length, surface, coverage, link, n, r, mask, j, i)
     return n, discarded, vertices.shape[0], -1, 0, False
 
 
@@ -455,13 +450,20 @@ def _centre_fragments_from(vertices, bounds, plane, bound, perspective, near, fa
                     continue
                 if n == surface.shape[0]:
                     return n, discarded, r, j, i, True
-                surface[n] = r
-                coverage[n] = full
-                link[n] = head[j, i]
-                head[j, i] = n
-                length[j, i] += 1
-                n += 1
+                n = _stored_fragment(head, length, surface, coverage, link, n, r, full, j, i)
     return n, discarded, vertices.shape[0], -1, 0, False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _stored_fragment(head, length, surface, coverage, link, n, r, mask, j, i):
+    """Fragment n (surface r, coverage `mask`) put at the head of pixel (i, j)'s list:
+    the fragments stored after it."""
+    surface[n] = r
+    coverage[n] = mask
+    link[n] = head[j, i]
+    head[j, i] = n
+    length[j, i] += 1
+    return n + 1
 
 
 @njit(cache=True, inline="always")
