@@ -338,7 +338,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         i_lo, i_hi = bounds[r, 0], bounds[r, 1] + 1
         for j in range(bounds[r, 2], bounds[r, 3] + 1):
-            # covers_whole_mask of WHOLE_ROW_PIXELS pixels at once (row_whole_pixels)
+            # whether pixel_mask would be full, for WHOLE_ROW_PIXELS pixels at once
             for i_first in range(i_lo, i_hi, WHOLE_ROW_PIXELS):
                 whole = row_whole_pixels(edge_a, edge_b, edge_c, float(i_first), x_lo, x_hi, j + y_lo, j + y_hi)
                 whole &= _low_bits(min(WHOLE_ROW_PIXELS, i_hi - i_first))

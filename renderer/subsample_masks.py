@@ -198,8 +198,9 @@ def row_corner_states(typingctx, edge_a, edge_b, edge_c, x0, y0):
 def row_whole_pixels(typingctx, edge_a, edge_b, edge_c, x0, x_lo, x_hi, y_lo, y_hi):
     """For the WHOLE_ROW_PIXELS pixels x0 + k of a row (x0 a whole number, as a float):
     bit k where every edge (raster.triangle_edges) passes raster.covers at the four
-    corners (x0 + k + x_lo or x0 + k + x_hi, y_lo or y_hi) of the subsample grid, which
-    is abuffer.covers_whole_mask's answer (corner_tests' bits 32-43 all set)."""
+    corners (x0 + k + x_lo or x0 + k + x_hi, y_lo or y_hi) of the subsample grid: the
+    pixels whose abuffer.pixel_mask is full (abuffer.opaque_prepass says why the
+    corners decide), as corner_tests' bits 32-43 all set said it of one pixel."""
     f64 = types.float64
     signature = types.int64(edge_a, edge_b, edge_c, f64, f64, f64, f64, f64)
 
