@@ -35,6 +35,25 @@ def edge_values(builder, ox, oy, dx, dy, sign, px, py):
                                            builder.fmul(dy, builder.fsub(px, ox))))
 
 
+def folded_column_terms(builder, edge, px):
+    """(sign * dy) * (px - ox) of an edge (raster.triangle_edges' tuple) at the lanes px:
+    the part of folded_edge_values that depends on the column, the same for every row."""
+    sign_dy = builder.fmul(builder.extract_value(edge, 4), builder.extract_value(edge, 3))
+    count = px.type.count
+    return builder.fmul(splat(builder, sign_dy, count), builder.fsub(px, splat(builder, builder.extract_value(edge, 0), count)))
+
+
+def folded_edge_values(builder, edge, column_terms, py):
+    """raster.edge_value of an edge on the row py (a scalar), at the lanes whose
+    folded_column_terms are given: (sign * dx) * (py - oy) - (sign * dy) * (px - ox),
+    the row's term one scalar. That is sign * (dx * (py - oy) - dy * (px - ox)) but for
+    the sign of a zero (rounding to nearest is symmetric, and sign is +-1), which none
+    of > 0, < 0 and raster.covers sees."""
+    sign_dx = builder.fmul(builder.extract_value(edge, 4), builder.extract_value(edge, 2))
+    row_term = builder.fmul(sign_dx, builder.fsub(py, builder.extract_value(edge, 1)))
+    return builder.fsub(splat(builder, row_term, column_terms.type.count), column_terms)
+
+
 def covers(builder, value, top_left):
     """raster.covers, lane by lane: e > 0 or (e == 0 and top_left); the comparisons are
     ordered, so a NaN lane fails both."""

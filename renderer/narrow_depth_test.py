@@ -10,9 +10,9 @@ the runs were 5.3 ms of the bunny kernel's 11.6. Here the lanes are tested at on
 and the buffers read and written as two rows of lanes, through a select of old and new
 (what a lane does not take is written back unchanged). Every value is computed with
 the operations, in the order, of the scalar path: raster.edge_value (but for the sign
-of a zero, see the codegen) and raster.covers for the inside test, zbuffer.plane_q's
-row term then column term, zbuffer.depth_key's float64 key, and the strict
-`key < stored` (NaN never passes). So the buffers and counters are the scalar path's to
+of a zero, see lanes.folded_edge_values) and raster.covers for the inside test,
+zbuffer.plane_q's row term then column term, zbuffer.depth_key's float64 key, and the
+strict `key < stored` (NaN never passes). So the buffers and counters are the scalar path's to
 the bit; the kernel tests hold them to the textbook loop. The kernel alone,
 interleaved, best of 40, the same winners: the bunny 10.8 to 7.7 ms, the 99k height
 field 8.9 to 6.2, the 1M one 41.5 to 38.3; the overlapping triangles and cornell-box,
@@ -26,7 +26,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .lanes import lanes_at, opaque
+from .lanes import folded_column_terms, folded_edge_values, lanes_at, opaque
 from .lanes import splat as lanes_splat
 
 
@@ -71,12 +71,9 @@ def _pair_depth_test(row_width: int):
 
             # Each row on lanes of its own, from one scalar term of the row and a vector
             # of column terms, the same in every pair of rows of the triangle (LLVM
-            # takes them out of the loop). raster.edge_value,
-            #   sign * (dx * (py - oy) - dy * (px - ox)),
-            # is computed as (sign * dx) * (py - oy) - (sign * dy) * (px - ox): the same
-            # value but for the sign of a zero (rounding to nearest is symmetric, and
-            # sign is +-1), which raster.covers does not see. Both rows had been one
-            # vector, each lane computing both terms. With the select below, the kernel
+            # takes them out of the loop), raster.edge_value with the sign folded into
+            # the slopes (lanes.folded_edge_values). Both rows had been one vector,
+            # each lane computing both terms. With the select below, the kernel
             # alone, interleaved, best of 50, went: the bunny 12.6 to 11.1 ms and 12.2 to
             # 10.7, the 99k height field 10.5 to 9.2 and 10.9 to 9.5, the 1M one 39.1 to
             # 38.1 (2026-12-23, AMD EPYC Zen 3; docs/benchmarks.md).
@@ -84,10 +81,7 @@ def _pair_depth_test(row_width: int):
             # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
             px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))
             py_first = builder.fadd(builder.sitofp(j, f64), ir.Constant(f64, 0.5))
-            column_terms = [builder.fmul(splat(builder.fmul(builder.extract_value(edge, 4),
-                                                            builder.extract_value(edge, 3))),
-                                         builder.fsub(px, splat(builder.extract_value(edge, 0))))
-                            for edge in edges]
+            column_terms = [folded_column_terms(builder, edge, px) for edge in edges]
             # zbuffer: q_row = q0 + qy * py, then q_row + qx * px; depth_key's float64 key
             column_q = builder.fmul(splat(qx), px)
             far_minus_near = builder.fsub(far, near)
@@ -96,9 +90,7 @@ def _pair_depth_test(row_width: int):
             for row, py in enumerate((py_first, builder.fadd(py_first, ir.Constant(f64, 1.0)))):
                 inside = in_box if row == 0 else builder.and_(in_box, splat(second, i1))  # row 1 only where `second`
                 for edge, column_term in zip(edges, column_terms):
-                    sign_dx = builder.fmul(builder.extract_value(edge, 4), builder.extract_value(edge, 2))
-                    row_term = builder.fmul(sign_dx, builder.fsub(py, builder.extract_value(edge, 1)))
-                    value = builder.fsub(splat(row_term), column_term)
+                    value = folded_edge_values(builder, edge, column_term, py)
                     inside = builder.and_(inside, covered(value, builder.extract_value(edge, 5)))
                 rows_inside.append(inside)
                 q = builder.fadd(splat(builder.fadd(q0, builder.fmul(qy, py))), column_q)

@@ -32,7 +32,7 @@ from numba.extending import intrinsic
 
 from scenes.sampling import GRIDS
 
-from .lanes import covers, edge_values, splat
+from .lanes import covers, edge_values, folded_column_terms, folded_edge_values, splat
 
 
 def _grid_edge_mask(nx: int, ny: int):
@@ -131,19 +131,6 @@ WHOLE_ROW_PIXELS = 8
 _ROW_LANES = 8
 
 
-def _row_edge_values(builder, edge, px, py):
-    """raster.edge_value of one edge at the lanes px (a vector) of the row py (a scalar),
-    computed as (sign * dx) * (py - oy) - (sign * dy) * (px - ox): the same value but for
-    the sign of a zero (rounding to nearest is symmetric and sign is +-1; see
-    narrow_depth_test.py), which neither > 0, < 0 nor raster.covers sees. The row term is
-    one scalar, the column terms one vector for every row (LLVM shares them)."""
-    ox, oy, dx, dy, sign = (builder.extract_value(edge, k) for k in range(5))
-    row_term = builder.fmul(builder.fmul(sign, dx), builder.fsub(py, oy))
-    column_terms = builder.fmul(splat(builder, builder.fmul(sign, dy), px.type.count),
-                                builder.fsub(px, splat(builder, ox, px.type.count)))
-    return builder.fsub(splat(builder, row_term, px.type.count), column_terms)
-
-
 def _row_columns(builder, x0, offset=None):
     """The lanes x0 + u (u < _ROW_LANES), each then + offset where one is given: float(i)
     exactly for a column i, and float(i) + offset as Numba adds an int and a float."""
@@ -180,7 +167,7 @@ def row_corner_states(typingctx, edge_a, edge_b, edge_c, x0, y0):
         for e, edge in enumerate(edges):
             above = below = ir.Constant(i64, -1)
             for py in rows:
-                value = _row_edge_values(builder, edge, px, py)
+                value = folded_edge_values(builder, edge, folded_column_terms(builder, edge, px), py)
                 above = builder.and_(above, _lane_bits(builder, builder.fcmp_ordered(">", value, zero)))
                 below = builder.and_(below, _lane_bits(builder, builder.fcmp_ordered("<", value, zero)))
             # pixel k's corners are columns k and k + 1; lane 7's column ends pixel 6
@@ -213,7 +200,7 @@ def row_whole_pixels(typingctx, edge_a, edge_b, edge_c, x0, x_lo, x_hi, y_lo, y_
             top_left = builder.extract_value(edge, 5)
             for px in columns:
                 for py in (y_lo, y_hi):
-                    value = _row_edge_values(builder, edge, px, py)
+                    value = folded_edge_values(builder, edge, folded_column_terms(builder, edge, px), py)
                     # raster.covers: >= 0 where top-left, else > 0; ordered, so NaN fails
                     passes = builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
                                             builder.fcmp_ordered(">", value, zero))
