@@ -166,12 +166,53 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
     return ox, oy, oz
 
 
+# `_illuminate_one_material` takes the points CHUNK at a time, each quantity a row of
+# one scratch buffer (the row's first CHUNK numbers), the rows ROW_STRIDE numbers
+# apart. The loops run over all CHUNK lanes whatever the count, the lanes past it
+# computed from zeros and never stored.
+CHUNK = 128
+ROW_STRIDE = CHUNK + 8  # rows a multiple of 4 KiB apart would alias in the store buffer
+(_PX, _PY, _PZ, _NX, _NY, _NZ, _VX, _VY, _VZ, _LX, _LY, _LZ, _SCALE, _SR, _SG, _SB, _NDL, _ON, _POWER, _BASE,
+ _RED, _GREEN, _BLUE, _ROWS) = range(24)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def _add_where_lit(channel, intensity, coefficient, factor, on, n):
-    """channel[k] + intensity[k] * coefficient * factor[k] where on[k] (a term of one
-    light, diffuse or specular, in `illuminate`'s order), channel[k] elsewhere."""
-    for k in range(n):
-        channel[k] = channel[k] + intensity[k] * coefficient * factor[k] if on[k] != 0.0 else channel[k]
+def _lit_lanes(b, in_r, in_g, in_b, do_shadows):
+    """N.L of one light on every lane of `_illuminate_one_material`'s buffer, whether
+    the light reaches the lane's point (its scale is not 0 and N.L > 0), and the
+    light's intensity there, ir = scale * S * I (S = 1 without shadows). Where S = 0
+    `illuminate` skips the light; here its terms are zeros, added: the same radiance.
+    A lane whose point is not lit (owner < 0) is computed too, and never stored."""
+    if do_shadows:
+        for k in range(CHUNK):
+            b[_SR * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * b[_SR * ROW_STRIDE + k] * in_r
+            b[_SG * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * b[_SG * ROW_STRIDE + k] * in_g
+            b[_SB * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * b[_SB * ROW_STRIDE + k] * in_b
+    else:
+        for k in range(CHUNK):
+            b[_SR * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * 1.0 * in_r
+            b[_SG * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * 1.0 * in_g
+            b[_SB * ROW_STRIDE + k] = b[_SCALE * ROW_STRIDE + k] * 1.0 * in_b
+    for k in range(CHUNK):
+        scale = b[_SCALE * ROW_STRIDE + k]
+        n_dot_l = (b[_NX * ROW_STRIDE + k] * b[_LX * ROW_STRIDE + k] + b[_NY * ROW_STRIDE + k] * b[_LY * ROW_STRIDE + k]
+                   + b[_NZ * ROW_STRIDE + k] * b[_LZ * ROW_STRIDE + k])
+        b[_NDL * ROW_STRIDE + k] = n_dot_l
+        b[_ON * ROW_STRIDE + k] = 1.0 if (scale != 0.0) & (n_dot_l > 0.0) else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _add_where_lit(b, factor, kr, kg, kb):
+    """One light's term, diffuse or specular, added to the radiance on every lane of
+    `_illuminate_one_material`'s buffer where the light reaches the point (row _ON), in
+    `illuminate`'s order: channel + ir * k * the lane's factor (row `factor`)."""
+    for k in range(CHUNK):
+        on = b[_ON * ROW_STRIDE + k] != 0.0
+        f = b[factor * ROW_STRIDE + k]
+        red, green, blue = b[_RED * ROW_STRIDE + k], b[_GREEN * ROW_STRIDE + k], b[_BLUE * ROW_STRIDE + k]
+        b[_RED * ROW_STRIDE + k] = red + b[_SR * ROW_STRIDE + k] * kr * f if on else red
+        b[_GREEN * ROW_STRIDE + k] = green + b[_SG * ROW_STRIDE + k] * kg * f if on else green
+        b[_BLUE * ROW_STRIDE + k] = blue + b[_SB * ROW_STRIDE + k] * kb * f if on else blue
 
 
 @njit(cache=True, error_model="numpy")
@@ -184,157 +225,144 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
     in the same order, as toward_viewer, light_vectors and `illuminate`, so the same
     radiance to the bit.
 
-    Light by light over all the points, in loops over one row of numbers per quantity
-    (x, y and z apart), each term taken or left by a select instead of a branch, and the
-    specular power's repeated squaring a bit of the exponent at a time for every point.
-    So LLVM runs every loop on vectors, the square roots and divisions included.
+    Light by light over a chunk of points at a time, in loops over rows of numbers, one
+    row per quantity (x, y and z apart), each term taken or left by a select instead of
+    a branch, and the specular power's repeated squaring a bit of the exponent at a
+    time for every point. So LLVM runs every loop on vectors, the square roots and
+    divisions included.
 
-    Each loop touches at most a few rows: LLVM vectorises a loop only where it can
-    check at run time that the rows it writes overlap none of the others, and gives up
-    beyond 8 such checks. Fused into one loop per light, with the points' (n, 3) rows
-    as they come, it found vectors "not beneficial" (interleaved loads of 3 and 16) or
-    needed too many checks, and stayed scalar, its divider the bottleneck. The light
+    The rows are one buffer's, at offsets known when the kernel compiles, and every loop
+    runs over CHUNK lanes, a constant: so LLVM proves that no row a loop writes overlaps
+    another, and needs no run-time checks. Where every row was an allocation of its own
+    and the loops ran to the count, LLVM vectorised a loop only after checking at run
+    time that the rows it wrote overlapped none of the others, and gave up beyond 8 such
+    checks: each loop could touch a few rows only, some 20 passes over 1024 points a
+    light. Now a point light's vector, distance and attenuation are one loop, and the
+    buffer, 25 KiB, stays in L1 where the rows of 1024 points had gone to L2. The light
     vectors and the model together, 1024 points, 4 point lights, Blinn, interleaved on
-    the AVX2 machine: 82.4 to 38.9 us, the same radiance to the bit.
-
-    Each row is an allocation of its own: rows of one (rows, count) array lie 8 KiB
-    apart when count is 1024, and loads from one waited on stores to another with the
-    same low 12 bits of address (4K aliasing; 2026-12-21, 126 against 53 us)."""
-    n = count
-    px, py, pz = np.empty(n), np.empty(n), np.empty(n)
-    nx, ny, nz = np.empty(n), np.empty(n), np.empty(n)
-    vx, vy, vz = np.empty(n), np.empty(n), np.empty(n)
-    lx, ly, lz = np.empty(n), np.empty(n), np.empty(n)
-    distance, inverse, scale = np.empty(n), np.empty(n), np.empty(n)
-    n_dot_l, cos_phi, on = np.empty(n), np.empty(n), np.empty(n)
-    sr, sg, sb = np.empty(n), np.empty(n), np.empty(n)
-    power, base = np.empty(n), np.empty(n)
-    red, green, blue = np.empty(n), np.empty(n), np.empty(n)
-    px[:], py[:], pz[:] = points[:n, 0], points[:n, 1], points[:n, 2]
-    nx[:], ny[:], nz[:] = normals[:n, 0], normals[:n, 1], normals[:n, 2]
-    if do_specular:  # only the specular term reads V
-        if perspective:  # toward_viewer, a row at a time
-            for k in range(n):
-                distance[k] = np.sqrt(px[k] * px[k] + py[k] * py[k] + pz[k] * pz[k])
-            for k in range(n):
-                inverse[k] = 1.0 / distance[k]
-            for k in range(n):
-                vx[k] = -px[k] * inverse[k] if distance[k] > 0.0 else ortho_v[0]
-            for k in range(n):
-                vy[k] = -py[k] * inverse[k] if distance[k] > 0.0 else ortho_v[1]
-            for k in range(n):
-                vz[k] = -pz[k] * inverse[k] if distance[k] > 0.0 else ortho_v[2]
-        else:
-            vx[:n], vy[:n], vz[:n] = ortho_v[0], ortho_v[1], ortho_v[2]
+    the AVX2 machine: 44.4 to 27.2 us, the same radiance to the bit. Fused further, it
+    was slower: the diffuse term in the loop of N.L, 33 us; the power's squarings
+    unrolled, as selects, into the loop of cos phi, 72 us. (Before these rows: one
+    loop per light over the points' (n, 3) rows as they came, which LLVM kept scalar,
+    its divider the bottleneck, 82.4 us.)"""
+    b = np.empty(_ROWS * ROW_STRIDE)
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
     kd_r, kd_g, kd_b = materials[m, KD], materials[m, KD + 1], materials[m, KD + 2]
     ks_r, ks_g, ks_b = materials[m, KS], materials[m, KS + 1], materials[m, KS + 2]
     shininess = materials[m, SHININESS]
     f0 = materials[m, FRESNEL]
-    red[:n], green[:n], blue[:n] = ka_r, ka_g, ka_b
-    for i in range(lights.shape[0]):
-        in_r, in_g, in_b = lights[i, INTENSITY], lights[i, INTENSITY + 1], lights[i, INTENSITY + 2]
-        if do_shadows:  # light_vectors and shadow_factors filled lvec and shadow
-            lx[:], ly[:], lz[:], scale[:] = lvec[:n, i, 0], lvec[:n, i, 1], lvec[:n, i, 2], lvec[:n, i, 3]
-            sr[:], sg[:], sb[:] = shadow[:n, i, 0], shadow[:n, i, 1], shadow[:n, i, 2]
-        elif lights[i, KIND] == DIRECTIONAL:  # light_vectors, a row at a time
-            lx[:n], ly[:n], lz[:n] = -lights[i, DIRECTION], -lights[i, DIRECTION + 1], -lights[i, DIRECTION + 2]
-            scale[:n] = 1.0
-        else:
-            x, y, z = lights[i, POSITION], lights[i, POSITION + 1], lights[i, POSITION + 2]
-            for k in range(n):
-                dx, dy, dz = x - px[k], y - py[k], z - pz[k]
-                distance[k] = np.sqrt(dx * dx + dy * dy + dz * dz)
-            for k in range(n):
-                inverse[k] = 1.0 / distance[k]
-            # at distance 0 these are NaN, and scale 0 leaves the point unlit
-            for k in range(n):
-                lx[k] = (x - px[k]) * inverse[k]
-            for k in range(n):
-                ly[k] = (y - py[k]) * inverse[k]
-            for k in range(n):
-                lz[k] = (z - pz[k]) * inverse[k]
-            if do_attenuation:  # lights.attenuation_factor, as selects
-                a0, a1, a2 = lights[i, ATTENUATION], lights[i, ATTENUATION + 1], lights[i, ATTENUATION + 2]
-                for k in range(n):
-                    d = distance[k]
-                    denominator = a0 + a1 * d + a2 * d * d
-                    f = 1.0 / denominator
-                    f = f if f < 1.0 else 1.0  # min(1.0, f)
-                    f = 1.0 if denominator <= 0.0 else f
-                    scale[k] = 0.0 if d == 0.0 else f
+    ox, oy, oz = ortho_v[0], ortho_v[1], ortho_v[2]
+    for c0 in range(0, count, CHUNK):
+        c = min(CHUNK, count - c0)
+        for k in range(c):
+            b[_PX * ROW_STRIDE + k] = points[c0 + k, 0]
+            b[_PY * ROW_STRIDE + k] = points[c0 + k, 1]
+            b[_PZ * ROW_STRIDE + k] = points[c0 + k, 2]
+            b[_NX * ROW_STRIDE + k] = normals[c0 + k, 0]
+            b[_NY * ROW_STRIDE + k] = normals[c0 + k, 1]
+            b[_NZ * ROW_STRIDE + k] = normals[c0 + k, 2]
+        for row in (_PX, _PY, _PZ, _NX, _NY, _NZ):
+            b[row * ROW_STRIDE + c: row * ROW_STRIDE + CHUNK] = 0.0
+        if do_specular:  # only the specular term reads V
+            if perspective:  # toward_viewer, lane by lane
+                for k in range(CHUNK):
+                    px, py, pz = b[_PX * ROW_STRIDE + k], b[_PY * ROW_STRIDE + k], b[_PZ * ROW_STRIDE + k]
+                    distance = np.sqrt(px * px + py * py + pz * pz)
+                    inverse = 1.0 / distance
+                    b[_VX * ROW_STRIDE + k] = -px * inverse if distance > 0.0 else ox
+                    b[_VY * ROW_STRIDE + k] = -py * inverse if distance > 0.0 else oy
+                    b[_VZ * ROW_STRIDE + k] = -pz * inverse if distance > 0.0 else oz
             else:
-                for k in range(n):
-                    scale[k] = 0.0 if distance[k] == 0.0 else 1.0
-            if do_spot and lights[i, KIND] == SPOT:
-                for k in range(n):
-                    if scale[k] != 0.0:
-                        scale[k] *= warn_factor(lights, i, -(x - px[k]), -(y - py[k]), -(z - pz[k]))
-        for k in range(n):
-            n_dot_l[k] = nx[k] * lx[k] + ny[k] * ly[k] + nz[k] * lz[k]
-        for k in range(n):
-            on[k] = 1.0 if (owner[k] >= 0) & (scale[k] != 0.0) & (n_dot_l[k] > 0.0) else 0.0
-        if do_shadows:
-            # the light's intensity as it reaches each point, ir = scale * S * I. Where
-            # S = 0 `illuminate` skips the light; here its terms are zeros, added: the
-            # same radiance
-            for k in range(n):
-                sr[k] = scale[k] * sr[k] * in_r
-            for k in range(n):
-                sg[k] = scale[k] * sg[k] * in_g
-            for k in range(n):
-                sb[k] = scale[k] * sb[k] * in_b
-        else:  # S = 1
-            for k in range(n):
-                sr[k] = scale[k] * 1.0 * in_r
-            for k in range(n):
-                sg[k] = scale[k] * 1.0 * in_g
-            for k in range(n):
-                sb[k] = scale[k] * 1.0 * in_b
-        if do_diffuse:
-            _add_where_lit(red, sr, kd_r, n_dot_l, on, n)
-            _add_where_lit(green, sg, kd_g, n_dot_l, on, n)
-            _add_where_lit(blue, sb, kd_b, n_dot_l, on, n)
-        if not do_specular:
-            continue
-        if specular_model == SPECULAR_PHONG:  # V.R, R = 2(N.L)N - L
-            for k in range(n):
-                d = n_dot_l[k]
-                cos_phi[k] = (vx[k] * (2.0 * d * nx[k] - lx[k]) + vy[k] * (2.0 * d * ny[k] - ly[k])
-                              + vz[k] * (2.0 * d * nz[k] - lz[k]))
-        else:  # N.H, H = L + V, in place of L
-            for k in range(n):
-                lx[k] = lx[k] + vx[k]
-            for k in range(n):
-                ly[k] = ly[k] + vy[k]
-            for k in range(n):
-                lz[k] = lz[k] + vz[k]
-            for k in range(n):
-                h_length = np.sqrt(lx[k] * lx[k] + ly[k] * ly[k] + lz[k] * lz[k])
-                dot = nx[k] * lx[k] + ny[k] * ly[k] + nz[k] * lz[k]
-                cos_phi[k] = dot / h_length if h_length > 0.0 else 0.0
-        for k in range(n):
-            on[k] = 1.0 if (on[k] != 0.0) & (cos_phi[k] > 0.0) else 0.0
-        power[:n] = 1.0
-        base[:n] = cos_phi[:n]
-        # specular_power's repeated squaring, the same products in the same order
-        e = int(shininess)
-        while e > 0:
-            if e & 1:
-                for k in range(n):
-                    power[k] *= base[k]
-            for k in range(n):
-                base[k] *= base[k]
-            e >>= 1
-        if f0 >= 0.0:
-            for k in range(n):
-                power[k] *= f0 + (1.0 - f0) * (1.0 - n_dot_l[k]) ** 5
-        _add_where_lit(red, sr, ks_r, power, on, n)
-        _add_where_lit(green, sg, ks_g, power, on, n)
-        _add_where_lit(blue, sb, ks_b, power, on, n)
-    for k in range(n):
-        if owner[k] >= 0:
-            out[k, 0], out[k, 1], out[k, 2] = red[k], green[k], blue[k]
+                for k in range(CHUNK):
+                    b[_VX * ROW_STRIDE + k], b[_VY * ROW_STRIDE + k], b[_VZ * ROW_STRIDE + k] = ox, oy, oz
+        for k in range(CHUNK):
+            b[_RED * ROW_STRIDE + k], b[_GREEN * ROW_STRIDE + k], b[_BLUE * ROW_STRIDE + k] = ka_r, ka_g, ka_b
+        for i in range(lights.shape[0]):
+            in_r, in_g, in_b = lights[i, INTENSITY], lights[i, INTENSITY + 1], lights[i, INTENSITY + 2]
+            if do_shadows:  # light_vectors and shadow_factors filled lvec and shadow
+                for k in range(c):
+                    b[_LX * ROW_STRIDE + k], b[_LY * ROW_STRIDE + k] = lvec[c0 + k, i, 0], lvec[c0 + k, i, 1]
+                    b[_LZ * ROW_STRIDE + k], b[_SCALE * ROW_STRIDE + k] = lvec[c0 + k, i, 2], lvec[c0 + k, i, 3]
+                    b[_SR * ROW_STRIDE + k], b[_SG * ROW_STRIDE + k] = shadow[c0 + k, i, 0], shadow[c0 + k, i, 1]
+                    b[_SB * ROW_STRIDE + k] = shadow[c0 + k, i, 2]
+                for row in (_LX, _LY, _LZ, _SCALE, _SR, _SG, _SB):
+                    b[row * ROW_STRIDE + c: row * ROW_STRIDE + CHUNK] = 0.0
+            elif lights[i, KIND] == DIRECTIONAL:  # light_vectors, lane by lane
+                for k in range(CHUNK):
+                    b[_LX * ROW_STRIDE + k] = -lights[i, DIRECTION]
+                    b[_LY * ROW_STRIDE + k] = -lights[i, DIRECTION + 1]
+                    b[_LZ * ROW_STRIDE + k] = -lights[i, DIRECTION + 2]
+                    b[_SCALE * ROW_STRIDE + k] = 1.0
+            else:
+                x, y, z = lights[i, POSITION], lights[i, POSITION + 1], lights[i, POSITION + 2]
+                a0, a1, a2 = lights[i, ATTENUATION], lights[i, ATTENUATION + 1], lights[i, ATTENUATION + 2]
+                for k in range(CHUNK):
+                    px, py, pz = b[_PX * ROW_STRIDE + k], b[_PY * ROW_STRIDE + k], b[_PZ * ROW_STRIDE + k]
+                    dx, dy, dz = x - px, y - py, z - pz
+                    d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                    inverse = 1.0 / d
+                    # at distance 0 these are NaN, and scale 0 leaves the point unlit
+                    b[_LX * ROW_STRIDE + k] = (x - px) * inverse
+                    b[_LY * ROW_STRIDE + k] = (y - py) * inverse
+                    b[_LZ * ROW_STRIDE + k] = (z - pz) * inverse
+                    if do_attenuation:  # lights.attenuation_factor, as selects
+                        denominator = a0 + a1 * d + a2 * d * d
+                        f = 1.0 / denominator
+                        f = f if f < 1.0 else 1.0  # min(1.0, f)
+                        f = 1.0 if denominator <= 0.0 else f
+                        b[_SCALE * ROW_STRIDE + k] = 0.0 if d == 0.0 else f
+                    else:
+                        b[_SCALE * ROW_STRIDE + k] = 0.0 if d == 0.0 else 1.0
+                if do_spot and lights[i, KIND] == SPOT:
+                    for k in range(c):
+                        if b[_SCALE * ROW_STRIDE + k] != 0.0:
+                            px, py, pz = b[_PX * ROW_STRIDE + k], b[_PY * ROW_STRIDE + k], b[_PZ * ROW_STRIDE + k]
+                            b[_SCALE * ROW_STRIDE + k] *= warn_factor(lights, i, -(x - px), -(y - py), -(z - pz))
+            _lit_lanes(b, in_r, in_g, in_b, do_shadows)
+            if do_diffuse:
+                _add_where_lit(b, _NDL, kd_r, kd_g, kd_b)
+            if not do_specular:
+                continue
+            if specular_model == SPECULAR_PHONG:  # V.R, R = 2(N.L)N - L
+                for k in range(CHUNK):
+                    nx, ny, nz = b[_NX * ROW_STRIDE + k], b[_NY * ROW_STRIDE + k], b[_NZ * ROW_STRIDE + k]
+                    lx, ly, lz = b[_LX * ROW_STRIDE + k], b[_LY * ROW_STRIDE + k], b[_LZ * ROW_STRIDE + k]
+                    vx, vy, vz = b[_VX * ROW_STRIDE + k], b[_VY * ROW_STRIDE + k], b[_VZ * ROW_STRIDE + k]
+                    d = b[_NDL * ROW_STRIDE + k]
+                    cos_phi = vx * (2.0 * d * nx - lx) + vy * (2.0 * d * ny - ly) + vz * (2.0 * d * nz - lz)
+                    b[_ON * ROW_STRIDE + k] = 1.0 if (b[_ON * ROW_STRIDE + k] != 0.0) & (cos_phi > 0.0) else 0.0
+                    b[_BASE * ROW_STRIDE + k] = cos_phi
+                    b[_POWER * ROW_STRIDE + k] = 1.0
+            else:  # N.H, H = L + V
+                for k in range(CHUNK):
+                    nx, ny, nz = b[_NX * ROW_STRIDE + k], b[_NY * ROW_STRIDE + k], b[_NZ * ROW_STRIDE + k]
+                    hx = b[_LX * ROW_STRIDE + k] + b[_VX * ROW_STRIDE + k]
+                    hy = b[_LY * ROW_STRIDE + k] + b[_VY * ROW_STRIDE + k]
+                    hz = b[_LZ * ROW_STRIDE + k] + b[_VZ * ROW_STRIDE + k]
+                    h_length = np.sqrt(hx * hx + hy * hy + hz * hz)
+                    dot = nx * hx + ny * hy + nz * hz
+                    cos_phi = dot / h_length if h_length > 0.0 else 0.0
+                    b[_ON * ROW_STRIDE + k] = 1.0 if (b[_ON * ROW_STRIDE + k] != 0.0) & (cos_phi > 0.0) else 0.0
+                    b[_BASE * ROW_STRIDE + k] = cos_phi
+                    b[_POWER * ROW_STRIDE + k] = 1.0
+            # specular_power's repeated squaring, the same products in the same order
+            e = int(shininess)
+            while e > 0:
+                if e & 1:
+                    for k in range(CHUNK):
+                        b[_POWER * ROW_STRIDE + k] *= b[_BASE * ROW_STRIDE + k]
+                for k in range(CHUNK):
+                    b[_BASE * ROW_STRIDE + k] *= b[_BASE * ROW_STRIDE + k]
+                e >>= 1
+            if f0 >= 0.0:
+                for k in range(CHUNK):
+                    b[_POWER * ROW_STRIDE + k] *= f0 + (1.0 - f0) * (1.0 - b[_NDL * ROW_STRIDE + k]) ** 5
+            _add_where_lit(b, _POWER, ks_r, ks_g, ks_b)
+        for k in range(c):
+            if owner[c0 + k] >= 0:
+                out[c0 + k, 0] = b[_RED * ROW_STRIDE + k]
+                out[c0 + k, 1] = b[_GREEN * ROW_STRIDE + k]
+                out[c0 + k, 2] = b[_BLUE * ROW_STRIDE + k]
 
 
 @njit(cache=True, error_model="numpy")
