@@ -155,6 +155,37 @@ def _one_material(count, owner, material):
     return m0
 
 
+# A batch's points of one material go light by light (`_illuminate_one_material`)
+# where there are at least this many of them, and point by point otherwise.
+MATERIAL_GROUP = 32
+
+
+@njit(cache=True, error_model="numpy")
+def _material_groups(count, owner, material, materials, do_specular):
+    """The batch positions of the lit points (owner >= 0) whose material takes the
+    light-by-light path (any, without the specular term; else one whose exponent is
+    whole), grouped by material in batch order: (which, bounds), material m's points
+    which[bounds[m]:bounds[m + 1]]. A counting sort."""
+    n_materials = materials.shape[0]
+    bounds = np.zeros(n_materials + 1, dtype=np.int64)
+    taken = np.empty(n_materials, dtype=np.bool_)
+    for m in range(n_materials):
+        taken[m] = not do_specular or _whole_power(materials[m, SHININESS])
+    for k in range(count):
+        if owner[k] >= 0 and taken[material[owner[k]]]:
+            bounds[material[owner[k]] + 1] += 1
+    for m in range(n_materials):
+        bounds[m + 1] += bounds[m]
+    fill = bounds[:-1].copy()
+    which = np.empty(bounds[n_materials], dtype=np.int64)
+    for k in range(count):
+        if owner[k] >= 0 and taken[material[owner[k]]]:
+            m = material[owner[k]]
+            which[fill[m]] = k
+            fill[m] += 1
+    return which, bounds
+
+
 @njit(cache=True, error_model="numpy")
 def toward_viewer(px, py, pz, perspective, ox, oy, oz):
     """Unit V from the point to the eye (at the origin); (ox, oy, oz) under orthographic projection."""
@@ -216,14 +247,15 @@ def _add_where_lit(b, factor, kr, kg, kb):
 
 
 @njit(cache=True, error_model="numpy")
-def _illuminate_one_material(count, points, normals, owner, m, perspective, ortho_v, lvec, shadow, materials, ambient,
-                             lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot, do_shadows,
-                             out):
-    """`illuminate` where every point has material m and no terms are asked for, its
-    exponent whole (_whole_power), with V and (unless do_shadows, where lvec and shadow
-    come filled) the light vectors computed here: the same operations on every point,
-    in the same order, as toward_viewer, light_vectors and `illuminate`, so the same
-    radiance to the bit.
+def _illuminate_one_material(count, which, points, normals, owner, m, perspective, ortho_v, lvec, shadow, materials,
+                             ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot,
+                             do_shadows, out):
+    """`illuminate` at the points which[:count] of the batch (its first count points
+    where `which` is empty), each of material m, where
+    no terms are asked for and m's exponent is whole (_whole_power), with V and (unless
+    do_shadows, where lvec and shadow come filled) the light vectors computed here: the
+    same operations on every point, in the same order, as toward_viewer, light_vectors
+    and `illuminate`, so the same radiance to the bit.
 
     Light by light over a chunk of points at a time, in loops over rows of numbers, one
     row per quantity (x, y and z apart), each term taken or left by a select instead of
@@ -246,6 +278,7 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
     loop per light over the points' (n, 3) rows as they came, which LLVM kept scalar,
     its divider the bottleneck, 82.4 us.)"""
     b = np.empty(_ROWS * ROW_STRIDE)
+    whole_batch = which.shape[0] == 0
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
     kd_r, kd_g, kd_b = materials[m, KD], materials[m, KD + 1], materials[m, KD + 2]
     ks_r, ks_g, ks_b = materials[m, KS], materials[m, KS + 1], materials[m, KS + 2]
@@ -255,12 +288,13 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
     for c0 in range(0, count, CHUNK):
         c = min(CHUNK, count - c0)
         for k in range(c):
-            b[_PX * ROW_STRIDE + k] = points[c0 + k, 0]
-            b[_PY * ROW_STRIDE + k] = points[c0 + k, 1]
-            b[_PZ * ROW_STRIDE + k] = points[c0 + k, 2]
-            b[_NX * ROW_STRIDE + k] = normals[c0 + k, 0]
-            b[_NY * ROW_STRIDE + k] = normals[c0 + k, 1]
-            b[_NZ * ROW_STRIDE + k] = normals[c0 + k, 2]
+            w = c0 + k if whole_batch else which[c0 + k]
+            b[_PX * ROW_STRIDE + k] = points[w, 0]
+            b[_PY * ROW_STRIDE + k] = points[w, 1]
+            b[_PZ * ROW_STRIDE + k] = points[w, 2]
+            b[_NX * ROW_STRIDE + k] = normals[w, 0]
+            b[_NY * ROW_STRIDE + k] = normals[w, 1]
+            b[_NZ * ROW_STRIDE + k] = normals[w, 2]
         for row in (_PX, _PY, _PZ, _NX, _NY, _NZ):
             b[row * ROW_STRIDE + c: row * ROW_STRIDE + CHUNK] = 0.0
         if do_specular:  # only the specular term reads V
@@ -281,10 +315,11 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
             in_r, in_g, in_b = lights[i, INTENSITY], lights[i, INTENSITY + 1], lights[i, INTENSITY + 2]
             if do_shadows:  # light_vectors and shadow_factors filled lvec and shadow
                 for k in range(c):
-                    b[_LX * ROW_STRIDE + k], b[_LY * ROW_STRIDE + k] = lvec[c0 + k, i, 0], lvec[c0 + k, i, 1]
-                    b[_LZ * ROW_STRIDE + k], b[_SCALE * ROW_STRIDE + k] = lvec[c0 + k, i, 2], lvec[c0 + k, i, 3]
-                    b[_SR * ROW_STRIDE + k], b[_SG * ROW_STRIDE + k] = shadow[c0 + k, i, 0], shadow[c0 + k, i, 1]
-                    b[_SB * ROW_STRIDE + k] = shadow[c0 + k, i, 2]
+                    w = c0 + k if whole_batch else which[c0 + k]
+                    b[_LX * ROW_STRIDE + k], b[_LY * ROW_STRIDE + k] = lvec[w, i, 0], lvec[w, i, 1]
+                    b[_LZ * ROW_STRIDE + k], b[_SCALE * ROW_STRIDE + k] = lvec[w, i, 2], lvec[w, i, 3]
+                    b[_SR * ROW_STRIDE + k], b[_SG * ROW_STRIDE + k] = shadow[w, i, 0], shadow[w, i, 1]
+                    b[_SB * ROW_STRIDE + k] = shadow[w, i, 2]
                 for row in (_LX, _LY, _LZ, _SCALE, _SR, _SG, _SB):
                     b[row * ROW_STRIDE + c: row * ROW_STRIDE + CHUNK] = 0.0
             elif lights[i, KIND] == DIRECTIONAL:  # light_vectors, lane by lane
@@ -359,10 +394,11 @@ def _illuminate_one_material(count, points, normals, owner, m, perspective, orth
                     b[_POWER * ROW_STRIDE + k] *= f0 + (1.0 - f0) * (1.0 - b[_NDL * ROW_STRIDE + k]) ** 5
             _add_where_lit(b, _POWER, ks_r, ks_g, ks_b)
         for k in range(c):
-            if owner[c0 + k] >= 0:
-                out[c0 + k, 0] = b[_RED * ROW_STRIDE + k]
-                out[c0 + k, 1] = b[_GREEN * ROW_STRIDE + k]
-                out[c0 + k, 2] = b[_BLUE * ROW_STRIDE + k]
+            w = c0 + k if whole_batch else which[c0 + k]
+            if owner[w] >= 0:
+                out[w, 0] = b[_RED * ROW_STRIDE + k]
+                out[w, 1] = b[_GREEN * ROW_STRIDE + k]
+                out[w, 2] = b[_BLUE * ROW_STRIDE + k]
 
 
 @njit(cache=True, error_model="numpy")
@@ -443,8 +479,10 @@ def illuminate_batch(count, points, normals, owner, material, perspective, ortho
                      out, terms):
     """The radiance (and terms, where `terms` has room for them) at `count` camera-relative
     points with unit normals: light by light over the whole batch where its points
-    share one material (`_illuminate_one_material`), point by point otherwise (V,
-    `light_vectors`, `illuminate`): the same radiance to the bit either way. With
+    share one material (`_illuminate_one_material`); without shadows, light by light
+    over each material's points where there are MATERIAL_GROUP of them or more; point by
+    point otherwise (V, `light_vectors`, `illuminate`): the same radiance to the bit
+    either way. With
     do_shadows, lvec and shadow come filled (light_vectors, then shadows.shadow_factors);
     otherwise views and lvec are scratch. The choice is made here, not inside
     `illuminate`: there, the untaken branch alone made the A-buffer's `sample`-rate
@@ -452,10 +490,29 @@ def illuminate_batch(count, points, normals, owner, material, perspective, ortho
     if terms.shape[1] == 0 and count >= LIGHT_BY_LIGHT_BATCH:
         m0 = _one_material(count, owner, material)
         if m0 >= 0 and (not do_specular or _whole_power(materials[m0, SHININESS])):
-            _illuminate_one_material(count, points, normals, owner, m0, perspective, ortho_v, lvec, shadow, materials,
-                                     ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot,
-                                     do_shadows, out)
+            _illuminate_one_material(count, np.empty(0, dtype=np.int64), points, normals, owner, m0, perspective, ortho_v, lvec,
+                                     shadow, materials, ambient, lights, do_diffuse, do_specular, specular_model,
+                                     do_attenuation, do_spot, do_shadows, out)
             return
+        # With shadows the light vectors and shadow factors come filled, and copying them
+        # into the rows cost what the rows saved: cornell-box (three materials, one
+        # light) at 1024x1024, its shading pass 78.7 against 83.6 ms grouped, and alike
+        # with 4 lights and the specular term at 512x512. Without: 102 to 60 ms with 4
+        # lights and the specular term, 41.6 to 39.3 with its one light.
+        if m0 < 0 and not do_shadows:
+            which, bounds = _material_groups(count, owner, material, materials, do_specular)
+            rest = owner.copy()
+            for m in range(materials.shape[0]):
+                size = bounds[m + 1] - bounds[m]
+                if size < MATERIAL_GROUP:
+                    continue
+                group = which[bounds[m]:bounds[m + 1]]
+                _illuminate_one_material(size, group, points, normals, owner, m, perspective, ortho_v, lvec, shadow,
+                                         materials, ambient, lights, do_diffuse, do_specular, specular_model,
+                                         do_attenuation, do_spot, do_shadows, out)
+                for k in range(size):
+                    rest[group[k]] = -1
+            owner = rest  # what is left goes point by point
     for k in range(count if do_specular else 0):  # only the specular term reads V
         if owner[k] < 0:
             continue

@@ -308,3 +308,51 @@ def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess,
                     assert np.isfinite(fast).all()
                     cases += 1
     assert cases == 2 * 2 * 5 * 2
+
+
+@pytest.mark.parametrize("layout", ["runs", "interleaved"])
+def test_batches_of_several_materials_go_light_by_light_a_material_at_a_time(layout):
+    """Without shadows, a batch whose points have several materials takes the
+    light-by-light path for each material with enough points and a whole exponent, and
+    the point-by-point loop for the rest: a material of few points, one whose exponent
+    is not whole, the points not lit. Their radiance must be the point-by-point loop's to
+    the bit (as there, by asking it for the terms), with the points that are not lit
+    left as they were."""
+    from renderer.illumination import (FRESNEL, KA, KD, KS, MATERIAL_COLUMNS, MATERIAL_GROUP, SHININESS, SPECULAR_BLINN,
+                                       SPECULAR_PHONG, _material_groups, illuminate_batch)
+
+    count = 700
+    points, normals, owner, shadow, _, ambient, lights, _, _ = _model_inputs(23, count)
+    rng = np.random.default_rng(5)
+    materials = np.zeros((5, MATERIAL_COLUMNS))
+    for column in (KA, KD, KS):
+        materials[:, column:column + 3] = rng.uniform(0, 1, (5, 3))
+    materials[:, SHININESS] = [32.0, 7.5, 4096.0, 1.0, 64.0]
+    materials[:, FRESNEL] = [-1.0, -1.0, 0.04, -1.0, -1.0]
+    few = MATERIAL_GROUP - 1  # material 3: too few points for the rows
+    if layout == "runs":
+        material = np.concatenate([np.full(250, 0), np.full(100, 1), np.full(200, 2), np.full(few, 3),
+                                   np.full(count - 550 - few, 4)])
+    else:
+        material = np.array([0, 2, 4, 1] * (count // 4 + 1))[:count]
+        material[rng.choice(count, few, replace=False)] = 3
+    which, bounds = _material_groups(count, owner, material, materials, True)
+    for m in range(5):  # each material's lit points in batch order, those of 7.5 left out
+        expected = np.flatnonzero((owner >= 0) & (material == m)) if m != 1 else []
+        np.testing.assert_array_equal(which[bounds[m]:bounds[m + 1]], expected)
+    assert bounds[4] - bounds[3] == np.count_nonzero(owner[material == 3] >= 0) < MATERIAL_GROUP
+    ortho_v = np.array([0.0, 0.0, 1.0])
+    n_lights = lights.shape[0]
+    for model in (SPECULAR_PHONG, SPECULAR_BLINN):
+        for perspective in (True, False):
+            for do_diffuse, do_specular in ((True, True), (True, False), (False, True)):
+                flags = (do_diffuse, do_specular, model, True, True, False)
+                fast = np.full((count, 3), -7.0)
+                loop = np.full((count, 3), -7.0)
+                for out, terms in ((fast, np.zeros((count, 0, 3))), (loop, np.zeros((count, 1 + 2 * n_lights, 3)))):
+                    illuminate_batch(count, points, normals, owner, material, perspective, ortho_v,
+                                     np.full((count, 3), np.nan), np.full((count, n_lights, 4), np.nan), shadow,
+                                     materials, ambient, lights, *flags, out, terms)
+                np.testing.assert_array_equal(fast, loop)
+                assert (fast[owner < 0] == -7.0).all() and (fast[owner >= 0] != -7.0).all()
+                assert np.isfinite(fast).all()
