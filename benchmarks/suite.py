@@ -693,19 +693,24 @@ def targets(report) -> list[dict]:
     for entry in report["sections"].get("visibility", []):
         times = entry["times"]
         ours = times["zbuffer"]["median"]
-        embree_1 = times["embree trace, 1 thread"]["median"]
-        rows.append({"workload": entry["workload"], "target": "visibility <= 0.1x Embree's trace (1 thread)",
-                     "measured": ours / embree_1, "met": ours / embree_1 <= 0.1})
+        # The issue sets 15 ms, 0.1x Embree and 0.5x Mitsuba for "visibility on ~100k
+        # triangles" at 1024x1024, 0.5x llvmpipe "on each workload". The ratios of the
+        # other workloads are in the visibility section and the summary, not targets.
+        about_100k = entry["size"] == "1024x1024" and 50_000 <= entry["triangles"] <= 200_000
+        if about_100k:
+            embree_1 = times["embree trace, 1 thread"]["median"]
+            rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 0.1x Embree's trace "
+                         "(1 thread)", "measured": ours / embree_1, "met": ours / embree_1 <= 0.1})
         mitsuba_1 = next((v["median"] for k, v in times.items() if k.startswith("mitsuba ray_intersect, 1")), None)
-        if mitsuba_1:
-            rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x Mitsuba ray_intersect (1 thread)",
-                         "measured": ours / mitsuba_1, "met": ours / mitsuba_1 <= 0.5})
+        if about_100k and mitsuba_1:
+            rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 0.5x Mitsuba "
+                         "ray_intersect (1 thread)", "measured": ours / mitsuba_1, "met": ours / mitsuba_1 <= 0.5})
         lp = (entry.get("llvmpipe") or {}).get("1 thread")
         if lp and lp.get("verified"):
             theirs = times[lp["side"]]["median"]
             rows.append({"workload": entry["workload"], "target": "visibility <= 0.5x llvmpipe (1 thread)",
                          "measured": ours / theirs, "met": ours / theirs <= 0.5})
-        if entry["workload"].startswith("terrain") and entry["size"] == "1024x1024" and entry["triangles"] < 200_000:
+        if about_100k:
             rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 15 ms",
                          "measured": ours * 1e3, "met": ours * 1e3 <= 15.0})
         if entry["workload"].startswith("overlapping") and entry.get("fragments"):

@@ -89,3 +89,28 @@ def test_each_round_runs_every_side_once_and_no_side_always_follows_the_same_one
     timed = ran[len(names):]
     assert [timed[k * len(names):(k + 1) * len(names)] for k in range(4)] == round_orders(names, 4)
     assert all(stats["times"] == [0.001] * 4 and stats["warmup"] == 0.001 for stats in times.values())
+
+
+def test_the_visibility_targets_of_about_100k_triangles_apply_to_those_workloads_alone():
+    """The issue sets 15 ms, 0.1x Embree and 0.5x Mitsuba for visibility on ~100k
+    triangles at 1024x1024, and 0.5x llvmpipe on each workload: a 1M-triangle workload
+    gets the llvmpipe row alone, and a slow one of ~100k is reported as not met."""
+    from benchmarks.suite import targets
+
+    def entry(name, triangles, ours, embree, mitsuba, llvmpipe):
+        return {"workload": name, "triangles": triangles, "size": "1024x1024",
+                "times": {"zbuffer": {"median": ours}, "embree trace, 1 thread": {"median": embree},
+                          "mitsuba ray_intersect, 1 thread": {"median": mitsuba}, "llvmpipe, 1 thread": {"median": llvmpipe}},
+                "llvmpipe": {"1 thread": {"verified": True, "side": "llvmpipe, 1 thread"}}}
+
+    report = {"sections": {"visibility": [entry("terrain-99k", 99_000, 0.012, 0.1, 0.02, 0.05),
+                                          entry("terrain-1m", 1_000_000, 0.05, 0.2, 0.1, 0.2)]}}
+    rows = {(row["workload"], row["target"]): row["met"] for row in targets(report)}
+    about_100k = [target for workload, target in rows if workload == "terrain-99k"]
+    assert len(about_100k) == 4 and all("llvmpipe" in t or "~100k" in t for t in about_100k)
+    assert [target for workload, target in rows if workload == "terrain-1m"] == [
+        "visibility <= 0.5x llvmpipe (1 thread)"]
+    assert rows[("terrain-99k", "visibility on ~100k triangles <= 0.1x Embree's trace (1 thread)")] is False  # 0.12x
+    assert rows[("terrain-99k", "visibility on ~100k triangles <= 0.5x Mitsuba ray_intersect (1 thread)")] is False
+    assert rows[("terrain-99k", "visibility on ~100k triangles <= 15 ms")] is True
+    assert rows[("terrain-1m", "visibility <= 0.5x llvmpipe (1 thread)")] is True
