@@ -202,7 +202,9 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
 # apart. The loops run over all CHUNK lanes whatever the count, the lanes past it
 # computed from zeros and never stored.
 CHUNK = 128
-ROW_STRIDE = CHUNK + 8  # rows a multiple of 4 KiB apart would alias in the store buffer
+# The rows packed. Padding each by 8 numbers, so that no two lie a multiple of 4 KiB
+# apart (the 4K aliasing of 2026-12-21), measured alike: 29.0 against 29.1 us.
+ROW_STRIDE = CHUNK
 (_PX, _PY, _PZ, _NX, _NY, _NZ, _VX, _VY, _VZ, _LX, _LY, _LZ, _SCALE, _SR, _SG, _SB, _NDL, _ON, _POWER, _BASE,
  _RED, _GREEN, _BLUE, _ROWS) = range(24)
 
@@ -251,11 +253,11 @@ def _illuminate_one_material(count, which, points, normals, owner, m, perspectiv
                              ambient, lights, do_diffuse, do_specular, specular_model, do_attenuation, do_spot,
                              do_shadows, out):
     """`illuminate` at the points which[:count] of the batch (its first count points
-    where `which` is empty), each of material m, where
-    no terms are asked for and m's exponent is whole (_whole_power), with V and (unless
-    do_shadows, where lvec and shadow come filled) the light vectors computed here: the
-    same operations on every point, in the same order, as toward_viewer, light_vectors
-    and `illuminate`, so the same radiance to the bit.
+    where `which` is empty), each of material m, where no terms are asked for and m's
+    exponent is whole (_whole_power), with V and (unless do_shadows, where lvec and
+    shadow come filled) the light vectors computed here: the same operations on every
+    point, in the same order, as toward_viewer, light_vectors and `illuminate`, so the
+    same radiance to the bit.
 
     Light by light over a chunk of points at a time, in loops over rows of numbers, one
     row per quantity (x, y and z apart), each term taken or left by a select instead of
@@ -270,7 +272,7 @@ def _illuminate_one_material(count, which, points, normals, owner, m, perspectiv
     time that the rows it wrote overlapped none of the others, and gave up beyond 8 such
     checks: each loop could touch a few rows only, some 20 passes over 1024 points a
     light. Now a point light's vector, distance and attenuation are one loop, and the
-    buffer, 25 KiB, stays in L1 where the rows of 1024 points had gone to L2. The light
+    buffer, 24 KiB, stays in L1 where the rows of 1024 points had gone to L2. The light
     vectors and the model together, 1024 points, 4 point lights, Blinn, interleaved on
     the AVX2 machine: 44.4 to 27.2 us, the same radiance to the bit. Fused further, it
     was slower: the diffuse term in the loop of N.L, 33 us; the power's squarings
