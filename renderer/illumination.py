@@ -484,16 +484,16 @@ def illuminate_batch(count, points, normals, owner, material, perspective, ortho
     share one material (`_illuminate_one_material`); without shadows, light by light
     over each material's points where there are MATERIAL_GROUP of them or more; point by
     point otherwise (V, `light_vectors`, `illuminate`): the same radiance to the bit
-    either way. With
-    do_shadows, lvec and shadow come filled (light_vectors, then shadows.shadow_factors);
-    otherwise views and lvec are scratch. The choice is made here, not inside
-    `illuminate`: there, the untaken branch alone made the A-buffer's `sample`-rate
-    shading (a batch per pixel) 7% slower."""
+    either way. With do_shadows, lvec and shadow come filled (light_vectors, then
+    shadows.shadow_factors); otherwise views and lvec are scratch. The choice is made
+    here, not inside `illuminate`: there, the untaken branch alone made the A-buffer's
+    `sample`-rate shading (a batch per pixel) 7% slower."""
     if terms.shape[1] == 0 and count >= LIGHT_BY_LIGHT_BATCH:
         m0 = _one_material(count, owner, material)
         if m0 >= 0 and (not do_specular or _whole_power(materials[m0, SHININESS])):
-            _illuminate_one_material(count, np.empty(0, dtype=np.int64), points, normals, owner, m0, perspective, ortho_v, lvec,
-                                     shadow, materials, ambient, lights, do_diffuse, do_specular, specular_model,
+            whole_batch = np.empty(0, dtype=np.int64)
+            _illuminate_one_material(count, whole_batch, points, normals, owner, m0, perspective, ortho_v, lvec, shadow,
+                                     materials, ambient, lights, do_diffuse, do_specular, specular_model,
                                      do_attenuation, do_spot, do_shadows, out)
             return
         # With shadows the light vectors and shadow factors come filled, and copying them

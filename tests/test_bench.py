@@ -100,7 +100,8 @@ def test_the_visibility_targets_of_about_100k_triangles_apply_to_those_workloads
     def entry(name, triangles, ours, embree, mitsuba, llvmpipe):
         return {"workload": name, "triangles": triangles, "size": "1024x1024",
                 "times": {"zbuffer": {"median": ours}, "embree trace, 1 thread": {"median": embree},
-                          "mitsuba ray_intersect, 1 thread": {"median": mitsuba}, "llvmpipe, 1 thread": {"median": llvmpipe}},
+                          "mitsuba ray_intersect, 1 thread": {"median": mitsuba},
+                          "llvmpipe, 1 thread": {"median": llvmpipe}},
                 "llvmpipe": {"1 thread": {"verified": True, "side": "llvmpipe, 1 thread"}}}
 
     report = {"sections": {"visibility": [entry("terrain-99k", 99_000, 0.012, 0.1, 0.02, 0.05),
