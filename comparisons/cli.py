@@ -189,7 +189,7 @@ def list_scenes() -> None:
 
 @app.command()
 def doctor() -> None:
-    """Report library versions and the render back ends this machine can use."""
+    """Report library versions and the render back ends this machine can use; exit 2 without the fast variant."""
     import importlib.metadata as metadata
     import os
     import platform
@@ -201,12 +201,19 @@ def doctor() -> None:
             say(f"{package} {metadata.version(package)}")
         except metadata.PackageNotFoundError:
             say(f"{package}: not installed")
-    from references.mitsuba.variant import select_variant
+    from references.mitsuba.variant import LLVM_VARIANT, install_advice, select_variant
 
     choice = select_variant()
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
     for probe in choice.probes:
         say(f"  probe {probe.library}: {'passed' if probe.passed else 'failed'}: {probe.detail}")
+    if choice.variant != LLVM_VARIANT:
+        # the verdicts stay the same; every Mitsuba render is much slower one ray at a time
+        if choice.reason.startswith("forced"):
+            say(f"the fast variant {LLVM_VARIANT} is switched off: unset CROSSRENDER_MITSUBA_VARIANT to use it")
+        else:
+            say(f"the fast variant {LLVM_VARIANT} is unavailable here; to get it: {install_advice()}")
+        raise typer.Exit(EXIT_BAD_INPUT)
 
 
 def _csv(text: str, allowed, option: str) -> list[str]:

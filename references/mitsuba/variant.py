@@ -94,6 +94,45 @@ def probe_library(library: str, timeout: float = _PROBE_TIMEOUT_S) -> Probe:
     return Probe(library, version, False, f"exit code {result.returncode}: {last[0][:200]}")
 
 
+# What to install for a libLLVM >= 16, by platform (the os-release ID, or ID_LIKE), for
+# `crossrender doctor`; setup.sh does the Debian and Ubuntu case itself.
+INSTALL_ADVICE = {
+    "debian": "apt-get install libllvm19 (Debian 12 and later; ./setup.sh does this)",
+    "ubuntu": "apt-get install libllvm18 (Ubuntu 24.04; any libllvmN with N >= 16 will do)",
+    "fedora": "dnf install llvm-libs",
+    "arch": "pacman -S llvm-libs",
+    "opensuse": "zypper install libLLVM19 (or another libLLVMN with N >= 16)",
+    "darwin": "brew install llvm, then DRJIT_LIBLLVM_PATH=$(brew --prefix llvm)/lib/libLLVM.dylib",
+    "windows": "the LLVM installer from the LLVM project, then DRJIT_LIBLLVM_PATH=<its bin>\\LLVM-C.dll",
+}
+
+
+def os_release_ids(path: str = "/etc/os-release") -> list[str]:
+    """This Linux's os-release ID and ID_LIKE, most specific first (empty elsewhere)."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError:
+        return []
+    fields = dict(line.split("=", 1) for line in text.splitlines() if "=" in line)
+    ids = [fields.get("ID", "")] + fields.get("ID_LIKE", "").split()
+    return [value.strip().strip('"').lower() for value in ids if value.strip().strip('"')]
+
+
+def install_advice(system: str | None = None, release_ids: list[str] | None = None) -> str:
+    """What to install on this platform so that the llvm variant can be chosen."""
+    import platform
+
+    system = (system or platform.system()).lower()
+    if system == "linux":
+        for name in release_ids if release_ids is not None else os_release_ids():
+            for key, advice in INSTALL_ADVICE.items():
+                if name == key or name.startswith(key):
+                    return advice
+        return ("a libLLVM shared library of version 16 or newer from this system's packages, "
+                "then DRJIT_LIBLLVM_PATH=/path/to/libLLVM.so if it is not on the linker's path")
+    return INSTALL_ADVICE.get(system, "a libLLVM of version 16 or newer, with DRJIT_LIBLLVM_PATH pointing at it")
+
+
 _CHOICE: VariantChoice | None = None
 
 

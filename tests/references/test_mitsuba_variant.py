@@ -18,7 +18,8 @@ def test_llvm_version_from_the_file_name(name, version):
     assert variant.llvm_version(f"/usr/lib/{name}") == version
 
 
-def test_old_llvm_is_never_loaded_and_nothing_usable_means_scalar(tmp_path):
+def test_old_llvm_is_never_loaded_and_nothing_usable_means_scalar(tmp_path, monkeypatch):
+    monkeypatch.delenv("CROSSRENDER_MITSUBA_VARIANT", raising=False)
     old = tmp_path / "libLLVM-15.so.1"
     old.write_bytes(b"not a library")
     choice = variant.select_variant([str(old), str(tmp_path / "libLLVM-19.so.1")])
@@ -47,8 +48,39 @@ def test_llvm_15_aborts_only_the_probe_subprocess():
 
 
 @pytest.mark.skipif(not LLVM19, reason="Debian's libllvm19 is not installed (.ci/run installs it)")
-def test_libllvm19_selects_the_llvm_variant():
+def test_libllvm19_selects_the_llvm_variant(monkeypatch):
+    monkeypatch.delenv("CROSSRENDER_MITSUBA_VARIANT", raising=False)
+    # this process's own choice and pinned library come back afterwards
+    monkeypatch.setattr(variant, "_CHOICE", variant._CHOICE)
+    monkeypatch.setenv("DRJIT_LIBLLVM_PATH", os.environ.get("DRJIT_LIBLLVM_PATH", ""))
     choice = variant.select_variant(refresh=True)
     assert choice.variant == "llvm_ad_rgb", choice.reason
     assert variant.llvm_version(choice.library) >= 16
     assert os.environ.get("DRJIT_LIBLLVM_PATH") == choice.library
+
+
+@pytest.mark.parametrize("system, ids, expected", [
+    ("Linux", ["debian"], "libllvm19"),
+    ("Linux", ["raspbian", "debian"], "libllvm19"),
+    ("Linux", ["ubuntu", "debian"], "libllvm18"),
+    ("Linux", ["fedora"], "llvm-libs"),
+    ("Linux", ["gentoo"], "version 16 or newer"),
+    ("Darwin", [], "brew install llvm"),
+])
+def test_doctor_names_what_to_install_per_platform(system, ids, expected):
+    assert expected in variant.install_advice(system, ids)
+
+
+def test_os_release_ids_read_id_and_id_like(tmp_path):
+    release = tmp_path / "os-release"
+    release.write_text('PRETTY_NAME="Ubuntu 24.04"\nID=ubuntu\nID_LIKE="debian"\n')
+    assert variant.os_release_ids(str(release)) == ["ubuntu", "debian"]
+    assert variant.os_release_ids(str(tmp_path / "absent")) == []
+
+
+def test_doctor_exits_2_without_the_fast_variant_and_says_how_to_get_it(monkeypatch, capsys):
+    from comparisons.cli import EXIT_BAD_INPUT, main
+
+    monkeypatch.setattr(variant, "_CHOICE", variant.VariantChoice(variant.SCALAR_VARIANT, None, "no working libLLVM >= 16"))
+    assert main(["doctor"]) == EXIT_BAD_INPUT
+    assert "unavailable here; to get it:" in capsys.readouterr().out
