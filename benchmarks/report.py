@@ -29,6 +29,24 @@ def _llvmpipe_lines(entry: dict, key: str, what: str) -> list[str]:
     return lines
 
 
+def _scalar_lines(entry: dict) -> list[str]:
+    """The Mitsuba scalar_rgb variant's pixel-centre estimator beside the llvm one's side."""
+    scalar = entry.get("mitsuba_scalar")
+    if not scalar:
+        return []
+    if "skipped" in scalar:
+        return [f"\nMitsuba scalar_rgb: not measured ({scalar['skipped']})"]
+    line = (f"\nMitsuba scalar_rgb pixel-centre estimator at {scalar['size']}: {scalar['seconds'] * 1e3:.0f} ms, "
+            f"{scalar['ms_per_megapixel']:.4g} ms per megapixel (no target: the fast variant is the remedy)")
+    llvm = next((stats for side, stats in entry["times"].items()
+                 if side.startswith("mitsuba pixel-centre estimator, default threads")), None)
+    pixels = entry.get("pixels")
+    if llvm and pixels:
+        llvm_per_megapixel = llvm["median"] * 1e3 / (pixels / 1e6)
+        line += f"; {scalar['ms_per_megapixel'] / llvm_per_megapixel:.0f}x llvm_ad_rgb's with its default threads"
+    return [line]
+
+
 def markdown(report: dict) -> str:
     m = report["machine"]
     lines = ["# crossrender benchmarks" + (" (quick)" if report["quick"] else ""), "",
@@ -60,6 +78,7 @@ def markdown(report: dict) -> str:
                     lines.append(f"\n{key}: {value * 1e3:.2f} ms" if key == "embree_bvh_build" else f"\n{key}: {value:.4g}")
             for key, what in (("llvmpipe", "visibility"), ("llvmpipe_shading", "deferred shading")):
                 lines += _llvmpipe_lines(entry, key, what)
+            lines += _scalar_lines(entry)
             lines.append("")
     if "scaling" in report:
         lines += _scaling_lines(report["scaling"])

@@ -26,6 +26,7 @@ says so and goes on.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -158,6 +159,7 @@ class _Mitsuba:
         import mitsuba as mi
 
         from references.mitsuba.backends import WideBackend
+        from references.mitsuba.camera import camera_rays
         from references.mitsuba.modes import pixel_centres
         from references.mitsuba.translate import translate
         from references.mitsuba.variant import LLVM_VARIANT, select_variant
@@ -170,7 +172,7 @@ class _Mitsuba:
         self.mi, self.dr = mi, dr
         self.tr = translate(scene, mi, dr)
         self.backend = WideBackend(mi, dr, self.tr)
-        rays = self.backend.camera_rays(pixel_centres(scene.camera.width, scene.camera.height))
+        rays = camera_rays(scene.camera, pixel_centres(scene.camera.width, scene.camera.height))
         self.ray = self.backend._ray(rays)
         self.dr.eval(self.ray)
         self.scene = scene
@@ -276,10 +278,39 @@ def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) ->
     result["times"] = interleaved(sides, repeats)
     megapixels = frame.ids.size / 1e6
     result["shading_ms_per_megapixel"] = 1e3 * float(np.median(shading[1:])) / megapixels  # [0]: the warm-up
+    result["pixels"] = int(frame.ids.size)
+    result["mitsuba_scalar"] = scalar_variant_time(scene, effects)
     for stats in (result.get("llvmpipe_shading") or {}).values():
         if isinstance(stats, dict) and "side" in stats:
             stats["ms_per_megapixel"] = 1e3 * result["times"][stats["side"]]["median"] / megapixels
     return result
+
+
+SCALAR_PIXELS = 128 * 128
+
+
+def scalar_variant_time(scene, effects, pixels: int = SCALAR_PIXELS) -> dict:
+    """Mitsuba's scalar_rgb pixel-centre estimator on `scene` cut down to `pixels` pixels
+    (the camera scaled, one ray at a time costs some 40 s at 1024x1024 with 4 lights),
+    in a process of its own: its seconds and ms per megapixel. Reported, no target."""
+    import pickle
+    import tempfile
+
+    camera = scene.camera
+    scale = min(1.0, (pixels / (camera.width * camera.height)) ** 0.5)
+    small = dataclasses.replace(scene, camera=dataclasses.replace(
+        camera, width=max(1, int(camera.width * scale)), height=max(1, int(camera.height * scale))))
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "scene.pickle"
+        path.write_bytes(pickle.dumps((small, sorted(effects))))
+        run = subprocess.run([sys.executable, "-m", "benchmarks.scalar_variant", str(path)], capture_output=True,
+                             text=True, timeout=1800, cwd=Path(__file__).resolve().parents[1])
+    if run.returncode != 0:
+        return {"skipped": (run.stderr.strip().splitlines() or ["no output"])[-1][:300]}
+    measured = json.loads(run.stdout.strip().splitlines()[-1])
+    measured["size"] = f"{small.camera.width}x{small.camera.height}"
+    measured["ms_per_megapixel"] = 1e3 * measured["seconds"] / (measured["pixels"] / 1e6)
+    return measured
 
 
 def _threaded_render_side(scene, frame, label: str, checks: dict | None = None) -> dict:

@@ -10,8 +10,9 @@ Conventions, the same as the renderer's (DESIGN.md), implemented here on their o
   before the float32 cast, so a scene far from the origin keeps its precision;
 - one Embree geometry per scene mesh, in scene order: geomID is the mesh index and
   primID the triangle index, so ids are (mesh << 32) | triangle;
-- rays through pixel centres (i + 0.5, j + 0.5), row 0 at the top, built in float64 and
-  cast to float32; directions scaled so that the ray parameter is eye depth;
+- rays through pixel centres (i + 0.5, j + 0.5), row 0 at the top, built in float64 by
+  the camera convention of scenes/camera_rays.py and cast to float32; directions scaled
+  so that the ray parameter is eye depth;
 - near <= depth <= far: rays start on the near plane (embreex's tnear is fixed at 0) and
   are capped at the far plane;
 - back faces: a hit on the back of a closed opaque mesh (V.N >= 0, V from the eye to
@@ -34,8 +35,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from scenes.camera_rays import camera_basis, camera_rays, surface_points  # noqa: F401 - re-exported
 from scenes.frame import Frame
-from scenes.sampling import centre_subsample, subsample_offsets
+from scenes.sampling import centre_subsample
 
 _MISS = -1
 
@@ -131,60 +133,6 @@ class EmbreeScene:
         return culled
 
 
-def _camera_basis(camera):
-    w = camera.eye - camera.target
-    w = w / np.linalg.norm(w)
-    u = np.cross(camera.up, w)
-    u = u / np.linalg.norm(u)
-    return u, np.cross(w, u), w
-
-
-def camera_rays(camera, samples: int = 1, subsamples=None):
-    """Camera-relative float64 rays through every pixel's sample points.
-
-    Returns (origins, directions) of shape (H, W, S, 3): origins on the near plane,
-    directions scaled so that the ray parameter is eye depth measured from it.
-    `subsamples` (indices into the grid of `samples`) keeps only those sample points.
-    """
-    u, v, w = _camera_basis(camera)
-    offsets = subsample_offsets(samples)
-    if subsamples is not None:
-        offsets = offsets[np.asarray(subsamples)]
-    jj, ii = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
-    x_ndc = (ii[..., None] + offsets[:, 0]) * (2.0 / camera.width) - 1.0
-    y_ndc = 1.0 - (jj[..., None] + offsets[:, 1]) * (2.0 / camera.height)
-    # one (H, W, S) plane per coordinate: four times fewer temporaries than broadcasting
-    # (H, W, S, 1) against (3,), which dominated the subsample mode's time
-    origins = np.empty(x_ndc.shape + (3,))
-    directions = np.empty(x_ndc.shape + (3,))
-    if camera.projection == "perspective":
-        f = 1.0 / np.tan(np.radians(camera.fov_y) / 2.0)
-        xv, yv = x_ndc * (camera.aspect / f), y_ndc * (1.0 / f)
-        for k in range(3):
-            np.multiply(xv, u[k], out=directions[..., k])
-            directions[..., k] += yv * v[k]
-            directions[..., k] -= w[k]
-        np.multiply(directions, camera.near, out=origins)
-    else:
-        half_h = camera.ortho_height / 2.0
-        xv, yv = x_ndc * (half_h * camera.aspect), y_ndc * half_h
-        for k in range(3):
-            np.multiply(xv, u[k], out=origins[..., k])
-            origins[..., k] += yv * v[k]
-            origins[..., k] -= camera.near * w[k]
-        directions[...] = -w
-    return origins, directions
-
-
-def surface_points(camera, depth: np.ndarray) -> np.ndarray:
-    """World points (H, W, 3) at eye depth `depth` along each pixel-centre ray (the eye
-    where depth is +inf), the inverse of the depth a Frame reports."""
-    origins, directions = camera_rays(camera)
-    depth = np.where(np.isfinite(depth), depth, camera.near)
-    points = origins[..., 0, :] + (depth - camera.near)[..., None] * directions[..., 0, :]
-    return points + np.asarray(camera.eye, dtype=np.float64)
-
-
 def render(scene, effects=None, samples: int = 1, threads: int | None = None, centre_only: bool = False) -> Frame:
     """Visible surface, eye depth and geometric normal at every pixel centre.
 
@@ -253,7 +201,7 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None, ce
 
 def _first_visible(embree, origins, directions, tfar, camera, threads):
     """Closest hits that count: past back faces of closed opaque meshes, within the far plane."""
-    view_direction = None if camera.projection == "perspective" else -_camera_basis(camera)[2]
+    view_direction = None if camera.projection == "perspective" else -camera_basis(camera)[2]
     geom, prim, t, ng = embree.intersect(origins, directions, tfar, threads)
     total = np.zeros(len(origins))
     recasts = 0

@@ -9,7 +9,8 @@ puts to Mitsuba goes through one of these two backends, so one estimator serves 
   cross-check of the two variants).
 
 Rays are numpy float64 (origins, directions, maxt), camera-relative like every float32
-consumer; Mitsuba sees them as float32. Hits carry numpy arrays plus the backend's own
+consumer; Mitsuba sees them as float32. Camera rays come from camera.py; the sensor's
+own (`sensor_rays`) only check them. Hits carry numpy arrays plus the backend's own
 handle on Mitsuba's surface interactions, which BSDF and emitter queries need.
 """
 
@@ -96,7 +97,8 @@ class WideBackend:
         return mi.Ray3f(self._vector(mi.Point3f, rays.o), self._vector(mi.Vector3f, rays.d), mi.Float(maxt), 0.0,
                         mi.Color0f())
 
-    def camera_rays(self, film_xy: np.ndarray) -> Rays:
+    def sensor_rays(self, film_xy: np.ndarray) -> Rays:
+        """Mitsuba's own camera rays through film positions (camera.py checks them)."""
         mi = self.mi
         sensor = self.scene.sensors()[0]
         xy = np.asarray(film_xy, dtype=np.float32)
@@ -176,7 +178,7 @@ class ScalarBackend:
         maxt = np.array([r.maxt for r in rays_list], dtype=np.float64)
         return Rays(o, d, np.where(maxt >= np.finfo(np.float32).max, np.inf, maxt))
 
-    def camera_rays(self, film_xy: np.ndarray) -> Rays:
+    def sensor_rays(self, film_xy: np.ndarray) -> Rays:
         mi = self.mi
         sensor = self.scene.sensors()[0]
         rays = [sensor.sample_ray(0.0, 0.0, mi.Point2f(float(x), float(y)), mi.Point2f(0.5, 0.5))[0]

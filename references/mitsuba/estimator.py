@@ -1,6 +1,6 @@
 """The classic estimator: deterministic direct lighting along given camera rays, by Mitsuba.
 
-For each camera ray (from Mitsuba's own sensor), Mitsuba's `ray_intersect`, and for
+For each camera ray (camera.py's, checked against Mitsuba's sensor), Mitsuba's `ray_intersect`, and for
 *every* light (summed: Mitsuba's built-in `direct` integrator samples one light per
 sample, which is not the classic sum) the emitter's `sample_direction`, a shadow ray,
 and the BSDF's `eval`. The emitters and BSDFs are Mitsuba's built-ins where they are

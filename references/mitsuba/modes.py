@@ -1,8 +1,9 @@
 """The two answers the Mitsuba reference gives: pixel-centre radiance and the pixel-area average.
 
-- Pixel-centre mode: one ray through each pixel centre, from Mitsuba's sensor at
-  ((i + 0.5)/W, (j + 0.5)/H), traced by the classic estimator (estimator.py). To compare
-  with the depth buffer and the scan-line method.
+- Pixel-centre mode: one ray through each pixel centre ((i + 0.5)/W, (j + 0.5)/H) of
+  the film, built by the camera convention and checked against Mitsuba's sensor
+  (camera.py), traced by the classic estimator (estimator.py). To compare with the
+  depth buffer and the scan-line method.
 - Area mode: the pixel's area average, to compare with the antialiased A-buffer. Each
   pixel gets `repeats` independent renders of k x k jittered stratified samples (box
   filter: a sample counts for the pixel it falls in only); the value is their mean and
@@ -29,6 +30,7 @@ from scenes.frame import Frame, term_names
 
 from .backends import ScalarBackend, WideBackend
 from . import wide_estimator
+from .camera import camera_rays, check_sensor, sensor_grid
 from .estimator import Estimator
 from .translate import translate
 from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
@@ -59,16 +61,16 @@ def pixel_centres(width: int, height: int) -> np.ndarray:
     return np.stack([(ii.ravel() + 0.5) / width, (jj.ravel() + 0.5) / height], axis=1)
 
 
-def _trace_all(estimator, backend, film_xy):
+def _trace_all(estimator, camera, film_xy):
     """Trace camera rays through film positions in batches (memory stays bounded)."""
-    parts = [estimator.trace(backend.camera_rays(film_xy[start:start + RAYS_PER_BATCH]))
+    parts = [estimator.trace(camera_rays(camera, film_xy[start:start + RAYS_PER_BATCH]))
              for start in range(0, len(film_xy), RAYS_PER_BATCH)]
     return parts
 
 
-def _centre_pass(scene, estimator, backend):
+def _centre_pass(scene, estimator):
     camera = scene.camera
-    parts = _trace_all(estimator, backend, pixel_centres(camera.width, camera.height))
+    parts = _trace_all(estimator, camera, pixel_centres(camera.width, camera.height))
     joined = {name: np.concatenate([getattr(p, name) for p in parts])
               for name in ("radiance", "alpha", "ids", "depth", "normal")}
     joined["terms"] = np.concatenate([p.terms for p in parts]) if parts[0].terms is not None else None
@@ -105,7 +107,7 @@ def _stratified(width, height, k, rng):
     return np.stack([x.ravel() / width, y.ravel() / height], axis=1)
 
 
-def _area_estimator(scene, estimator, backend, k, repeats, seed, wide=None):
+def _area_estimator(scene, estimator, k, repeats, seed, wide=None):
     """The classic estimator's area average; `wide` (a WideEstimator) traces in its place."""
     camera = scene.camera
     pixels = camera.width * camera.height
@@ -116,7 +118,7 @@ def _area_estimator(scene, estimator, backend, k, repeats, seed, wide=None):
         if wide is not None:
             parts = _in_batches(wide.trace, film_xy)
         else:
-            parts = [(p.radiance, p.alpha) for p in _trace_all(estimator, backend, film_xy)]
+            parts = [(p.radiance, p.alpha) for p in _trace_all(estimator, camera, film_xy)]
         means.append(_mean_over_samples(np.concatenate([p[0] for p in parts]).reshape(pixels, k * k, 3)))
         alphas.append(_mean_over_samples(np.concatenate([p[1] for p in parts]).reshape(pixels, k * k)))
     return np.stack(means), np.mean(alphas, axis=0)
@@ -179,6 +181,8 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     timings["translation"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
     backend = _backend(choice, mi, dr, tr)
+    sensor_px = check_sensor(scene.camera, backend.sensor_rays(sensor_grid(scene.camera.width, scene.camera.height)),
+                             sensor_grid(scene.camera.width, scene.camera.height))
     estimator = Estimator(scene, tr, backend, effects, with_terms=terms)
     wide = None
     if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
@@ -189,11 +193,12 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
         centre = {name: np.concatenate([p[name] for p in parts]) for name in ("radiance", "alpha", "ids", "depth", "normal")}
         centre.update(terms=None, layers=1)
     else:  # the term images and transparency are the numpy estimator's
-        centre = _centre_pass(scene, estimator, backend)
+        centre = _centre_pass(scene, estimator)
     timings["pixel_centres"] = (time.perf_counter_ns() - clock) * 1e-9
     camera = scene.camera
     shape = (camera.height, camera.width)
-    settings = {"mode": mode, "variant": choice.variant}
+    settings = {"mode": mode, "variant": choice.variant, "camera_rays": "scenes/camera_rays.py, float64 rounded once",
+                "sensor_check_px": sensor_px}
     radiance, alpha, variance = centre["radiance"], centre["alpha"], None
     counters = {"rays": int(len(centre["ids"])), "hits": int((centre["ids"] >= 0).sum()), "layers": centre["layers"]}
     method = "pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide_centre else "")
@@ -209,7 +214,7 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
             means, alpha = _area_builtin(scene, mi, dr, effects, k, repeats, seed, analytic_spheres)
             method = "mi.render: direct integrator, stratified sampler"
         else:
-            means, alpha = _area_estimator(scene, estimator, backend, k, repeats, seed, wide)
+            means, alpha = _area_estimator(scene, estimator, k, repeats, seed, wide)
             method = ("classic estimator on Dr.Jit arrays (wide_estimator.py)" if wide is not None else
                       "classic estimator") + " at stratified jittered samples"
         timings["area_samples"] = (time.perf_counter_ns() - clock) * 1e-9

@@ -1,7 +1,7 @@
 """The classic estimator of opaque scenes on Dr.Jit arrays: both modes' fast path.
 
-The same estimate as estimator.py (read its docstring): camera rays from Mitsuba's
-sensor, Mitsuba's `ray_intersect`, back-face hits on closed meshes skipped by going on
+The same estimate as estimator.py (read its docstring): camera rays from camera.py,
+Mitsuba's `ray_intersect`, back-face hits on closed meshes skipped by going on
 along the ray, ka * I_a added, and every light summed with the emitter's
 `sample_direction`, a shadow ray and the BSDF's `eval`. What differs is where it runs:
 estimator.py brings every Mitsuba answer back to numpy and computes in float64, some
@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from .backends import _flat, _soa, bsdf_contexts
+from .camera import camera_rays
 from .estimator import MAX_CULLED
 
 
@@ -45,7 +46,6 @@ class WideEstimator:
         self.scene, self.tr, self.mi, self.dr = scene, tr, mi, dr
         self.effects = set(effects)
         self.mi_scene = tr.mi_scene
-        self.sensor = tr.mi_scene.sensors()[0]
         self.context = bsdf_contexts(mi)["all"]
         materials = [scene.materials[m.material] for m in scene.meshes]
         # Mitsuba numbers shapes in its registry; this table maps that number to the mesh
@@ -125,15 +125,26 @@ class WideEstimator:
                 radiance += dr.select(lit, value * reflected, 0.0)
         return dr.select(hit & ~black, radiance, 0.0), normal
 
+    def _ray(self, film_xy):
+        """camera.py's rays through the film positions, as one Dr.Jit ray."""
+        mi = self.mi
+        rays = camera_rays(self.scene.camera, film_xy)
+
+        def vector(kind, array):
+            array = np.ascontiguousarray(np.asarray(array, dtype=np.float32).T)
+            return kind(array[0], array[1], array[2])
+
+        maxt = np.minimum(rays.maxt, np.finfo(np.float32).max).astype(np.float32)
+        return mi.Ray3f(vector(mi.Point3f, rays.o), vector(mi.Vector3f, rays.d), mi.Float(maxt), 0.0, mi.Color0f())
+
     def _traced(self, film_xy):
-        mi, dr = self.mi, self.dr
-        xy = np.asarray(film_xy, dtype=np.float32)
-        ray, _ = self.sensor.sample_ray(0.0, 0.0, mi.Point2f(xy[:, 0], xy[:, 1]), mi.Point2f(0.5, 0.5))
+        dr = self.dr
+        ray = self._ray(film_xy)
         si, hit, mesh = self._first_counting_hit(ray)
         shaded, normal = self._shade(si, hit, mesh, ray)
         radiance = dr.select(hit, shaded, self.background)
         alpha = dr.select(hit, 1.0, 0.0)
-        return len(xy), si, hit, mesh, normal, radiance, alpha
+        return len(film_xy), si, hit, mesh, normal, radiance, alpha
 
     def trace(self, film_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Radiance (N, 3) float64 and alpha (N,) of camera rays through film positions

@@ -12,6 +12,7 @@ import scenes
 from references.mitsuba import render, select_variant
 from references.mitsuba.backends import WideBackend
 from references.mitsuba.estimator import Estimator
+from references.mitsuba.camera import camera_rays
 from references.mitsuba.modes import _mitsuba, _stratified
 from references.mitsuba.translate import translate
 from references.mitsuba.wide_estimator import WideEstimator, applies
@@ -25,7 +26,7 @@ OPAQUE = [p for p in scenes.bundled_scenes()
 def both(scene, effects, film_xy):
     mi, dr = _mitsuba(select_variant())
     tr = translate(scene, mi, dr, effects)
-    numpy_side = Estimator(scene, tr, WideBackend(mi, dr, tr), effects).trace(WideBackend(mi, dr, tr).camera_rays(film_xy))
+    numpy_side = Estimator(scene, tr, WideBackend(mi, dr, tr), effects).trace(camera_rays(scene.camera, film_xy))
     return numpy_side, WideEstimator(scene, tr, mi, dr, effects).trace(film_xy)
 
 
@@ -64,7 +65,7 @@ def test_a_camera_inside_a_closed_mesh_sees_past_its_back_faces_in_both():
     film_xy = _stratified(camera.width, camera.height, 1, np.random.default_rng(3))
     mi, dr = _mitsuba(select_variant())
     backend = WideBackend(mi, dr, translate(inside, mi, dr, effects))
-    rays = backend.camera_rays(film_xy)
+    rays = camera_rays(camera, film_xy)
     first = backend.intersect(rays, np.ones(len(film_xy), dtype=bool))
     assert np.mean((first.mesh >= 0) & (np.einsum("ij,ij->i", first.n, rays.d) >= 0.0)) > 0.5  # back faces first
     reference, (radiance, alpha) = both(inside, effects, film_xy)
