@@ -3,7 +3,8 @@
 Public API: `render(scene, method=None, **settings) -> Frame`, with method None meaning
 the scene's own `[render].method` and settings any `[render]` key (shading, specular,
 depth, background, ...). `terms=True` also returns the per-term images (ambient, and
-diffuse and specular per light) in `Frame.terms`.
+diffuse and specular per light) in `Frame.terms`; `subsample_ids=True` (A-buffer) the
+front surface of every subsample in `Frame.source["subsample_ids"]`, (H, W, S).
 
 The first call in a process for a method and shading mode compiles (or loads from
 Numba's cache) the kernels it needs on a tiny scene; that time is reported as
@@ -47,7 +48,8 @@ _ALLOWED = {
 }
 
 
-def render(scene, method: str | None = None, *, terms: bool = False, threads: int = 1, **settings) -> Frame:
+def render(scene, method: str | None = None, *, terms: bool = False, threads: int = 1, subsample_ids: bool = False,
+           **settings) -> Frame:
     cores = os.cpu_count() or 1
     if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= cores:
         raise ValueError(f"threads = {threads!r}: expected a whole number from 1 to {cores} (this machine's cores)")
@@ -58,15 +60,17 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
             raise ValueError(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
         raise NotImplementedError(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
+    if subsample_ids and resolved.method != "abuffer":
+        raise ValueError("subsample_ids: only the A-buffer has subsamples")
     threads = int(threads) if resolved.method != "abuffer" else 1
-    warmup = warm_up(resolved, terms, threads)
-    frame = render_frame(scene, resolved, with_terms=terms, threads=threads)
+    warmup = warm_up(resolved, terms, threads, subsample_ids)
+    frame = render_frame(scene, resolved, with_terms=terms, threads=threads, subsample_ids=subsample_ids)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
 
 
-def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float | None:
+def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False) -> float | None:
     """Compile (or load from Numba's cache) the kernels a render with these settings
     needs, once per process, on a tiny scene; returns the seconds it took, or None if
     they were ready. `settings` None warms every method and mode on one thread;
@@ -80,6 +84,8 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float 
                   for t in ((False, True) if m != "abuffer" else (False,))]
     else:
         wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2)]
+        if subsample_ids:
+            wanted.append(("abuffer", "subsample ids", False, 1))
     todo = [w for w in wanted if w not in _warm]
     if not todo:
         return None
@@ -87,6 +93,10 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1) -> float 
     if not _warm:  # a scene of one mesh takes its own way into the soup (camera_space alone)
         triangle_soup(dataclasses.replace(scene, meshes=scene.meshes[:1]), view_of(scene.camera))
     for method, shading, terms, threads in todo:
+        if shading == "subsample ids":  # the A-buffer's front fragment at every subsample
+            render_frame(scene, resolve_settings(scene, method=method), subsample_ids=True)
+            _warm.add((method, shading, terms, threads))
+            continue
         render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms,
                      threads=threads)
         if method == "abuffer":

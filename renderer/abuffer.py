@@ -720,6 +720,34 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     return single, longest
 
 
+@njit(cache=True, error_model="numpy")
+def front_fragments(head, length, surface, coverage, link, plane, offsets, raster_ids, perspective_projection, near,
+                    far, depth_mode, out):
+    """Per pixel and subsample, the id of the nearest fragment that covers the subsample
+    (-1 where none does), into `out` (H, W, S): what a reference's ray through that
+    subsample must hit first. The same depth keys and tie rule as `resolve` (the
+    surface drawn first wins), so its centre subsample is the Frame's ids."""
+    height, width = head.shape
+    for j in range(height):
+        for i in range(width):
+            for k in range(offsets.shape[0]):
+                bit = np.uint64(1) << np.uint64(k)
+                px = i + offsets[k, 0]
+                py = j + offsets[k, 1]
+                nearest = -1
+                nearest_key = np.inf
+                f = head[j, i]
+                for _ in range(length[j, i]):
+                    if coverage[f] & bit:
+                        s = surface[f]
+                        key = depth_key(plane_q(plane[s, 0], plane[s, 1], plane[s, 2], px, py),
+                                        perspective_projection, near, far, depth_mode)
+                        if key < nearest_key or (key == nearest_key and s < nearest):
+                            nearest, nearest_key = s, key
+                    f = link[f]
+                out[j, i, k] = raster_ids[nearest] if nearest >= 0 else -1
+
+
 def fragment_memory_limit(settings) -> int:
     """Bytes the fragment storage may use: `render.fragment_memory` GiB, or the
     CROSSRENDER_FRAGMENT_MEMORY environment variable (GiB), or 4 GiB."""
@@ -729,7 +757,10 @@ def fragment_memory_limit(settings) -> int:
     return int(gib * 2**30)
 
 
-def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
+def render_abuffer(scene, settings, with_terms: bool = False, with_subsample_ids: bool = False) -> Frame:
+    """The A-buffer's Frame; `with_subsample_ids` also puts the front surface of every
+    subsample, (H, W, S) ids, in `Frame.source["subsample_ids"]` (as Embree's subsample
+    mode does), for judging visibility at every subsample."""
     from .pipeline import _Clock, assemble, prepare, surface_data, term_count
 
     clock = _Clock()
@@ -802,6 +833,12 @@ def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
         view.perspective, view.near, view.far, mode, radiance, depth, normal_image, ids, alpha, terms_image,
     )
     clock.lap("shading")
+    subsample_ids = None
+    if with_subsample_ids:
+        subsample_ids = np.empty((height, width, samples), dtype=np.int64)
+        front_fragments(head, length, surface, coverage, link, plane, offsets,
+                        np.ascontiguousarray(prep.soup.ids[prep.source]), view.perspective, view.near, view.far,
+                        mode, subsample_ids)
     frame = assemble(
         scene, settings, prep, clock, ids=ids, depth=depth, radiance=radiance, normal=normal_image, alpha=alpha,
         terms=terms_image.astype(np.float32) if with_terms else None,
@@ -814,4 +851,6 @@ def render_abuffer(scene, settings, with_terms: bool = False) -> Frame:
         },
     )
     frame.source["settings"]["shading_rate"] = settings.shading_rate
+    if subsample_ids is not None:
+        frame.source["subsample_ids"] = subsample_ids
     return frame

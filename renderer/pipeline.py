@@ -230,7 +230,7 @@ def prepare(scene, settings, clock) -> Prepared:
                     clip_slot, clip_weights, back, counters)
 
 
-def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:
+def render_frame(scene, settings, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False) -> Frame:
     """One frame by the visible-surface method `settings.method`. With threads > 1 the
     depth buffer (its bands), the shadow maps (their faces) and the shading pass of the
     depth buffer and the scan-line method run on that many threads, with the same
@@ -239,7 +239,7 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1) ->
     if settings.method == "abuffer":
         from .abuffer import render_abuffer
 
-        return render_abuffer(scene, settings, with_terms)
+        return render_abuffer(scene, settings, with_terms, subsample_ids)
     clock = _Clock()
     prep = prepare(scene, settings, clock)
     view = prep.view
