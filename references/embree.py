@@ -168,9 +168,20 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None, ce
     hit = geom >= 0
     ids = np.where(hit, (geom << 32) | prim, -1).reshape(shape)
     depth = np.where(hit, t + camera.near, np.inf).reshape(shape)
+    culled = [m.name for m in scene.meshes if m.closed and scene.materials[m.material].opaque]
+    independence = [
+        {"term": "visibility", "by": "embree", "classes": ["rtcIntersect (robust)"],
+         "how": "Embree's own watertight intersector and BVH, through embreex"},
+        {"term": "camera", "by": "crossrender", "classes": ["scenes/camera_rays.py"],
+         "how": "camera rays from crossrender's float64 convention"}]
+    if culled:
+        independence.append({"term": "back faces", "by": "crossrender", "classes": ["embree.py"],
+                             "how": f"hits on the back of closed opaque meshes ({len(culled)}) passed over by this "
+                                    "adapter's V.N test, DESIGN.md's table"})
     source = {
         "renderer": "embree",
         "method": "ray casting",
+        "independence": independence,
         "settings": {"samples": samples, "robust": True, "centre_only": centre_only},
         "versions": {"embreex": _embreex_version(), "numpy": np.__version__},
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},

@@ -8,7 +8,8 @@
   Python BSDF and emitter elsewhere;
 - estimator.py: the classic sum over every light along camera rays (backends.py asks
   Mitsuba, in either variant);
-- modes.py: pixel-centre radiance, and the pixel-area average with its variance;
+- modes.py: pixel-centre radiance, the pixel-area average with its variance, and
+  (subsamples.py) the box-filtered average at the A-buffer's own subsample positions;
 - export.py: the translated scene as Mitsuba XML.
 """
 
@@ -19,17 +20,25 @@ from .variant import VariantChoice, select_variant
 
 __all__ = ["MitsubaUnsupported", "VariantChoice", "render", "select_variant"]
 
-MODES = ("center", "area")
+MODES = ("center", "area", "subsample")
 
 
 def render(scene, mode: str = "center", spp: int | None = None, effects=None, seed: int = 0,
            integrator: str = "auto", variant: str | None = None, terms: bool = False,
-           analytic_spheres: dict | None = None):
+           analytic_spheres: dict | None = None, samples: int | None = None, builtins: bool = False):
     """Mitsuba's answer for `scene`, simulating exactly `effects` (default: all the scene calls for).
 
     `mode="center"`: one deterministic ray through each pixel centre. `mode="area"`: the
     pixel-area average from `spp` jittered stratified samples per pixel (default 64, as
     4 independent renders of 4 x 4), with `Frame.variance` the variance of that average.
+    `mode="subsample"`: one deterministic ray through each of the `samples` subsamples
+    of every pixel (1, 4, 16, 32 or 64, at scenes.sampling's positions; default the
+    scene's own), composited front to back and averaged per pixel; `Frame.source`
+    holds `subsample_ids` (H, W, S), and `fragment_rate_value` and `fragment_rate_slack`
+    (H, W, 3): what an A-buffer shading once per fragment gives, and to within how much
+    (subsamples.py). `builtins=True` (pixel-centre mode) renders with Mitsuba's built-ins
+    wherever they are exact but on pixels that can be named, and says which in
+    `source["builtin_departures"]` (H, W) (translate.py, estimator.DEPARTURES).
     `integrator` ("auto", "direct", "estimator") picks, in area mode, Mitsuba's built-in
     `direct` integrator or the classic estimator; "auto" takes `direct` wherever it is exact.
     `terms=True` (pixel-centre mode) also fills `Frame.terms`: ambient, and the diffuse
@@ -44,5 +53,11 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
         raise ValueError(f"integrator must be auto, direct or estimator, got {integrator!r}")
     wanted = set(scene.effects().enabled) if effects is None else set(effects)
     wanted.discard("antialiasing")  # the area mode averages the pixel whatever the scene asks
+    if mode == "subsample":
+        from scenes.sampling import GRIDS
+
+        samples = scene.render.resolved_samples if samples is None else int(samples)
+        if samples not in GRIDS:
+            raise ValueError(f"samples must be one of {', '.join(map(str, GRIDS))}, got {samples}")
     return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant,
-                       terms=terms, analytic_spheres=analytic_spheres)
+                       terms=terms, analytic_spheres=analytic_spheres, samples=samples, builtins=builtins)

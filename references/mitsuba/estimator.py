@@ -42,6 +42,19 @@ MAX_SHADOW_LAYERS = 256
 
 
 @dataclass
+class Layers:
+    """Every layer a batch of camera rays composited, one row each, in layer order per
+    ray: the ray, the surface id, its compositing weight T (1 - kt) and its reflected
+    radiance I_refl (what the subsample mode's shading-variation bound is made of)."""
+
+    ray: np.ndarray  # (R,) int64 index into the batch
+    surface: np.ndarray  # (R,) int64 surface id
+    weight: np.ndarray  # (R, 3)
+    shading: np.ndarray  # (R, 3)
+    layer: np.ndarray  # (R,) int64, 0 for the first surface along the ray
+
+
+@dataclass
 class Traced:
     radiance: np.ndarray  # (N, 3) float64
     alpha: np.ndarray  # (N,)
@@ -50,6 +63,36 @@ class Traced:
     normal: np.ndarray  # (N, 3) shading normal as used, 0 for background
     layers: int
     terms: np.ndarray | None = None  # (N, 1 + 2L, 3) when asked for
+    composited: Layers | None = None  # with record_layers
+    departures: np.ndarray | None = None  # (N,) uint8 DEPARTURES bits, where a preferred built-in departs
+
+
+# where a built-in, preferred over a plugin, departs from the classic model (translate.py)
+DEPARTURES = {"shading_horizon": 1, "inside_unit_distance": 2}
+
+
+def departures(rules: dict, hits: Hits, d: np.ndarray) -> np.ndarray:
+    """Per first hit, the DEPARTURES bits: V on the other side of the shading normal than
+    of the geometric one, on a mesh whose diffuse term is the built-in's (it decides the
+    side by the shading normal, the classic model by the geometric one); the hit within
+    distance 1 of a built-in point light (the classic attenuation clamps there)."""
+    codes = np.zeros(len(hits.mesh), dtype=np.uint8)
+    hit = hits.mesh >= 0
+    shading_side = np.einsum("ij,ij->i", hits.shading_n, d)
+    geometric_side = np.einsum("ij,ij->i", hits.n, d)
+    crossed = (shading_side == 0.0) | ((shading_side > 0.0) != (geometric_side > 0.0))
+    codes[hit & rules["shading_horizon"][hits.mesh] & crossed] |= DEPARTURES["shading_horizon"]
+    for position in rules["inside_unit_distance"]:
+        near = np.linalg.norm(hits.p - position, axis=1) < 1.0
+        codes[hit & near] |= DEPARTURES["inside_unit_distance"]
+    return codes
+
+
+def _joined(parts: list[tuple]) -> Layers:
+    if not parts:
+        return Layers(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)),
+                      np.zeros(0, np.int64))
+    return Layers(*(np.concatenate([part[k] for part in parts]) for k in range(5)))
 
 
 class Estimator:
@@ -88,10 +131,13 @@ class Estimator:
             hits = backend.merge(culled, backend.intersect(rays, culled), hits)
         return hits
 
-    def trace(self, rays: Rays) -> Traced:
+    def trace(self, rays: Rays, record_layers: bool = False) -> Traced:
+        """Radiance, alpha, ids, depth and normal of each camera ray; `record_layers` also
+        returns every layer composited (`Traced.composited`)."""
         n = len(rays.d)
         effects, background = self.effects, np.asarray(self.scene.render.background, dtype=np.float64)
         hits = self.first_counting_hit(rays, np.ones(n, dtype=bool))
+        first, rays_first = hits, rays
         first_hit = hits.mesh >= 0
         ids = np.where(first_hit, (hits.mesh << 32) | hits.prim, -1)
         depth = np.where(first_hit, hits.p @ self.forward, np.inf)
@@ -102,10 +148,15 @@ class Estimator:
         through = np.ones((n, 3))
         alive = first_hit.copy()
         layers = 0
+        recorded = []
         while alive.any():
             layers += 1
             weight = np.where(alive[:, None], through * (1.0 - kt), 0.0)
             total += weight * layer_radiance
+            if record_layers:
+                rows = np.flatnonzero(alive)
+                recorded.append((rows, (hits.mesh[rows] << 32) | hits.prim[rows], weight[rows], layer_radiance[rows],
+                                 np.full(len(rows), layers - 1, dtype=np.int64)))
             if terms is not None:
                 terms += weight[:, None, :] * layer_terms
             through = np.where(alive[:, None], through * kt, through)
@@ -128,7 +179,31 @@ class Estimator:
         total = np.where(first_hit[:, None], total, background)
         alpha = np.where(first_hit, 1.0 - (through[:, 0] + through[:, 1] + through[:, 2]) / 3.0, 0.0)
         normal = np.where(first_hit[:, None], first_normal, 0.0)
-        return Traced(total, alpha, ids, depth, normal, layers, terms)
+        codes = departures(self.tr.departures, first, rays_first.d) if self.tr.departures is not None else None
+        return Traced(total, alpha, ids, depth, normal, layers, terms, _joined(recorded) if record_layers else None,
+                      codes)
+
+    def every_hit(self, rays: Rays, limit: int = MAX_LAYERS) -> tuple[Layers, int]:
+        """Every surface each ray passes through, opaque ones included (back faces of
+        culled meshes still skipped), with its reflected radiance there: the surfaces an
+        A-buffer's fragments cover along the ray, hidden or not (`weight` is zero).
+        Returns the rows and how many rays were cut off after `limit` surfaces."""
+        n = len(rays.d)
+        alive = np.ones(n, dtype=bool)
+        hits = self.first_counting_hit(rays, alive)
+        recorded = []
+        for layer in range(limit):
+            alive &= hits.mesh >= 0
+            if not alive.any():
+                return _joined(recorded), 0
+            mesh = np.where(alive, hits.mesh, -1)
+            shading, _, _ = self.shade(Hits(mesh, hits.prim, hits.p, hits.n, hits.shading_n, hits.raw), rays)
+            rows = np.flatnonzero(alive)
+            recorded.append((rows, (hits.mesh[rows] << 32) | hits.prim[rows], np.zeros((len(rows), 3)),
+                             shading[rows], np.full(len(rows), layer, dtype=np.int64)))
+            rays = _where(alive, continue_past(hits, rays.d, rays.maxt - _t(hits, rays)), rays)
+            hits = self.backend.merge(alive, self.first_counting_hit(rays, alive), hits)
+        return _joined(recorded), int((alive & (hits.mesh >= 0)).sum())
 
     def transmittance(self, hits: Hits, k: int, to_light: np.ndarray, distance: np.ndarray,
                       lit: np.ndarray) -> np.ndarray:

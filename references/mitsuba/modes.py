@@ -26,12 +26,12 @@ import time
 
 import numpy as np
 
-from scenes.frame import Frame, term_names
+from scenes.frame import Frame, FrameError, term_names
 
 from .backends import ScalarBackend, WideBackend
-from . import wide_estimator
+from . import independence, wide_estimator
 from .camera import camera_rays, check_sensor, sensor_grid
-from .estimator import Estimator
+from .estimator import DEPARTURES, Estimator
 from .translate import translate
 from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
 
@@ -74,6 +74,8 @@ def _centre_pass(scene, estimator):
     joined = {name: np.concatenate([getattr(p, name) for p in parts])
               for name in ("radiance", "alpha", "ids", "depth", "normal")}
     joined["terms"] = np.concatenate([p.terms for p in parts]) if parts[0].terms is not None else None
+    joined["departures"] = (np.concatenate([p.departures for p in parts]) if parts[0].departures is not None
+                            else None)
     joined["layers"] = max(p.layers for p in parts)
     return joined
 
@@ -166,7 +168,8 @@ def split_spp(spp: int) -> tuple[int, int]:
 
 
 def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integrator: str = "auto",
-           variant: str | None = None, terms: bool = False, analytic_spheres: dict | None = None) -> Frame:
+           variant: str | None = None, terms: bool = False, analytic_spheres: dict | None = None,
+           samples: int | None = None, builtins: bool = False) -> Frame:
     if terms and mode != "center":
         raise ValueError("per-term images are traced at pixel centres: terms=True needs mode='center'")
     choice = select_variant()
@@ -177,7 +180,9 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     timings = {}
     clock = time.perf_counter_ns()
     mi, dr = _mitsuba(choice)
-    tr = translate(scene, mi, dr, effects, analytic_spheres=analytic_spheres)
+    if builtins and mode != "center":
+        raise ValueError("builtins=True renders the pixel-centre mode only")
+    tr = translate(scene, mi, dr, effects, analytic_spheres=analytic_spheres, prefer_builtins=builtins)
     timings["translation"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
     backend = _backend(choice, mi, dr, tr)
@@ -187,18 +192,21 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
     wide = None
     if choice.variant == LLVM_VARIANT and wide_estimator.applies(effects):
         wide = wide_estimator.WideEstimator(scene, tr, mi, dr, effects)
-    wide_centre = wide is not None and not terms
+    wide_centre = wide is not None and not terms and tr.departures is None
+    if mode == "subsample":
+        return _subsample_frame(scene, choice, mi, dr, tr, estimator, wide, samples, effects, timings, clock,
+                                sensor_px, analytic_spheres)
     if wide_centre:
         parts = _in_batches(wide.trace_first_hits, pixel_centres(scene.camera.width, scene.camera.height))
         centre = {name: np.concatenate([p[name] for p in parts]) for name in ("radiance", "alpha", "ids", "depth", "normal")}
-        centre.update(terms=None, layers=1)
+        centre.update(terms=None, layers=1, departures=None)
     else:  # the term images and transparency are the numpy estimator's
         centre = _centre_pass(scene, estimator)
     timings["pixel_centres"] = (time.perf_counter_ns() - clock) * 1e-9
     camera = scene.camera
     shape = (camera.height, camera.width)
     settings = {"mode": mode, "variant": choice.variant, "camera_rays": "scenes/camera_rays.py, float64 rounded once",
-                "sensor_check_px": sensor_px}
+                "sensor_check_px": sensor_px, "builtins": bool(builtins)}
     radiance, alpha, variance = centre["radiance"], centre["alpha"], None
     counters = {"rays": int(len(centre["ids"])), "hits": int((centre["ids"] >= 0).sum()), "layers": centre["layers"]}
     method = "pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide_centre else "")
@@ -236,14 +244,56 @@ def render(scene, mode: str, spp: int | None, effects: set, seed: int = 0, integ
         variance=None if variance is None else variance.reshape(shape + (3,)).astype(np.float32),
         terms=term_images, timings=timings, counters=counters,
         effects={"simulated": sorted(effects), "skipped": {}, "mode": mode},
-        source={
-            "renderer": "mitsuba", "method": method,
-            "analytic_spheres": sorted((analytic_spheres or {}).keys()), "variant": choice.variant,
-            "variant_reason": choice.reason, "libllvm": choice.library, "checked": tr.checked(),
-            "plugins": {"materials": tr.material_plugins, "lights": tr.light_plugins},
-            "settings": settings,
-            "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "numpy": np.__version__},
-            "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
-        },
+        source=_source(scene, choice, mi, dr, tr, method, settings, analytic_spheres, effects),
     )
+    if builtins:
+        codes = centre["departures"] if centre["departures"] is not None else np.zeros(len(centre["ids"]), np.uint8)
+        frame.source["builtin_departures"] = codes.reshape(shape)
+        frame.source["builtin_departure_counts"] = {name: int(np.count_nonzero(codes & bit))
+                                                    for name, bit in DEPARTURES.items()}
+    return frame.check()
+
+
+def _source(scene, choice, mi, dr, tr, method, settings, analytic_spheres, effects) -> dict:
+    terms = independence.statement(scene, tr, effects, settings["mode"], integrator=method)
+    return {
+        "renderer": "mitsuba", "method": method,
+        "analytic_spheres": sorted((analytic_spheres or {}).keys()), "variant": choice.variant,
+        "variant_reason": choice.reason, "libllvm": choice.library, "independence": terms,
+        "checked": {term["term"]: f"{term['by']}: {term['how']}" for term in terms},
+        "plugins": {"materials": tr.material_plugins, "lights": tr.light_plugins},
+        "settings": settings,
+        "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "numpy": np.__version__},
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+    }
+
+
+def _subsample_frame(scene, choice, mi, dr, tr, estimator, wide, samples, effects, timings, clock, sensor_px,
+                     analytic_spheres) -> Frame:
+    """The subsample mode's Frame (subsamples.py)."""
+    from .subsamples import render_subsamples
+
+    images = render_subsamples(scene, estimator, samples, wide)
+    timings["subsamples"] = (time.perf_counter_ns() - clock) * 1e-9
+    timings["total"] = sum(timings.values())
+    camera = scene.camera
+    shape = (camera.height, camera.width)
+    method = ("pixel-centre estimator" + (" on Dr.Jit arrays (wide_estimator.py)" if wide is not None else "")
+              + f" at the {samples} subsamples of scenes.sampling, box-filtered")
+    settings = {"mode": "subsample", "variant": choice.variant, "samples": samples,
+                "camera_rays": "scenes/camera_rays.py, float64 rounded once", "sensor_check_px": sensor_px}
+    source = _source(scene, choice, mi, dr, tr, method, settings, analytic_spheres, effects)
+    source["subsample_ids"] = images["subsample_ids"]
+    for name in ("fragment_rate_value", "fragment_rate_slack"):
+        source[name] = images[name].reshape(shape + (3,)).astype(np.float32)
+    frame = Frame(
+        ids=images["ids"].reshape(shape), depth=images["depth"].reshape(shape),
+        radiance=images["radiance"].reshape(shape + (3,)).astype(np.float32),
+        normal=images["normal"].reshape(shape + (3,)).astype(np.float32),
+        alpha=images["alpha"].reshape(shape).astype(np.float32), timings=timings, counters=images["counters"],
+        effects={"simulated": sorted(effects), "skipped": {}, "mode": "subsample"}, source=source,
+    )
+    for name in ("fragment_rate_value", "fragment_rate_slack"):
+        if not np.all(np.isfinite(source[name])):
+            raise FrameError(f"the subsample mode's {name} holds NaN or Inf")
     return frame.check()

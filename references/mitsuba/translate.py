@@ -18,7 +18,7 @@ they are exact for the effects simulated, Python plugins (plugins.py) elsewhere:
   (0, 0, 1) when no mesh comes nearer than 1 to it (Mitsuba's 1/d^2 has no clamp);
   the `classic_point` plugin otherwise, with Warn's spot factor for spot lights.
 
-`Translation.checked` says which, term by term, for the report.
+independence.py says which, term by term, from the objects Mitsuba loaded.
 """
 
 from __future__ import annotations
@@ -43,39 +43,16 @@ class Translation:
     light_plugins: list[str]  # per light: "point", "directional" or "classic_point"
     emitters: list  # per scene light: its Mitsuba emitter
     description: dict = field(default_factory=dict)  # what mi.load_dict was given
+    # with prefer_builtins, where a built-in departs from the classic model: per mesh (and a
+    # last False for a miss) whether its diffuse built-in departs at the shading horizon,
+    # and the camera-relative positions of built-in point lights within 1 of a surface
+    departures: dict | None = None
 
     @property
     def uses_plugins(self) -> bool:
         return any(p == plugins.BSDF_NAME for p in self.material_plugins) or any(
             p == plugins.EMITTER_NAME for p in self.light_plugins)
 
-    def checked(self) -> dict[str, str]:
-        """Term by term: what Mitsuba's built-ins computed and what the Python plugins did."""
-        builtin = [p for p in self.material_plugins if p == "diffuse"]
-        plugin = [p for p in self.material_plugins if p != "diffuse"]
-        spots = [p for p, kind in zip(self.light_plugins, self._light_types) if kind == "spot"]
-        points = [p for p, kind in zip(self.light_plugins, self._light_types) if kind == "point"]
-        return {
-            "visibility": "Mitsuba ray_intersect (back faces of culled meshes skipped by the estimator)",
-            "ambient": "estimator (ka * Ia per surface)",
-            "diffuse": _share(len(builtin), len(plugin), "meshes", "Mitsuba built-in diffuse BSDF",
-                              "classic Python BSDF plugin"),
-            "specular": "classic Python BSDF plugin (Phong / Blinn-Phong, Schlick W)",
-            "attenuation": _share(points.count("point"), points.count(plugins.EMITTER_NAME), "point lights",
-                                  "Mitsuba built-in point emitter (1/d^2, exact: no surface nearer than 1)",
-                                  "classic_point Python emitter plugin (f(d) with its clamp)"),
-            "spotlights": f"classic_point Python emitter plugin (Warn factor) on {len(spots)} spot lights",
-            "shadows": "Mitsuba shadow rays (ray_intersect, re-cast past transparent surfaces, kt multiplied)",
-            "transparency": "estimator (camera rays continued through transparent surfaces, the seed's rule)",
-        }
-
-    _light_types: list = field(default_factory=list)
-
-
-def _share(a, b, what, name_a, name_b):
-    if a and b:
-        return f"{name_a} on {a} {what}, {name_b} on {b}"
-    return name_a if a or not b else name_b
 
 
 def _mesh(mi, dr, name, vertices, triangles, normals):
@@ -94,11 +71,30 @@ def _vector(v) -> list[float]:
     return [float(c) for c in np.broadcast_to(np.asarray(v, dtype=np.float64), 3)]
 
 
-def material_description(mi, material, has_normals: bool, effects, specular_model: str) -> dict:
+def builtin_diffuse(material, has_normals: bool, effects, prefer_builtins: bool = False) -> bool:
+    """Whether the built-in `diffuse` renders this material: where it is pure Lambert for
+    these effects, on a mesh without vertex normals (elsewhere the built-in's V.N test
+    departs from the classic model), or anywhere pure Lambert with `prefer_builtins`."""
+    ks = material.ks if "specular" in effects else np.zeros(3)
+    return not np.any(np.asarray(ks) > 0.0) and (not has_normals or prefer_builtins)
+
+
+def builtin_point(light, effects, nearest: float, prefer_builtins: bool = False) -> bool:
+    """Whether the built-in `point` renders this light: a point light (not a spot) of the
+    default attenuation whose 1/d^2 needs no clamp (no surface nearer than 1), or with
+    `prefer_builtins` whatever the distance."""
+    attenuation = tuple(light.attenuation) if "attenuation" in effects else (1.0, 0.0, 0.0)
+    spot = light.type == "spot" and "spotlights" in effects
+    return (light.type in ("point", "spot") and not spot and attenuation == (0.0, 0.0, 1.0)
+            and (nearest >= 1.0 or prefer_builtins))
+
+
+def material_description(mi, material, has_normals: bool, effects, specular_model: str,
+                         prefer_builtins: bool = False) -> dict:
     """The BSDF of one material for these effects: built-in where exact, else the plugin."""
     kd = material.kd if "diffuse" in effects else np.zeros(3)
     ks = material.ks if "specular" in effects else np.zeros(3)
-    if not np.any(ks > 0.0) and not has_normals:
+    if builtin_diffuse(material, has_normals, effects, prefer_builtins):
         lambert = {"type": "diffuse", "reflectance": {"type": "rgb", "value": _vector(kd)}}
         return {"type": "twosided", "material": lambert} if material.two_sided else lambert
     return {
@@ -113,7 +109,14 @@ def _distance_to_box(point, lo, hi) -> float:
     return float(np.linalg.norm(np.maximum(np.maximum(lo - point, 0.0), point - hi)))
 
 
-def light_description(mi, light, origin, effects, boxes) -> dict:
+def nearest_surface(light, origin, boxes) -> float:
+    """A lower bound of the distance from a point light to the nearest surface (to the
+    meshes' camera-relative bounding boxes)."""
+    position = np.asarray(light.position, dtype=np.float64) - origin
+    return min((_distance_to_box(position, lo, hi) for lo, hi in boxes), default=np.inf)
+
+
+def light_description(mi, light, origin, effects, boxes, prefer_builtins: bool = False) -> dict:
     value = mi.ScalarColor3f(*_vector(np.pi * np.asarray(light.intensity)))
     if light.type == "directional":
         return {"type": "directional", "direction": _vector(light.direction),
@@ -121,9 +124,8 @@ def light_description(mi, light, origin, effects, boxes) -> dict:
     position = np.asarray(light.position, dtype=np.float64) - origin
     attenuates = "attenuation" in effects
     attenuation = tuple(light.attenuation) if attenuates else (1.0, 0.0, 0.0)  # f = 1
-    nearest = min((_distance_to_box(position, lo, hi) for lo, hi in boxes), default=np.inf)
     spot = light.type == "spot" and "spotlights" in effects
-    if not spot and attenuation == (0.0, 0.0, 1.0) and nearest >= 1.0:
+    if builtin_point(light, effects, nearest_surface(light, origin, boxes), prefer_builtins):
         return {"type": "point", "position": _vector(position),
                 "intensity": {"type": "rgb", "value": _vector(np.pi * np.asarray(light.intensity))}}
     description = {"type": plugins.EMITTER_NAME, "position": mi.ScalarPoint3f(*_vector(position)),
@@ -154,18 +156,46 @@ def sensor_description(mi, camera, origin, sampler=None) -> dict:
     return sensor
 
 
-def translate(scene, mi, dr, effects=None, sampler=None, analytic_spheres: dict | None = None) -> Translation:
+def mesh_boxes(scene, origin) -> list:
+    """Every non-empty mesh's camera-relative bounding box."""
+    return [(m.vertices.min(axis=0) - origin, m.vertices.max(axis=0) - origin) for m in scene.meshes
+            if len(m.triangles)]
+
+
+def builtins_differ(scene, effects) -> bool:
+    """Whether `prefer_builtins` would render any material or light by a built-in that
+    the exact translation leaves to a plugin."""
+    effects = set(effects)
+    origin = np.asarray(scene.camera.eye, dtype=np.float64)
+    boxes = mesh_boxes(scene, origin)
+    for mesh in scene.meshes:
+        material = scene.materials[mesh.material]
+        if builtin_diffuse(material, mesh.normals is not None, effects, True) != builtin_diffuse(
+                material, mesh.normals is not None, effects, False):
+            return True
+    return any(builtin_point(light, effects, nearest_surface(light, origin, boxes), True)
+               != builtin_point(light, effects, nearest_surface(light, origin, boxes), False)
+               for light in scene.lights)
+
+
+def translate(scene, mi, dr, effects=None, sampler=None, analytic_spheres: dict | None = None,
+              prefer_builtins: bool = False) -> Translation:
     """`scene` as a Mitsuba scene in the active variant, exact for `effects` (default: all it calls for).
 
     `analytic_spheres` ({mesh index: (centre, radius)}) replaces those meshes by
     Mitsuba's analytic `sphere` shape: the one deliberate departure from the identical
     scene, for measuring what tessellation costs in accuracy (a sweep says so).
+    `prefer_builtins` renders with Mitsuba's built-ins wherever they are exact but for
+    pixels that can be named (`Translation.departures`): the built-in `diffuse` on
+    meshes with vertex normals (it departs where V is below the shading normal's horizon
+    but above the geometric one, or the other way), the built-in `point` near surfaces
+    (it departs within distance 1, where the classic attenuation clamps).
     """
     plugins.register(mi)
     effects = set(scene.effects().enabled) if effects is None else set(effects)
     camera = scene.camera
     origin = np.asarray(camera.eye, dtype=np.float64)
-    meshes, material_plugins, boxes = [], [], []
+    meshes, material_plugins, boxes, horizon = [], [], [], []
     description = {"type": "scene"}
     for index, mesh in enumerate(scene.meshes):
         material = scene.materials[mesh.material]
@@ -173,8 +203,10 @@ def translate(scene, mi, dr, effects=None, sampler=None, analytic_spheres: dict 
         triangles = np.zeros((1, 3), dtype=np.int64) if empty else mesh.triangles
         vertices = np.zeros((3, 3)) if empty else mesh.vertices - origin
         analytic = (analytic_spheres or {}).get(index)
-        bsdf = material_description(mi, material, mesh.normals is not None or analytic is not None, effects,
-                                    scene.render.specular)
+        has_normals = mesh.normals is not None or analytic is not None
+        bsdf = material_description(mi, material, has_normals, effects, scene.render.specular, prefer_builtins)
+        horizon.append(has_normals and not builtin_diffuse(material, has_normals, effects)
+                       and builtin_diffuse(material, has_normals, effects, prefer_builtins))
         if analytic is not None:
             centre, radius = analytic
             m = mi.load_dict({"type": "sphere", "center": _vector(np.asarray(centre, dtype=np.float64) - origin),
@@ -187,14 +219,18 @@ def translate(scene, mi, dr, effects=None, sampler=None, analytic_spheres: dict 
         if not empty:
             boxes.append((vertices.min(axis=0), vertices.max(axis=0)))
         description[f"mesh{index:05d}"] = m
-    light_plugins = []
+    light_plugins, near_lights = [], []
     for index, light in enumerate(scene.lights):
-        emitter = light_description(mi, light, origin, effects, boxes)
+        emitter = light_description(mi, light, origin, effects, boxes, prefer_builtins)
         light_plugins.append(emitter["type"])
         description[f"light{index:05d}"] = emitter
+        nearest = nearest_surface(light, origin, boxes) if light.type != "directional" else np.inf
+        if emitter["type"] == "point" and nearest < 1.0:
+            near_lights.append(np.asarray(light.position, dtype=np.float64) - origin)
     description["sensor"] = sensor_description(mi, camera, origin, sampler)
     mi_scene = mi.load_dict(description)
     # Mitsuba keeps emitters in the order of the dictionary keys, which are zero-padded
     emitters = list(mi_scene.emitters())
+    departures = {"shading_horizon": np.array(horizon + [False], dtype=bool), "inside_unit_distance": near_lights}
     return Translation(mi_scene, meshes, origin, material_plugins, light_plugins, emitters, description,
-                       _light_types=[light.type for light in scene.lights])
+                       departures if (any(horizon) or near_lights) else None)
