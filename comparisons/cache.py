@@ -1,10 +1,11 @@
 """A content-addressed cache of reference renders, shared by every worker of a suite or sweep.
 
-Key: sha256 of the scene's content (its text and every mesh's arrays, as the reference
-sees them), the reference and its settings, the versions of the reference library and
-of crossrender, a hash of crossrender's translation code (references/), and what
-float32 results depend on: the Mitsuba variant, the libLLVM it runs on and the CPU
-architecture. Results from workers that differ in any of these are never mixed.
+Key: sha256 of the scene's content (the model as the reference sees it and every file
+its loader read), the reference and its settings, the versions of the reference library
+and of crossrender, the digest of the sources a reference render depends on (scenes/
+and references/, digests.py: an edit of the renderer or of the metrics leaves the
+cached references valid), and what float32 results depend on: the Mitsuba variant, the
+libLLVM it runs on and the CPU architecture. Results from workers that differ in any of these are never mixed.
 Value: the Frame (radiance, ids, depth, normal, alpha, variance and the arrays of its
 source, in one .npz; timings, counters, effects and the rest of its source in JSON),
 written to a temporary file and renamed, so a reader never sees half an entry.
@@ -27,28 +28,14 @@ import numpy as np
 
 from scenes.frame import Frame
 
+from .digests import REFERENCE_SOURCES, scene_digest, source_digest
 from .machine import library_versions, plain
 
 ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
-_CODE_HASH: list[str] = []
-
-
-def _code_hash() -> str:
-    """The translation code's own hash: a change to how a reference renders invalidates."""
-    if not _CODE_HASH:
-        h = hashlib.sha256()
-        root = Path(__file__).resolve().parents[1] / "references"
-        for path in sorted(root.rglob("*.py")):
-            h.update(path.relative_to(root).as_posix().encode())
-            h.update(path.read_bytes())
-        _CODE_HASH.append(h.hexdigest())
-    return _CODE_HASH[0]
-
-
 def environment(reference: str) -> dict:
     """What a reference's float32 results depend on, besides the scene."""
     versions = library_versions()
-    env = {"crossrender": versions["crossrender"], "code": _code_hash(), "arch": platform.machine(),
+    env = {"crossrender": versions["crossrender"], "code": source_digest(REFERENCE_SOURCES), "arch": platform.machine(),
            "numpy": versions["numpy"]}
     if reference == "mitsuba":
         from references.mitsuba import select_variant
@@ -68,8 +55,6 @@ class ReferenceCache:
         self.misses = 0
 
     def key(self, scene, reference: str, settings: dict) -> str:
-        from .suite import scene_digest
-
         text = json.dumps({"scene": scene_digest(scene), "reference": reference, "settings": settings,
                            "environment": environment(reference)}, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()

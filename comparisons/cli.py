@@ -302,14 +302,28 @@ def compare(
     written = write_result(result, out_dir / "result.json")
     _print_result(result)
     console.print(f"wrote {written} and the images beside it", markup=False, soft_wrap=True)
-    if result.verdict == "fail":
+    if result.verdict in ("fail", "unjudged"):
         raise typer.Exit(EXIT_ACCURACY)
+
+
+VERDICT_MARKUP = {"pass": "[green]pass[/green]", "fail": "[red]FAIL[/red]", "unjudged": "[red]UNJUDGED[/red]",
+                  "reported": "reported", "skipped": "[yellow]skipped[/yellow]", "error": "[red]ERROR[/red]"}
+
+
+def _radiance_cell(values: dict) -> str:
+    """The pairing's radiance figure: the excess beyond the fragment slack where an
+    A-buffer shades once per fragment (marked *), else the relative error's p99.9."""
+    for name, mark in (("radiance_excess_p999", "*"), ("radiance_rel_p999", "")):
+        metric = values.get(name)
+        if metric is not None and metric.value is not None:
+            text = _fmt(metric.value) + mark
+            return f"[red]{text}[/red]" if metric.passed is False else text
+    return "-"
 
 
 def _print_result(result) -> None:
     table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
-    for column in ("method", "reference", "mode", "ids up to ties", "strict", "depth rel max",
-                   "radiance rel p99.9", "CIEDE2000 max", "z-test", "verdict"):
+    for column in ("method", "reference", "ids", "depth", "radiance", "z-test", "verdict"):
         table.add_column(column)
     for pairing in result.pairings:
         values = {m.name: m for m in pairing.metrics}
@@ -321,14 +335,24 @@ def _print_result(result) -> None:
             text = _fmt(metric.value)
             return f"[red]{text}[/red]" if metric.passed is False else text
 
-        verdict = {"pass": "[green]pass[/green]", "fail": "[red]FAIL[/red]"}.get(pairing.verdict, pairing.verdict)
-        table.add_row(pairing.method, pairing.reference, pairing.reference_mode, cell("visibility_agreement"),
-                      cell("visibility_strict"), cell("depth_rel_max"), cell("radiance_rel_p999"),
-                      cell("radiance_ciede2000_max"), cell("ztest_fraction"), verdict)
+        table.add_row(pairing.method, f"{pairing.reference} {pairing.reference_mode}", cell("visibility_agreement"),
+                      cell("depth_rel_max"), _radiance_cell(values), cell("ztest_fraction"),
+                      VERDICT_MARKUP.get(pairing.verdict, pairing.verdict))
+    variant = result.provenance.get("mitsuba_variant")
     console.print(f"[bold]{result.scene['name']}[/bold]: {result.scene['width']} x {result.scene['height']}, "
-                  f"{result.scene['triangles']:,} triangles; verdict "
-                  + ("[green]pass[/green]" if result.verdict == "pass" else "[red]FAIL[/red]"), soft_wrap=True)
+                  f"{result.scene['triangles']:,} triangles" + (f"; Mitsuba {variant}" if variant else "")
+                  + "; verdict " + VERDICT_MARKUP.get(result.verdict, result.verdict), soft_wrap=True)
     console.print(table)
+    console.print("ids: agreement up to ties; depth: largest relative error; radiance: p99.9 of the relative error "
+                  "(* beyond the slack of shading once per fragment); reported: shown, judged by nothing",
+                  soft_wrap=True, markup=False)
+    for reason in result.unjudged:
+        console.print(f"[red]unjudged[/red] {reason}", soft_wrap=True)
+    statements = [p.independence for p in result.pairings if p.independence]
+    judged = sum(len(s.get("judged_terms", [])) for s in statements)
+    independent = sum(len(s.get("independent_judged_terms", [])) for s in statements)
+    console.print(f"judged terms checked against code not written here: {independent} of {judged} "
+                  "(per pairing: what the reference computed with its own code, below)", soft_wrap=True, markup=False)
     for pairing in result.pairings:
         for metric in pairing.failures():
             console.print(f"[red]failed[/red] {pairing.method} vs {pairing.reference}: {metric.name} = "
@@ -347,6 +371,9 @@ def _print_result(result) -> None:
         notes = sorted({m.note for m in pairing.metrics if m.note})
         for note in notes:
             console.print(f"{pairing.method} vs {pairing.reference}: {note}", soft_wrap=True, markup=False)
+        if pairing.independence and pairing.independence.get("summary"):
+            console.print(f"{pairing.method} vs {pairing.reference} {pairing.reference_mode}: the reference computed "
+                          f"with {pairing.independence['summary']}", soft_wrap=True, markup=False)
     timing = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
     for column in ("renderer", "total", "warm-up", "repeats", "stages"):
         timing.add_column(column)

@@ -34,9 +34,13 @@ import numpy as np
 import renderer
 from references import embree, mitsuba
 
+from references.mitsuba.translate import builtins_differ
+from scenes.sampling import subsample_offsets
+
 from . import metrics, terms, visibility
+from .independence import image_terms, pairing_statement
 from .machine import cpu_name, library_versions, plain
-from .result import Metric, Pairing, Result, Run
+from .result import Metric, Pairing, Result, Run, pairing_verdict, result_verdict
 from .tolerances import judge, resolve
 
 DEFAULT_METHODS = ("zbuffer", "scanline", "abuffer")
@@ -222,12 +226,17 @@ def _metric(name, value, tolerances, note="", judged=True) -> Metric:
                   passed=judge(value, tolerance), note=note)
 
 
-def _visibility(work, scene, pairing, ours, ref, tolerances, sample_offsets=None):
+def _visibility(work, scene, pairing, ours, ref, tolerances, sample_offsets=None, subsamples=False):
+    """Visibility metrics of a pairing; `subsamples` classifies every subsample
+    (`source["subsample_ids"]` of both Frames, at `sample_offsets`), the depth error
+    stays the one of the ids the Frames report."""
     with work.stage("visibility"):
-        arrays = (ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets)
+        ours_ids = ours.source["subsample_ids"] if subsamples else ours.ids
+        ref_ids = ref.source["subsample_ids"] if subsamples else ref.ids
+        arrays = (ours_ids, ref_ids, ours.ids, ref.ids, ours.depth, ref.depth, sample_offsets)
         found = work.visibility.get(arrays, tag=id(scene))
         if found is None:
-            result = visibility.classify(scene, ours.ids, ref.ids, sample_offsets=sample_offsets)
+            result = visibility.classify(scene, ours_ids, ref_ids, sample_offsets=sample_offsets)
             agree = ours.ids == ref.ids
             covered_agree = agree & (ours.ids >= 0)
             found = work.visibility.put(arrays, (result, visibility.depth_error(ours.depth, ref.depth, covered_agree),
@@ -285,6 +294,32 @@ def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, 
 
 SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by the share of pixels off by more "
                "than 1e-2; the illumination is judged at 1e-4 in the pairing without shadows")
+FRAGMENT_PLAIN_NOTE = ("the plain difference from the subsample average: reported; an A-buffer shading once per "
+                       "fragment is judged by radiance_excess_p999 (docs/comparisons.md)")
+FRAGMENT_NOTE = ("shading once per fragment: its error beyond the slack the reference derives from the shading's "
+                 "variation over each fragment (references/mitsuba/subsamples.py), relative")
+SHADOW_FRAGMENT_NOTE = ("shadows from shadow maps: the excess over the fragment slack is reported, judged by the "
+                        "share of pixels off by more than 1e-2; the illumination is judged in the pairing without "
+                        "shadows")
+
+
+def _fragment_excess(work, pairing, ours_radiance, ref, agreeing, tolerances, judged, note, shadowed):
+    """The fragment-rate A-buffer against the subsample mode's F and slack D: per pixel
+    max(|ours - F| - D, 0) / max(|R|, eps), on agreeing pixels."""
+    with work.stage("metrics"):
+        value = ref.source["fragment_rate_value"]
+        slack = ref.source["fragment_rate_slack"]
+        excess = metrics.excess_error(ours_radiance, value, slack, ref.radiance, agreeing, OUTLIER_REL)
+    pairing.radiance = {**(pairing.radiance or {}), "fragment_rate": excess}
+    strict = judged and not shadowed
+    pairing.metrics.append(_metric("radiance_excess_p999", excess["p999"], tolerances, judged=strict,
+                                   note=note or (FRAGMENT_NOTE if strict else SHADOW_FRAGMENT_NOTE)))
+    pairing.metrics.append(_metric("radiance_excess_max", excess["max"], tolerances, judged=False, note=FRAGMENT_NOTE))
+    pairing.metrics.append(_metric("radiance_slack_mean", excess["slack_mean"], tolerances, judged=False,
+                                   note="the slack's mean relative to the reference: how strict the judgement is"))
+    if shadowed:
+        pairing.metrics.append(_metric("shadow_outlier_fraction", excess["outlier_fraction"], tolerances,
+                                       judged=judged, note=SHADOW_FRAGMENT_NOTE))
 
 
 def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp, tolerances, note, judged=True):
@@ -319,6 +354,10 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
         raise ValueError(f"trace_terms must be one of {', '.join(TRACE_TERMS)}, got {trace_terms!r}")
     if flip not in FLIP_POLICIES:
         raise ValueError(f"flip must be one of {', '.join(FLIP_POLICIES)}, got {flip!r}")
+    if not methods:
+        raise ValueError("no methods to compare: a comparison judges at least one method")
+    if not references and reference_image is None:
+        raise ValueError("no references to compare with: a comparison judges against at least one")
     for method in methods:
         if method not in renderer.METHODS:
             raise ValueError(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
@@ -382,9 +421,13 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 for kind, file in images.files.get(name, {}).items():
                     pairing.images[side if kind == "png" else f"{side} {kind}"] = file
 
+        ctx = _Context(scene, work, images, runs, repeats, flip, render_settings, mitsuba_spp, reference_frame, link,
+                       trace)
         for method in methods:
             say(f"rendering {method}")
-            frame, run = _timed(method, lambda: renderer.render(scene, method, **render_settings), repeats)
+            # the A-buffer also reports the front surface of every subsample, outside its timings
+            frame, run = _timed(method, lambda: renderer.render(scene, method, subsample_ids=method == "abuffer",
+                                                                **render_settings), repeats)
             settings = frame.source.get("settings", {})
             samples = int(frame.counters.get("samples", 1) or 1)
             antialiased = method == "abuffer" and samples > 1
@@ -393,100 +436,23 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
             runs.append(run)
             images.frame(frame, label)
             shading = settings.get("shading", scene.render.shading)
-            ref_scene = reference_scene(scene, shading)
-            simulated = list(frame.effects["simulated"])
-            not_simulated = {e: frame.effects["skipped"].get(e, f"not simulated by {method}")
-                             for e in all_effects.enabled if e not in simulated}
-            judged = shading in JUDGED_SHADING
-            shading_note = "" if judged else f"{shading} shading differs from the reference by design: reported, not judged"
+            side = _Side(method, label, frame, shading, reference_scene(scene, shading), samples, antialiased,
+                         settings.get("shading_rate", "fragment"),
+                         simulated=list(frame.effects["simulated"]),
+                         not_simulated={e: frame.effects["skipped"].get(e, f"not simulated by {method}")
+                                        for e in all_effects.enabled if e not in frame.effects["simulated"]})
             if "embree" in references:
-                embree_samples = samples if antialiased else 1
-                # the A-buffer reports the ids of one subsample: Embree traces that one alone
-                embree_name = "embree" + (f" {samples}-sample grid, centre subsample" if antialiased else "")
-                ref = reference_frame(("embree", embree_samples, shading == "faceted"), embree_name,
-                                      lambda: embree.render(ref_scene, samples=embree_samples, centre_only=True),
-                                      (ref_scene, "embree", {"samples": embree_samples, "centre_only": True}))
-                pairing = Pairing(label, "embree", "subsample" if antialiased else "center", simulated, not_simulated)
-                offsets = None
-                if antialiased:
-                    from scenes.sampling import centre_subsample, subsample_offsets
-
-                    offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
-                link(pairing, label, embree_name)
-                result, _ = _visibility(work, scene, pairing, frame, ref, tolerance_tables["embree"], offsets)
-                pairing.images.update(images.classes(result, f"{label} vs embree"))
-                pairings.append(_verdict(pairing))
+                pairings.append(_embree_pairing(ctx, side, tolerance_tables["embree"]))
             if "mitsuba" in references:
-                mode = "area" if antialiased else "center"
-                effects = set(simulated)
-                key = ("mitsuba", mode, tuple(sorted(effects)), shading == "faceted", mitsuba_spp if antialiased else None)
-                name = f"mitsuba {mode}" + (f" {mitsuba_spp} spp" if antialiased else "")
-                try:
-                    ref = reference_frame(key, name, lambda: mitsuba.render(
-                        ref_scene, mode=mode, spp=mitsuba_spp if antialiased else None, effects=effects),
-                        (ref_scene, "mitsuba", {"mode": mode, "spp": mitsuba_spp if antialiased else None,
-                                                "effects": sorted(effects), "seed": 0}))
-                except mitsuba.MitsubaUnsupported as err:
-                    pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated, verdict="skipped")
-                    pairing.metrics.append(Metric("skipped", None, note=str(err)))
-                    pairings.append(pairing)
-                    continue
-                pairing = Pairing(label, "mitsuba", mode, simulated, not_simulated)
-                link(pairing, label, name)
                 tolerances = tolerance_tables["mitsuba"]
-                if mode == "center":
-                    result, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
-                    pairing.images.update(images.classes(result, f"{label} vs mitsuba"))
-                    flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, shading_note,
-                                         shadowed="shadows" in effects, flip=flip)
+                if antialiased:
+                    pairings += _mitsuba_subsample_pairings(ctx, side, tolerances)
+                    pairings.append(_mitsuba_area_pairing(ctx, side, tolerances))
                 else:
-                    agreeing = (frame.ids == ref.ids) & (frame.ids >= 0)
-                    # the area average is judged by Mitsuba's z-test; its relative errors are
-                    # reported beside it (noise in the reference makes them no verdict)
-                    flip_map = _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
-                                         f"against a {mitsuba_spp}-spp area average: reported, judged by the z-test",
-                                         flip=flip)
-                    pixels = frame.ids.size
-                    spp = metrics.deterministic_spp(pixels)
-                    per_sample = ref.variance.astype(np.float64) * mitsuba_spp
-                    # Mitsuba's criterion asks for the area average; a mask quantises coverage to
-                    # 1/samples, and only from 8 x 8 does a regular grid pass it (Mitsuba itself:
-                    # 100% of pixels at 8 x 8, 98% at 4 x 4 on test_directional_direct)
-                    fine = samples >= ZTEST_MIN_SAMPLES or tolerances["ztest_fraction"].why == "set by the scene"
-                    _ztest(work, pairing, frame.radiance, ref.radiance, per_sample, spp, tolerances,
-                           f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite); "
-                           f"per-sample variance from the reference's {mitsuba_spp}-spp repeats"
-                           + ("" if fine else f"; reported, not judged: a {samples}-sample mask is coarser than the "
-                                              f"{ZTEST_MIN_SAMPLES} samples from which a grid passes this criterion "
-                                              "(a scene's [tolerances] ztest_fraction judges it anyway)"),
-                           judged=fine)
-                pairing.images.update(images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
-                pairings.append(_verdict(pairing))
-                if mode == "center":
-                    trace(pairing, method, scene, ref_scene, effects, agreeing)
-                if mode == "center" and "shadows" in effects:
-                    pairings.append(_without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances,
-                                                     judged, shading_note, not_simulated, reference_frame, runs, repeats,
-                                                     trace, work, flip, images, link))
+                    pairings += _mitsuba_centre_pairings(ctx, side, tolerances)
             if reference_image is not None:
-                ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
-                if ref_radiance.shape != frame.radiance.shape:
-                    raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
-                                     f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
-                pairing = Pairing(label, reference_image.name, "image", simulated, not_simulated)
-                images.array(ref_radiance, f"reference image {reference_image.name}")
-                link(pairing, label, f"reference image {reference_image.name}")
-                tolerances = tolerance_tables["image"]
-                flip_map = _radiance(work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
-                                     reference_image.variance is None and judged, shading_note, flip=flip)
-                if reference_image.variance is not None:
-                    spp = metrics.deterministic_spp(frame.ids.size)
-                    _ztest(work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
-                           f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
-                pairing.images.update(images.errors(frame.radiance, ref_radiance, f"{label} vs {reference_image.name}",
-                                                    flip_map))
-                pairings.append(_verdict(pairing))
-    verdict = "fail" if any(p.verdict == "fail" for p in pairings) else "pass"
+                pairings.append(_image_pairing(ctx, side, reference_image, tolerance_tables["image"]))
+    verdict, unjudged = result_verdict(pairings, list(methods))
     return Result(
         scene=_scene_record(scene), effects=all_effects.as_dict(), pairings=pairings, runs=runs,
         provenance=provenance(),
@@ -499,39 +465,260 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                   "cache": None if cache is None else {"root": str(cache.root), "hits": cache.hits,
                                                        "misses": cache.misses}},
         harness_seconds=work.total, harness_stages=dict(work.seconds),
-        harness_background={"images": images.background_seconds}, verdict=verdict,
+        harness_background={"images": images.background_seconds}, verdict=verdict, unjudged=unjudged,
         wall_seconds=time.perf_counter() - started,
     )
 
 
-def _without_shadows(scene, method, label, render_settings, ref_scene, effects, tolerances, judged, note,
-                     not_simulated, reference_frame, runs, repeats, trace, work, flip, images, link) -> Pairing:
+@dataclasses.dataclass
+class _Context:
+    """What every pairing of one comparison shares: the scene, the harness's own work and
+    images, the runs so far, the settings, and the comparison's helpers (reference renders
+    once per key, a pairing's image links, term tracing)."""
+
+    scene: object
+    work: _Work
+    images: "_Images"
+    runs: list
+    repeats: int
+    flip: str
+    render_settings: dict
+    mitsuba_spp: int
+    reference_frame: Callable
+    link: Callable
+    trace: Callable
+
+
+@dataclasses.dataclass
+class _Side:
+    """One method's Frame and how the references must see the scene to be compared with it."""
+
+    method: str
+    label: str
+    frame: object
+    shading: str
+    ref_scene: object
+    samples: int
+    antialiased: bool
+    shading_rate: str
+    simulated: list
+    not_simulated: dict
+
+    @property
+    def judged(self) -> bool:
+        return self.shading in JUDGED_SHADING
+
+    @property
+    def shading_note(self) -> str:
+        return "" if self.judged else f"{self.shading} shading differs from the reference by design: reported, not judged"
+
+    @property
+    def faceted(self) -> bool:
+        return self.shading == "faceted"
+
+
+def _unshadowed(scene):
+    return dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
+
+
+def _embree_pairing(ctx: _Context, side: _Side, tolerances) -> Pairing:
+    """Ids and depth against Embree: at pixel centres, or at every subsample of an
+    antialiased A-buffer (both report the front surface of each)."""
+    samples = side.samples if side.antialiased else 1
+    name = "embree" + (f" {samples}-sample grid" if side.antialiased else "")
+    ref = ctx.reference_frame(("embree", samples, side.faceted), name,
+                              lambda: embree.render(side.ref_scene, samples=samples),
+                              (side.ref_scene, "embree", {"samples": samples, "centre_only": False}))
+    pairing = Pairing(side.label, "embree", "subsample" if side.antialiased else "center", side.simulated,
+                      side.not_simulated, primary=True)
+    ctx.link(pairing, side.label, name)
+    offsets = subsample_offsets(samples) if side.antialiased else None
+    result, _ = _visibility(ctx.work, ctx.scene, pairing, side.frame, ref, tolerances, offsets,
+                            subsamples=side.antialiased)
+    pairing.images.update(ctx.images.classes(result, f"{side.label} vs embree"))
+    return _verdict(pairing, ref)
+
+
+def _mitsuba_centre_pairings(ctx: _Context, side: _Side, tolerances) -> list[Pairing]:
+    """Against Mitsuba's pixel-centre mode; with shadow maps, also the pairing without shadows."""
+    effects = set(side.simulated)
+    name = "mitsuba center"
+    ref = ctx.reference_frame(("mitsuba", "center", tuple(sorted(effects)), side.faceted, None), name,
+                              lambda: mitsuba.render(side.ref_scene, mode="center", effects=effects),
+                              (side.ref_scene, "mitsuba", {"mode": "center", "spp": None, "effects": sorted(effects),
+                                                           "seed": 0}))
+    pairing = Pairing(side.label, "mitsuba", "center", side.simulated, side.not_simulated, primary=True)
+    ctx.link(pairing, side.label, name)
+    result, agreeing = _visibility(ctx.work, ctx.scene, pairing, side.frame, ref, tolerances)
+    pairing.images.update(ctx.images.classes(result, f"{side.label} vs mitsuba"))
+    flip_map = _radiance(ctx.work, pairing, side.frame.radiance, ref.radiance, agreeing, tolerances, side.judged,
+                         side.shading_note, shadowed="shadows" in effects, flip=ctx.flip)
+    pairing.images.update(ctx.images.errors(side.frame.radiance, ref.radiance, f"{side.label} vs {name}", flip_map))
+    out = [_verdict(pairing, ref)]
+    ctx.trace(pairing, side.method, ctx.scene, side.ref_scene, effects, agreeing)
+    if "shadows" in effects:
+        out += _without_shadows(ctx, side, tolerances, "center")
+    else:
+        out += _builtin_pairing(ctx, side, side.frame, side.label, side.ref_scene, effects, side.not_simulated,
+                                tolerances)
+    return out
+
+
+def _builtin_pairing(ctx: _Context, side: _Side, frame, label, ref_scene, effects, not_simulated,
+                     tolerances) -> list[Pairing]:
+    """The same pixel-centre comparison with Mitsuba's built-ins wherever they are exact
+    but on pixels that can be named (translate.py's `prefer_builtins`), those pixels
+    classified and left out: more of the model checked against code not written here.
+    None where the built-ins change nothing, or the shading is not judged."""
+    if not side.judged or not builtins_differ(ref_scene, effects):
+        return []
+    name = "mitsuba center built-ins" + (" without shadows" if "shadows" in side.simulated else "")
+    ref = ctx.reference_frame(("mitsuba", "center built-ins", tuple(sorted(effects)), side.faceted), name,
+                              lambda: mitsuba.render(ref_scene, mode="center", effects=effects, builtins=True),
+                              (ref_scene, "mitsuba", {"mode": "center", "builtins": True, "effects": sorted(effects)}))
+    pairing = Pairing(label, "mitsuba", "center built-ins", sorted(effects), not_simulated, primary=False)
+    ctx.link(pairing, label, name)
+    result, agreeing = _visibility(ctx.work, ctx.scene, pairing, frame, ref, tolerances)
+    departed = ref.source["builtin_departures"] != 0
+    counts = dict(ref.source["builtin_departure_counts"])
+    note = ("against Mitsuba's built-ins, on the pixels where they are exact: "
+            + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in counts.items()) + " pixels classified and left out")
+    flip_map = _radiance(ctx.work, pairing, frame.radiance, ref.radiance, agreeing & ~departed, tolerances, True,
+                         note, flip=ctx.flip, primary=False)
+    pairing.radiance["builtin_departures"] = counts
+    pairing.metrics.append(Metric("builtin_departure_pixels", float(departed.sum()), note=note))
+    pairing.images.update(ctx.images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
+    return [_verdict(pairing, ref)]
+
+
+def _mitsuba_subsample_pairings(ctx: _Context, side: _Side, tolerances) -> list[Pairing]:
+    """An antialiased A-buffer against Mitsuba's subsample mode (the deterministic
+    estimator at its own subsample positions); with shadow maps, also without shadows."""
+    effects = set(side.simulated)
+    out = [_subsample_pairing(ctx, side, tolerances, side.frame, side.label, side.ref_scene, effects,
+                              side.not_simulated, f"mitsuba {side.samples} subsamples")]
+    if "shadows" in effects:
+        out += _without_shadows(ctx, side, tolerances, "subsample")
+    return out
+
+
+def _subsample_pairing(ctx, side, tolerances, frame, label, ref_scene, effects, not_simulated, name,
+                       primary_flip: bool = True) -> Pairing:
+    ref = ctx.reference_frame(("mitsuba", "subsample", tuple(sorted(effects)), side.faceted, side.samples), name,
+                              lambda: mitsuba.render(ref_scene, mode="subsample", samples=side.samples,
+                                                     effects=effects),
+                              (ref_scene, "mitsuba", {"mode": "subsample", "samples": side.samples,
+                                                      "effects": sorted(effects)}))
+    pairing = Pairing(label, "mitsuba", "subsample", sorted(effects), not_simulated, primary=True)
+    ctx.link(pairing, label, name)
+    result, _ = _visibility(ctx.work, ctx.scene, pairing, frame, ref, tolerances, subsample_offsets(side.samples),
+                            subsamples=True)
+    pairing.images.update(ctx.images.classes(result, f"{label} vs {name}"))
+    ours_ids, ref_ids = frame.source["subsample_ids"], ref.source["subsample_ids"]
+    # radiance is judged where every subsample sees the same front surface on both sides
+    agreeing = np.all(ours_ids == ref_ids, axis=2) & np.any(ours_ids >= 0, axis=2)
+    shadowed = "shadows" in effects
+    if side.shading_rate == "sample":
+        flip_map = _radiance(ctx.work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, side.judged,
+                             side.shading_note, shadowed=shadowed, flip=ctx.flip, primary=primary_flip)
+    else:
+        flip_map = _radiance(ctx.work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, False,
+                             side.shading_note or FRAGMENT_PLAIN_NOTE, flip=ctx.flip, primary=primary_flip)
+        _fragment_excess(ctx.work, pairing, frame.radiance, ref, agreeing, tolerances, side.judged, side.shading_note,
+                         shadowed)
+    pairing.images.update(ctx.images.errors(frame.radiance, ref.radiance, f"{label} vs {name}", flip_map))
+    return _verdict(pairing, ref)
+
+
+def _mitsuba_area_pairing(ctx: _Context, side: _Side, tolerances) -> Pairing:
+    """The statistical check against the true pixel integral: Mitsuba's area mode,
+    judged by its z-test from 8 x 8 subsamples up, reported below."""
+    effects = set(side.simulated)
+    spp = ctx.mitsuba_spp
+    name = f"mitsuba area {spp} spp"
+    ref = ctx.reference_frame(("mitsuba", "area", tuple(sorted(effects)), side.faceted, spp), name,
+                              lambda: mitsuba.render(side.ref_scene, mode="area", spp=spp, effects=effects),
+                              (side.ref_scene, "mitsuba", {"mode": "area", "spp": spp, "effects": sorted(effects),
+                                                           "seed": 0}))
+    pairing = Pairing(side.label, "mitsuba", "area", side.simulated, side.not_simulated, primary=False)
+    ctx.link(pairing, side.label, name)
+    agreeing = (side.frame.ids == ref.ids) & (side.frame.ids >= 0)
+    # noise in the reference makes its relative errors no verdict: reported beside the z-test
+    flip_map = _radiance(ctx.work, pairing, side.frame.radiance, ref.radiance, agreeing, tolerances, False,
+                         f"against a {spp}-spp area average: reported, judged by the z-test", flip=ctx.flip)
+    deterministic = metrics.deterministic_spp(side.frame.ids.size)
+    per_sample = ref.variance.astype(np.float64) * spp
+    # Mitsuba's criterion asks for the area average; a mask quantises coverage to
+    # 1/samples, and only from 8 x 8 does a regular grid pass it (Mitsuba itself:
+    # 100% of pixels at 8 x 8, 98% at 4 x 4 on test_directional_direct)
+    fine = side.samples >= ZTEST_MIN_SAMPLES or tolerances["ztest_fraction"].why == "set by the scene"
+    _ztest(ctx.work, pairing, side.frame.radiance, ref.radiance, per_sample, deterministic, tolerances,
+           f"a deterministic render judged as if it had {deterministic} spp (2e6 // pixels, as Mitsuba's suite); "
+           f"per-sample variance from the reference's {spp}-spp repeats"
+           + ("" if fine else f"; reported, not judged: a {side.samples}-sample mask is coarser than the "
+                              f"{ZTEST_MIN_SAMPLES} samples from which a grid passes this criterion "
+                              "(a scene's [tolerances] ztest_fraction judges it anyway)"),
+           judged=fine)
+    pairing.images.update(ctx.images.errors(side.frame.radiance, ref.radiance, f"{side.label} vs {name}", flip_map))
+    return _verdict(pairing, ref)
+
+
+def _image_pairing(ctx: _Context, side: _Side, reference_image, tolerances) -> Pairing:
+    frame = side.frame
+    ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
+    if ref_radiance.shape != frame.radiance.shape:
+        raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
+                         f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
+    pairing = Pairing(side.label, reference_image.name, "image", side.simulated, side.not_simulated, primary=True)
+    ctx.images.array(ref_radiance, f"reference image {reference_image.name}")
+    ctx.link(pairing, side.label, f"reference image {reference_image.name}")
+    flip_map = _radiance(ctx.work, pairing, frame.radiance, ref_radiance, frame.ids >= 0, tolerances,
+                         reference_image.variance is None and side.judged, side.shading_note, flip=ctx.flip)
+    if reference_image.variance is not None:
+        spp = metrics.deterministic_spp(frame.ids.size)
+        _ztest(ctx.work, pairing, frame.radiance, ref_radiance, reference_image.variance, spp, tolerances,
+               f"a deterministic render judged as if it had {spp} spp (2e6 // pixels, as Mitsuba's suite)")
+    pairing.images.update(ctx.images.errors(frame.radiance, ref_radiance, f"{side.label} vs {reference_image.name}",
+                                            flip_map))
+    return _verdict(pairing, terms=image_terms(reference_image.name))
+
+
+def _without_shadows(ctx: _Context, side: _Side, tolerances, mode: str) -> list[Pairing]:
     """The same method and reference with shadows switched off on both sides: the
-    illumination without the shadow maps' approximation, judged at the strict tolerance."""
-    def unshadowed(s):
-        return dataclasses.replace(s, effect_switches=dataclasses.replace(s.effect_switches, shadows=False))
+    illumination without the shadow maps' approximation, judged at the strict tolerance
+    (and at pixel centres, its built-ins' companion)."""
+    name = f"{side.label} without shadows"
+    frame, run = _timed(name, lambda: renderer.render(_unshadowed(ctx.scene), side.method,
+                                                      subsample_ids=side.method == "abuffer", **ctx.render_settings),
+                        ctx.repeats)
+    ctx.runs.append(run)
+    ctx.images.frame(frame, name)
+    lit = set(side.simulated) - {"shadows"}
+    not_simulated = {**side.not_simulated, "shadows": "switched off in this pairing on both sides"}
+    ref_scene = _unshadowed(side.ref_scene)
+    if mode == "subsample":
+        return [_subsample_pairing(ctx, side, tolerances, frame, name, ref_scene, lit, not_simulated,
+                                   f"mitsuba {side.samples} subsamples without shadows", primary_flip=False)]
+    ref = ctx.reference_frame(("mitsuba", "center", tuple(sorted(lit)), side.ref_scene is not ctx.scene, None),
+                              "mitsuba center without shadows",
+                              lambda: mitsuba.render(ref_scene, mode="center", effects=lit),
+                              (ref_scene, "mitsuba", {"mode": "center", "effects": sorted(lit)}))
+    pairing = Pairing(name, "mitsuba", "center", sorted(lit), not_simulated, primary=True)
+    ctx.link(pairing, name, "mitsuba center without shadows")
+    _, agreeing = _visibility(ctx.work, ctx.scene, pairing, frame, ref, tolerances)
+    _radiance(ctx.work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, side.judged, side.shading_note,
+              flip=ctx.flip, primary=False)
+    _verdict(pairing, ref)
+    ctx.trace(pairing, side.method, _unshadowed(ctx.scene), ref_scene, lit, agreeing)
+    return [pairing] + _builtin_pairing(ctx, side, frame, name, ref_scene, lit, not_simulated, tolerances)
 
-    name = f"{label} without shadows"
-    frame, run = _timed(name, lambda: renderer.render(unshadowed(scene), method, **render_settings), repeats)
-    runs.append(run)
-    images.frame(frame, name)
-    lit = effects - {"shadows"}
-    ref = reference_frame(("mitsuba", "center", tuple(sorted(lit)), ref_scene is not scene, None),
-                          "mitsuba center without shadows",
-                          lambda: mitsuba.render(unshadowed(ref_scene), mode="center", effects=lit),
-                          (unshadowed(ref_scene), "mitsuba", {"mode": "center", "effects": sorted(lit)}))
-    pairing = Pairing(name, "mitsuba", "center", sorted(lit),
-                      {**not_simulated, "shadows": "switched off in this pairing on both sides"})
-    link(pairing, name, "mitsuba center without shadows")
-    _, agreeing = _visibility(work, scene, pairing, frame, ref, tolerances)
-    _radiance(work, pairing, frame.radiance, ref.radiance, agreeing, tolerances, judged, note, flip=flip, primary=False)
-    _verdict(pairing)
-    trace(pairing, method, unshadowed(scene), unshadowed(ref_scene), lit, agreeing)
-    return pairing
 
-
-def _verdict(pairing: Pairing) -> Pairing:
-    pairing.verdict = "fail" if pairing.failures() else "pass"
+def _verdict(pairing: Pairing, ref=None, terms: list | None = None) -> Pairing:
+    """The pairing's verdict, and what of it the reference computed with its own code."""
+    pairing.verdict = pairing_verdict(pairing)
+    if terms is None and ref is not None:
+        terms = ref.source.get("independence") or []
+    pairing.independence = pairing_statement(pairing, terms or [])
     return pairing
 
 

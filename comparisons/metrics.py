@@ -121,6 +121,41 @@ def relative_error(ours, ref, eps) -> np.ndarray:
     return np.abs(ours - ref) / np.maximum(np.abs(ref), eps)
 
 
+def excess_error(ours, value, slack, reference, mask, outlier_rel: float = 1e-2, eps=None) -> dict:
+    """The relative error beyond a slack: max(|ours - value| - slack, 0) / max(|reference|, eps).
+
+    For a result that the reference predicts only to within a per-pixel, per-channel
+    `slack` (an A-buffer shading once per fragment: references/mitsuba/subsamples.py),
+    `value` is the prediction and `reference` the image whose floor eps (default
+    `radiance_floor(reference)`) scales the error, as `relative_error` does. Over the
+    pixels where `mask` (H, W) holds, each pixel's largest channel: p50, p99, p999 and max
+    (None where no pixel qualifies), `outlier_fraction` (the share above `outlier_rel`),
+    `slack_mean` (the mean of slack / max(|reference|, eps): 0 is a judgement as strict as
+    `relative_error`'s), and `count`. Raises ValueError for NaN/Inf or unequal shapes.
+    """
+    ours = _image(ours, "ours", channels=None)
+    value = _image(value, "value", channels=None)
+    slack = _image(slack, "slack", channels=None)
+    reference = _image(reference, "reference", channels=None)
+    for name, array in (("value", value), ("slack", slack), ("reference", reference)):
+        _same_shape(ours, array, f"ours and {name}")
+    if np.any(slack < 0):
+        raise ValueError("slack must be >= 0")
+    eps = radiance_floor(reference) if eps is None else _positive(eps, "eps")
+    scale = np.maximum(np.abs(reference), eps)
+    excess = (np.maximum(np.abs(ours - value) - slack, 0.0) / scale).max(axis=-1)
+    mask = np.asarray(mask, dtype=bool)
+    chosen = excess[mask]
+    relative_slack = (slack / scale).max(axis=-1)[mask]
+    if chosen.size == 0:
+        return {"p50": None, "p99": None, "p999": None, "max": None, "outlier_fraction": None, "slack_mean": None,
+                "count": 0, "eps": eps}
+    p50, p99, p999 = (float(v) for v in np.percentile(chosen, [50, 99, 99.9]))
+    return {"p50": p50, "p99": p99, "p999": p999, "max": float(chosen.max()),
+            "outlier_fraction": float(np.mean(chosen > outlier_rel)), "slack_mean": float(relative_slack.mean()),
+            "count": int(chosen.size), "eps": eps}
+
+
 # --------------------------------------------------------------------------- MSE family
 
 

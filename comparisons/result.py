@@ -37,10 +37,56 @@ class Pairing:
     ztest: dict | None = None
     terms: dict | None = None  # term tracing (terms.py): the worst term, its share, per-term errors
     images: dict[str, str] = field(default_factory=dict)  # name -> path, relative to the out folder
-    verdict: str = "pass"  # "pass", "fail"
+    # "pass" or "fail": at least one metric judged; "reported": metrics shown, none judged,
+    # and none meant to be; "unjudged": meant to judge (primary), judged nothing;
+    # "skipped": the reference could not render the scene
+    verdict: str = "pass"
+    primary: bool = False  # one of the pairings meant to judge its method (docs/comparisons.md)
+    independence: dict | None = None  # what the reference computed with its own code, and what it took from ours
 
     def failures(self) -> list[Metric]:
         return [m for m in self.metrics if m.passed is False]
+
+    def judged(self) -> list[Metric]:
+        return [m for m in self.metrics if m.passed is not None]
+
+
+VERDICTS = ("pass", "fail", "reported", "unjudged", "skipped")
+
+
+def pairing_verdict(pairing: Pairing) -> str:
+    """fail where a judged metric failed, pass where one was judged and every judged one
+    passed, else unjudged for a primary pairing and reported for any other."""
+    if pairing.verdict == "skipped":
+        return "skipped"
+    if pairing.failures():
+        return "fail"
+    if pairing.judged():
+        return "pass"
+    return "unjudged" if pairing.primary else "reported"
+
+
+def unjudged_reasons(pairings: list[Pairing], methods: list[str]) -> list[str]:
+    """Why a comparison judged too little to pass: no pairing at all, a primary pairing
+    that judged nothing, or a method with no judged primary pairing (one line each)."""
+    if not pairings:
+        return ["no pairing was compared: nothing was judged"]
+    reasons = [f"{p.method} vs {p.reference} {p.reference_mode}: {p.verdict}, no metric judged"
+               for p in pairings if p.primary and p.verdict in ("unjudged", "skipped")]
+    for method in methods:
+        mine = [p for p in pairings if p.method == method or p.method.startswith(f"{method} ")]
+        if not any(p.primary and p.verdict in ("pass", "fail") for p in mine):
+            reasons.append(f"{method}: no judged primary pairing (the pairings meant to judge it judged nothing)")
+    return reasons
+
+
+def result_verdict(pairings: list[Pairing], methods: list[str]) -> tuple[str, list[str]]:
+    """fail where a pairing failed; else unjudged where `unjudged_reasons` names
+    anything; else pass."""
+    if any(p.verdict == "fail" for p in pairings):
+        return "fail", unjudged_reasons(pairings, methods) if pairings else []
+    reasons = unjudged_reasons(pairings, methods)
+    return ("unjudged" if reasons else "pass"), reasons
 
 
 @dataclass
@@ -67,8 +113,9 @@ class Result:
     # work done beside the comparison, not on its critical path: {"images": the image writer's seconds}
     harness_background: dict[str, float] = field(default_factory=dict)
     wall_seconds: float = 0.0  # the whole comparison, renders, warm-ups and harness
-    verdict: str = "pass"
+    verdict: str = "pass"  # "pass", "fail", "unjudged" (nothing failed, too little judged), "error"
     error: str | None = None
+    unjudged: list[str] = field(default_factory=list)  # why too little was judged (result_verdict)
     schema_version: int = SCHEMA_VERSION
 
     def to_json(self) -> str:

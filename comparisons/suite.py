@@ -5,9 +5,9 @@ Embree, Dr.Jit or a Numba kernel) or a scene that runs past its time limit is re
 as that scene's error while the others still run. A worker writes its Result (and its
 images) into `OUT/scenes/<slug>/` atomically (temporary file, then rename) as soon as it
 finishes, so an interrupted suite loses nothing that finished, and `resume` skips every
-scene whose stored result is still valid: the same scene content (the scene file's text
-and every mesh's vertex and index arrays, hashed), the same crossrender version and the
-same comparison settings.
+scene whose stored result is still valid: the same scene content (the loaded scene and
+every file it read, hashed), the same sources of crossrender (digests.py), the same
+library versions and the same comparison settings.
 
 While a scene runs, `OUT/scenes/<slug>/.running` holds its worker's process id.
 
@@ -39,6 +39,7 @@ from typing import Callable
 
 import numpy as np
 
+from .digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
 from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
 from .machine import library_versions
 from .result import Result
@@ -132,6 +133,11 @@ def _read_suite_file(path: Path) -> SuiteSpec:
 def _validate(spec: SuiteSpec, where: str) -> None:
     import renderer
 
+    # a suite that compares nothing would judge nothing: never a pass
+    for key in ("methods", "references"):
+        if not getattr(spec, key):
+            raise SuiteError(f"{where}: {key}: empty: a suite must compare at least one")
+
     for method in spec.methods:
         if method not in renderer.METHODS:
             raise SuiteError(f"{where}: methods: unknown {method!r} (choose from {', '.join(renderer.METHODS)})")
@@ -146,24 +152,13 @@ def _validate(spec: SuiteSpec, where: str) -> None:
         raise SuiteError(f"{where}: repeats: must be at least 1, got {spec.repeats}")
 
 
-def scene_digest(scene) -> str:
-    """sha256 of what the scene renders: its file's text and every mesh's arrays."""
-    h = hashlib.sha256((scene.text or "").encode("utf-8"))
-    for mesh in scene.meshes:
-        for array in (mesh.vertices, mesh.triangles, mesh.normals):
-            if array is not None:
-                array = np.ascontiguousarray(array)
-                h.update(f"{array.dtype}{array.shape}".encode())
-                h.update(array.tobytes())
-    return h.hexdigest()
-
-
 def suite_key(scene, spec: SuiteSpec) -> str:
-    """What a stored result must match to be reused by `resume`: the scene's content,
-    the versions of crossrender and of the libraries that render and measure, and the
-    suite's settings."""
-    text = json.dumps({"scene": scene_digest(scene), "versions": library_versions(), "settings": spec.settings()},
-                      sort_keys=True)
+    """What a stored result must match to be reused by `resume`: the scene's content
+    (the model and every file it read), the digest of crossrender's sources a verdict
+    depends on, the versions of the libraries that render and measure, and the suite's
+    settings."""
+    text = json.dumps({"scene": scene_digest(scene), "sources": source_digest(RESULT_SOURCES),
+                       "versions": library_versions(), "settings": spec.settings()}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -259,10 +254,10 @@ class SuiteResult:
         return cls(**data)
 
     def exit_code(self) -> int:
-        """DESIGN.md's exit codes: 1 when an accuracy check failed (a regression is one),
-        else 2 when a scene file is bad input, else 3 when a scene crashed or timed out,
-        else 0."""
-        if self.counts["failed"] or self.regressions:
+        """DESIGN.md's exit codes: 1 when an accuracy check failed (a regression is one) or
+        a scene judged too little (unjudged), else 2 when a scene file is bad input, else 3
+        when a scene crashed or timed out, else 0."""
+        if self.counts["failed"] or self.counts.get("unjudged") or self.regressions:
             return 1
         errors = [r for r in self.results if r.verdict == "error"]
         if any(r.settings.get("error_kind") == "bad input" for r in errors):
@@ -366,6 +361,7 @@ def count_results(results: list[Result], resumed: int = 0) -> dict:
     caches = [r.settings.get("cache") for r in results if r.settings.get("cache")]
     return {"scenes": len(results), "passed": sum(r.verdict == "pass" for r in results),
             "failed": sum(r.verdict == "fail" for r in results),
+            "unjudged": sum(r.verdict == "unjudged" for r in results),
             "errors": sum(r.verdict == "error" for r in results), "resumed": resumed,
             "reference_renders": sum(c["misses"] for c in caches) if caches else None,
             "reference_cache_hits": sum(c["hits"] for c in caches) if caches else None}

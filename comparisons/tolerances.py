@@ -40,6 +40,7 @@ DEFAULTS: dict[str, Tolerance] = {
 KNOWN_METRICS = (
     "visibility_agreement", "visibility_strict", "depth_rel_max", "depth_rel_p99",
     "radiance_rel_p50", "radiance_rel_p99", "radiance_rel_p999", "radiance_rel_max",
+    "radiance_excess_p999", "radiance_excess_max", "radiance_slack_mean",
     "radiance_abs_mean", "radiance_abs_max", "radiance_rmse", "radiance_relmse", "radiance_psnr",
     "radiance_ciede2000_mean", "radiance_ciede2000_max", "radiance_flip_mean", "ztest_fraction",
     "radiance_outlier_fraction", "shadow_outlier_fraction",
@@ -66,6 +67,12 @@ def resolve(scene_tolerances: dict | None, reference: str) -> dict[str, Toleranc
                 raise ValueError(f"{where}: not a metric crossrender reports")
             direction = better_when(key)
             table[key] = Tolerance(float(value), direction, "set by the scene")
+    if "radiance_excess_p999" not in table:
+        # an A-buffer shading once per fragment, beyond its slack, is held to the
+        # pixel-centre tolerance (a scene's radiance_rel_p999 included)
+        rel = table["radiance_rel_p999"]
+        table["radiance_excess_p999"] = Tolerance(rel.value, "<=", "radiance_rel_p999's, beyond the fragment-rate slack"
+                                                  + (" (set by the scene)" if rel.why == "set by the scene" else ""))
     return table
 
 

@@ -308,6 +308,8 @@ def _build(spec: schema.SceneSpec, base_dir: Path, file: str | None, text: str) 
         tolerances=dict(spec.tolerances),
         path=file,
         text=text,
+        files=tuple(([os.fspath(file)] if file is not None else [])
+                    + [os.fspath(meshfile.resolve(m.file, base_dir)) for m in spec.meshes if m.file is not None]),
     )
 
 

@@ -127,9 +127,45 @@ def load_mitsuba_xml(path: str | os.PathLike, *, sphere_subdivisions: int = SPHE
         tolerances={},
         path=file,
         text=text,
+        files=files_read(file),
     )
     _warn_near_point_lights(scene, file)
     return scene
+
+
+def files_read(file: str) -> tuple[str, ...]:
+    """The scene file and every file it names that exists: its `<include>`s (followed
+    recursively) and the `filename` of its shapes, each looked up beside the file that
+    names it and then beside the scene file, as Mitsuba's file resolver does. For
+    digests of what a scene reads (comparisons/digests.py); `$variables` are left out."""
+    import xml.etree.ElementTree as ET
+
+    top = Path(file).resolve().parent
+    found: list[str] = []
+    pending = [Path(file).resolve()]
+    while pending:
+        current = pending.pop(0)
+        if str(current) in found:
+            continue
+        found.append(str(current))
+        try:
+            root = ET.parse(current).getroot()
+        except (OSError, ET.ParseError):
+            continue
+        for element in root.iter():
+            name = element.get("filename") if element.tag == "include" else (
+                element.get("value") if element.tag == "string" and element.get("name") == "filename" else None)
+            if not name or "$" in name:
+                continue
+            for folder in (current.parent, top):
+                candidate = (folder / name).resolve()
+                if candidate.is_file():
+                    if element.tag == "include":
+                        pending.append(candidate)
+                    elif str(candidate) not in found:
+                        found.append(str(candidate))
+                    break
+    return tuple(found)
 
 
 # -- Mitsuba: variant and parser ------------------------------------------------------

@@ -172,6 +172,7 @@ class Scene:
     tolerances: dict  # raw [tolerances] table: metric name -> number, or reference -> table
     path: str | None = None  # the file it came from, for messages and reports
     text: str | None = None  # the TOML text it was parsed from, for hashing/resume
+    files: tuple[str, ...] = ()  # every file the loader read: the scene file, mesh files, XML includes
 
     @property
     def material_list(self) -> list[Material]:
