@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .summary import counts, format_value, min_agreement, render_seconds, sorted_by_verdict, worst_metric
+from .summary import counts, format_value, independence_counts, min_agreement, render_seconds, sorted_by_verdict, \
+    worst_metric
 
 HEATMAPS = (("abs error", "absolute error", "linear", "abs_max"),
             ("rel error", "relative error", "log", "rel_max"),
@@ -123,5 +124,6 @@ def suite_html(suite, scene_dirs: list[Path], exposure: float = 0.0) -> str:
         for k, pairing in enumerate(scene["pairings"]):
             pairing["anchor"] = f"{scene['anchor']}-pairing-{k}"
     template = environment.get_template("report.html.j2")
-    return template.render(suite=suite, scenes=scenes, counts=counts(suite), colour_bar=colour_bar(),
+    return template.render(suite=suite, scenes=scenes, counts=counts(suite), independence=independence_counts(suite),
+                           colour_bar=colour_bar(),
                            exit_code=suite.exit_code())

@@ -3,8 +3,8 @@ section per failing scene with the numbers that failed, and the deltas against a
 
 from __future__ import annotations
 
-from .summary import checks, counts, failure_text, format_value, min_agreement, render_seconds, sorted_by_verdict, \
-    worst_metric
+from .summary import checks, counts, failure_text, format_value, independence_counts, min_agreement, render_seconds, \
+    sorted_by_verdict, worst_metric
 
 
 def _cell(text) -> str:
@@ -25,12 +25,17 @@ def suite_markdown(suite) -> str:
     verdict = {0: "PASS", 1: "FAIL", 3: "ERROR"}.get(suite.exit_code(), "FAIL")
     lines = [f"# crossrender suite: {_cell(suite.name)}", "",
              f"**{verdict}**: {n['scenes']} scenes, {n['scenes_passed']} passed, {n['scenes_failed']} failed, "
-             f"{n['scenes_errors']} errors ({suite.counts.get('resumed', 0)} resumed); "
+             + (f"{n['scenes_unjudged']} unjudged, " if n['scenes_unjudged'] else "")
+             + f"{n['scenes_errors']} errors ({suite.counts.get('resumed', 0)} resumed); "
              f"{n['checks']} checks, {n['failed']} failed, {n['errors']} errors; "
              f"{suite.wall_seconds:.1f} s wall"
              + ("" if suite.counts.get("reference_cache_hits") is None else
                 f"; reference renders: {suite.counts['reference_renders']} rendered, "
                 f"{suite.counts['reference_cache_hits']} from the cache"), ""]
+    independent = independence_counts(suite)
+    lines += [f"Judged terms checked against code not written here: {independent['independent_judged_terms']} of "
+              f"{independent['judged_terms']} (the rest against crossrender's own plugins and estimator, run on the "
+              "references' ray tracing; per pairing below).", ""]
     lines += ["| scene | verdict | ids up to ties (min) | worst metric / tolerance | render time (s) |",
               "|---|---|---|---|---|"]
     for result in sorted_by_verdict(suite.results):
@@ -42,12 +47,14 @@ def suite_markdown(suite) -> str:
         lines.append(f"| {_cell(result.scene['name'])} | {result.verdict} | "
                      f"{'-' if agreement is None else f'{agreement:.6f}'} | {worst_text} | "
                      f"{render_seconds(result):.2f} |")
-    failing = [r for r in sorted_by_verdict(suite.results) if r.verdict in ("fail", "error")]
+    failing = [r for r in sorted_by_verdict(suite.results) if r.verdict in ("fail", "error", "unjudged")]
     for result in failing:
         lines += ["", f"## {result.verdict}: {_cell(result.scene['name'])}", ""]
         if result.verdict == "error":
             lines.append(f"- {_cell(result.error)}")
             continue
+        for reason in result.unjudged:
+            lines.append(f"- unjudged: {_cell(reason)}")
         lines.append(f"- effects the scene calls for: {', '.join(result.effects.get('enabled', [])) or 'none'}")
         for run in result.runs:
             skipped = (run.effects or {}).get("skipped") or {}
@@ -71,7 +78,22 @@ def suite_markdown(suite) -> str:
             for s in suite.slowdowns:
                 lines.append(f"| {_cell(s['scene'])} | {_cell(s['run'])} | {s['old']:.3f} | {s['new']:.3f} | "
                              f"{s['ratio']:.2f}x |")
+    lines += _independence(suite)
     failed = [c for c in checks(suite) if c.status != "pass"]
     if not failed:
         lines += ["", "Every check passed."]
     return "\n".join(lines) + "\n"
+
+
+def _independence(suite) -> list[str]:
+    """Per scene and pairing, what its reference computed with its own code and what it
+    took from crossrender, folded (GitHub renders <details>)."""
+    lines = ["", "## What each reference computed", "", "<details><summary>per pairing: the reference's own code, "
+             "crossrender's, and the judged terms checked against code not written here</summary>", ""]
+    for result in suite.results:
+        for pairing in result.pairings:
+            statement = pairing.independence or {}
+            if statement.get("summary"):
+                lines.append(f"- {_cell(result.scene['name'])}: {_cell(pairing.method)} vs {pairing.reference} "
+                             f"{pairing.reference_mode} ({pairing.verdict}): {_cell(statement['summary'])}")
+    return lines + ["", "</details>"]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-VERDICT_ORDER = {"error": 0, "fail": 1, "pass": 2, "skipped": 3}
+VERDICT_ORDER = {"error": 0, "fail": 1, "unjudged": 2, "pass": 3, "skipped": 4}
 
 
 @dataclass
@@ -29,6 +29,9 @@ def checks(suite) -> list[Check]:
         if result.verdict == "error":
             out.append(Check(scene, "scene", "error", result.error or "error"))
             continue
+        # too little judged is a failed check of its own: it never passes by saying nothing
+        for reason in getattr(result, "unjudged", None) or []:
+            out.append(Check(scene, f"unjudged: {reason.split(':')[0]}", "fail", reason))
         for pairing in result.pairings:
             for metric in pairing.metrics:
                 if metric.passed is None:
@@ -52,7 +55,20 @@ def counts(suite) -> dict:
             "errors": sum(c.status == "error" for c in cases),
             "scenes": len(suite.results), "scenes_passed": sum(r.verdict == "pass" for r in suite.results),
             "scenes_failed": sum(r.verdict == "fail" for r in suite.results),
+            "scenes_unjudged": sum(r.verdict == "unjudged" for r in suite.results),
             "scenes_errors": sum(r.verdict == "error" for r in suite.results)}
+
+
+def independence_counts(suite) -> dict:
+    """Over every pairing of the suite: how many judged terms there were, and how many of
+    them the reference computed with code not written here (comparisons/independence.py)."""
+    judged = independent = 0
+    for result in suite.results:
+        for pairing in result.pairings:
+            statement = pairing.independence or {}
+            judged += len(statement.get("judged_terms", []))
+            independent += len(statement.get("independent_judged_terms", []))
+    return {"judged_terms": judged, "independent_judged_terms": independent}
 
 
 def format_value(value, digits: int = 4) -> str:
