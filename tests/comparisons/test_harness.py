@@ -121,14 +121,57 @@ def test_scene_tolerances_override_the_defaults_and_unknown_names_are_refused():
         compare(dataclasses.replace(scene, tolerances={"radiance_typo": 1.0}), methods=("zbuffer",))
 
 
-def test_the_antialiased_abuffer_is_paired_with_subsamples_and_the_area_mode():
+def pairing_of(result, reference, mode):
+    return next(p for p in result.pairings if p.reference == reference and p.reference_mode == mode)
+
+
+def test_the_antialiased_abuffer_is_judged_at_every_subsample_and_the_area_mode_is_reported():
     result = compare(small("abuffer-panes", 48, 36), methods=("abuffer",))
-    modes = {(p.reference, p.reference_mode) for p in result.pairings}
-    assert modes == {("embree", "subsample"), ("mitsuba", "area")}
+    modes = {(p.reference, p.reference_mode, p.primary) for p in result.pairings}
+    assert modes == {("embree", "subsample", True), ("mitsuba", "subsample", True), ("mitsuba", "area", False)}
+    assert result.verdict == "pass" and result.unjudged == []
+    embree_pairing = pairing_of(result, "embree", "subsample")
+    assert embree_pairing.visibility["covered"] > 16 * 48 * 36 // 4  # samples, not pixels
     assert metric(result, "abuffer", "embree", "visibility_agreement").value == 1.0
-    z = metric(result, "abuffer", "mitsuba", "ztest_fraction")
-    assert z.value is not None and 0.0 < z.value <= 1.0
-    assert "transparency" in next(p for p in result.pairings if p.reference == "mitsuba").simulated
+    subsample = pairing_of(result, "mitsuba", "subsample")
+    judged = {m.name for m in subsample.judged()}
+    # the default rate shades once per fragment: judged beyond the slack, the plain error reported
+    assert {"visibility_agreement", "radiance_excess_p999"} <= judged and "radiance_rel_p999" not in judged
+    assert subsample.verdict == "pass" and "transparency" in subsample.simulated
+    area = pairing_of(result, "mitsuba", "area")
+    z = next(m for m in area.metrics if m.name == "ztest_fraction")
+    assert z.value is not None and 0.0 < z.value <= 1.0 and z.passed is None and area.verdict == "reported"
+
+
+def test_an_abuffer_shading_every_subsample_is_held_to_the_pixel_centre_tolerances():
+    result = compare(small("abuffer-panes", 48, 36), methods=("abuffer",), references=("mitsuba",),
+                     render_settings={"shading_rate": "sample"})
+    subsample = pairing_of(result, "mitsuba", "subsample")
+    rel = next(m for m in subsample.metrics if m.name == "radiance_rel_p999")
+    assert rel.passed is True and rel.value <= 1e-5 and subsample.verdict == "pass"
+    assert not any(m.name == "radiance_excess_p999" for m in subsample.metrics)
+
+
+def _shaded_elsewhere(render, dx):
+    """An A-buffer whose fragments' shading is taken dx pixels away: what a bug in the
+    shading point would do."""
+    def broken(scene, method=None, **settings):
+        frame = render(scene, method, **settings)
+        if method == "abuffer":
+            moved = dataclasses.replace(scene, camera=dataclasses.replace(
+                scene.camera, eye=scene.camera.eye + np.array([dx * 0.02, 0.0, 0.0]),
+                target=scene.camera.target + np.array([dx * 0.02, 0.0, 0.0])))
+            frame.radiance = render(moved, method, **settings).radiance
+        return frame
+    return broken
+
+
+def test_a_fragment_rate_abuffer_that_shades_in_the_wrong_place_fails(monkeypatch):
+    scene = small("spheres-ka-kd", 64, 64)
+    monkeypatch.setattr(harness.renderer, "render", _shaded_elsewhere(renderer.render, 0.05))
+    result = compare(scene, methods=("abuffer",), references=("mitsuba",))
+    excess = next(m for m in pairing_of(result, "mitsuba", "subsample").metrics if m.name == "radiance_excess_p999")
+    assert excess.passed is False and result.verdict == "fail"
 
 
 def test_a_depth_buffer_frame_of_panes_is_compared_with_opaque_panes():

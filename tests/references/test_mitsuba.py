@@ -41,7 +41,7 @@ intensity = 3.0
 def test_a_lambertian_plane_under_a_point_light_is_the_closed_form():
     scene = scenes.loads(PLANE)
     frame = render(scene)
-    assert frame.source["variant"] == "llvm_ad_rgb" and frame.source["checked"]["diffuse"].startswith("Mitsuba")
+    assert frame.source["variant"] == "llvm_ad_rgb" and frame.source["checked"]["diffuse"].startswith("mitsuba: ")
     # the surface point of each pixel from its id-free geometry: the plane z = 0 along the ray
     cam = scene.camera
     w = cam.eye - cam.target
