@@ -190,13 +190,17 @@ def render_subsamples(scene, estimator, samples: int, wide=None) -> dict:
     composited = _concatenated(parts)
     jj, ii = np.mgrid[0:height, 0:width]
     centre_film = np.stack([(ii.ravel() + 0.5) / width, (jj.ravel() + 0.5) / height], axis=1)
-    centre_radiance = np.zeros((pixels, 3))
+    centre_radiance, centre_parts = np.zeros((pixels, 3)), []
     for start in range(0, pixels, RAYS_PER_BATCH):
         batch = slice(start, min(start + RAYS_PER_BATCH, pixels))
-        centre_radiance[batch] = _trace_layers(estimator, wide, camera, centre_film[batch], start)[0][0]
-    # pixels whose subsamples do not all see the same surfaces: every surface traced there
+        values, layers, _ = _trace_layers(estimator, wide, camera, centre_film[batch], start)
+        centre_radiance[batch] = values[0]
+        centre_parts.append(layers)
+    # pixels whose subsamples do not all see the same surfaces, or whose centre sees others
+    # (a sliver between the subsamples): every surface is traced there
     signature = _surfaces_signature(composited, n).reshape(pixels, samples)
-    mixed = np.flatnonzero(np.any(signature != signature[:, :1], axis=1))
+    centre_signature = _surfaces_signature(_concatenated(centre_parts), pixels)
+    mixed = np.flatnonzero(np.any(signature != signature[:, :1], axis=1) | (centre_signature != signature[:, 0]))
     every, cut_off = _every_hit(estimator, camera, film, (mixed[:, None] * samples + np.arange(samples)).ravel())
     centre, centre_cut = _every_hit(estimator, camera, centre_film, mixed)
     average = radiance.reshape(pixels, samples, 3).mean(axis=1)
