@@ -353,27 +353,32 @@ def _print_result(result) -> None:
     independent = sum(len(s.get("independent_judged_terms", [])) for s in statements)
     console.print(f"judged terms checked against code not written here: {independent} of {judged} "
                   "(per pairing: what the reference computed with its own code, below)", soft_wrap=True, markup=False)
+    # each line once, with the pairings it is about: the same note on every pairing of a
+    # reference is one line, not one per method
+    lines: dict[str, list[str]] = {}
+
+    def note(text: str, pairing) -> None:
+        lines.setdefault(text, []).append(f"{pairing.method} vs {pairing.reference} {pairing.reference_mode}")
+
     for pairing in result.pairings:
         for metric in pairing.failures():
-            console.print(f"[red]failed[/red] {pairing.method} vs {pairing.reference}: {metric.name} = "
-                          f"{_fmt(metric.value, 4)} (must be {metric.passes_when} {metric.tolerance:g})", soft_wrap=True)
+            console.print(f"[red]failed[/red] {pairing.method} vs {pairing.reference} {pairing.reference_mode}: "
+                          f"{metric.name} = {_fmt(metric.value, 4)} (must be {metric.passes_when} "
+                          f"{metric.tolerance:g})", soft_wrap=True)
         if pairing.visibility is not None:
             counts = {k: v for k, v in pairing.visibility["counts"].items() if v and k != "agree"}
             if counts:
-                console.print(f"{pairing.method} vs {pairing.reference}: disagreements "
-                              + ", ".join(f"{k} {v}" for k, v in counts.items()), soft_wrap=True, markup=False)
+                note("visibility disagreements " + ", ".join(f"{k} {v}" for k, v in counts.items()), pairing)
         for effect, why in pairing.not_simulated.items():
-            console.print(f"{pairing.method} vs {pairing.reference}: {effect} not simulated ({why})",
-                          soft_wrap=True, markup=False)
+            note(f"{effect} not simulated ({why})", pairing)
         if pairing.terms and pairing.terms.get("note"):
-            console.print(f"{pairing.method} vs {pairing.reference}: {pairing.terms['note']}",
-                          soft_wrap=True, markup=False)
-        notes = sorted({m.note for m in pairing.metrics if m.note})
-        for note in notes:
-            console.print(f"{pairing.method} vs {pairing.reference}: {note}", soft_wrap=True, markup=False)
+            note(pairing.terms["note"], pairing)
+        for text in sorted({m.note for m in pairing.metrics if m.note}):
+            note(text, pairing)
         if pairing.independence and pairing.independence.get("summary"):
-            console.print(f"{pairing.method} vs {pairing.reference} {pairing.reference_mode}: the reference computed "
-                          f"with {pairing.independence['summary']}", soft_wrap=True, markup=False)
+            note(f"the reference computed with {pairing.independence['summary']}", pairing)
+    for text, pairings in lines.items():
+        console.print(f"{'; '.join(pairings)}: {text}", soft_wrap=True, markup=False)
     timing = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
     for column in ("renderer", "total", "warm-up", "repeats", "stages"):
         timing.add_column(column)

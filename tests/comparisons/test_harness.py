@@ -37,8 +37,10 @@ def test_a_bundled_scene_passes_and_its_result_survives_json(tmp_path):
     result = compare(small("spheres-kd"), methods=("zbuffer", "scanline"), out=tmp_path)
     assert result.verdict == "pass", [(p.method, p.reference, [m.name for m in p.failures()]) for p in result.pairings]
     assert {(p.method, p.reference, p.reference_mode) for p in result.pairings} == {
-        ("zbuffer", "embree", "center"), ("zbuffer", "mitsuba", "center"),
-        ("scanline", "embree", "center"), ("scanline", "mitsuba", "center")}
+        ("zbuffer", "embree", "center"), ("zbuffer", "mitsuba", "center"), ("zbuffer", "mitsuba", "center built-ins"),
+        ("scanline", "embree", "center"), ("scanline", "mitsuba", "center"),
+        ("scanline", "mitsuba", "center built-ins")}
+    assert {p.reference_mode for p in result.pairings if not p.primary} == {"center built-ins"}
     assert metric(result, "zbuffer", "embree", "visibility_agreement").value == 1.0
     again = Result.from_json(result.to_json())
     assert again.to_json() == result.to_json()
@@ -86,7 +88,7 @@ def test_a_dropped_light_fails_on_radiance_not_visibility(monkeypatch):
     assert metric(result, "zbuffer without shadows", "mitsuba", "radiance_rel_p999").passed is False
     # term tracing names the light that is gone, in both pairings against Mitsuba
     dropped = f"light{len(scene.lights) - 1}."
-    for pairing in (p for p in result.pairings if p.reference == "mitsuba"):
+    for pairing in (p for p in result.pairings if p.reference == "mitsuba" and p.primary):
         assert pairing.terms["worst"].startswith(dropped), pairing.terms
         assert pairing.terms["terms"][pairing.terms["worst"]]["missing_in"] == "ours"
         assert pairing.terms["worst_share"] > 0.5 and dropped in pairing.terms["note"]
@@ -211,12 +213,12 @@ def test_the_compare_command_prints_the_table_writes_the_result_and_exits_by_ver
     text = capsys.readouterr().out
     assert "verdict" in text and "harness (metrics and images)" in text and "tolerances:" in text
     result = Result.from_json((out / "result.json").read_text())
-    assert result.verdict == "pass" and len(result.pairings) == 2
+    assert result.verdict == "pass" and len([p for p in result.pairings if p.primary]) == 2
     strict = tmp_path / "strict.toml"
     strict.write_text((scenes.library_dir() / "spheres-kd.toml").read_text()
                       + "\n[tolerances.mitsuba]\nradiance_rel_max = 1e-12\n")
     assert main(["compare", str(strict), "--methods", "zbuffer", "--out", str(tmp_path / "s")]) == 1
-    assert "failed zbuffer vs mitsuba: radiance_rel_max" in capsys.readouterr().out
+    assert "failed zbuffer vs mitsuba center: radiance_rel_max" in capsys.readouterr().out
     assert main(["compare", "spheres-kd", "--methods", "zbufer"]) == 2
     assert "--methods" in capsys.readouterr().err
 
