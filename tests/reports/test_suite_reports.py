@@ -96,6 +96,27 @@ def test_junit_counts_match_the_markdown_summary_and_the_schema_shape(tmp_path):
     assert _suite([_result("a"), bad]).exit_code() == 2
 
 
+def test_the_reports_say_per_pairing_what_the_reference_computed_and_count_it(tmp_path):
+    from comparisons.independence import pairing_statement
+
+    result = _result("a")
+    terms = [{"term": "visibility", "by": "mitsuba", "classes": ["Scene.ray_intersect"], "how": "Mitsuba's own"},
+             {"term": "diffuse", "by": "crossrender", "classes": ["ClassicBSDF"], "how": "the plugin"},
+             {"term": "lights", "by": "mitsuba", "classes": ["PointLight"], "how": "built-in"}]
+    result.pairings[0].independence = pairing_statement(result.pairings[0], terms)
+    assert result.pairings[0].independence["independent_judged_terms"] == ["visibility", "lights"]
+    suite = _suite([result])
+    markdown = suite_markdown(suite)
+    assert "Judged terms checked against code not written here: 2 of 3" in markdown
+    assert "zbuffer vs mitsuba center (pass): its own code: visibility (Scene.ray_intersect), lights (PointLight); " \
+           "crossrender's: diffuse (ClassicBSDF)" in markdown
+    html = suite_html(suite, [tmp_path])
+    assert "Judged terms checked against code not written here: 2 of 3" in html
+    assert "the reference computed with its own code: visibility (Scene.ray_intersect)" in html
+    assert SuiteResult.from_json(suite.to_json()).results[0].pairings[0].independence == \
+        result.pairings[0].independence
+
+
 def test_a_baseline_catches_a_metric_that_got_worse_inside_its_tolerance():
     old = _suite([_result("a", value=1e-6)])
     new = _suite([_result("a", value=5e-5)])  # still passes its 1e-4 tolerance
