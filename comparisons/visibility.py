@@ -11,6 +11,9 @@ real errors:
   (ours) and Embree's watertight test need not decide alike;
 - depth_tie: the ray through the sample hits both triangles at the same eye depth
   (coplanar or z-fighting surfaces), where the depth test has no winner;
+- clip_tie: the ray meets one of the two triangles at an eye depth on the near or the
+  far plane, to within what a float32 reference can resolve there, where both planes
+  are inclusive and float32 cannot say on which side the surface lies;
 - reference_crack: Embree missed a ray that lies inside one mesh (it misses ~0.7% of
   rays aimed exactly at vertices of tilted grids, DESIGN.md); the reference sees the
   mesh all around the sample;
@@ -33,9 +36,9 @@ import numpy as np
 from renderer.camera import to_screen, to_view, view_of
 from scenes.sampling import GRIDS, subsample_offsets
 
-CLASSES = ("agree", "edge_tie", "depth_tie", "reference_crack", "missing", "unexpected", "wrong_surface")
-AGREE, EDGE_TIE, DEPTH_TIE, REFERENCE_CRACK, MISSING, UNEXPECTED, WRONG_SURFACE = range(len(CLASSES))
-TIES = (EDGE_TIE, DEPTH_TIE, REFERENCE_CRACK)
+CLASSES = ("agree", "edge_tie", "depth_tie", "clip_tie", "reference_crack", "missing", "unexpected", "wrong_surface")
+AGREE, EDGE_TIE, DEPTH_TIE, CLIP_TIE, REFERENCE_CRACK, MISSING, UNEXPECTED, WRONG_SURFACE = range(len(CLASSES))
+TIES = (EDGE_TIE, DEPTH_TIE, CLIP_TIE, REFERENCE_CRACK)
 _UNDECIDED = 255
 
 # Okabe-Ito colours (legible to colour-blind readers): ties in blues and green,
@@ -44,6 +47,7 @@ LEGEND: dict[str, tuple[int, int, int]] = {
     "agree": (48, 48, 48),
     "edge_tie": (86, 180, 233),
     "depth_tie": (0, 114, 178),
+    "clip_tie": (170, 210, 240),
     "reference_crack": (0, 158, 115),
     "missing": (240, 228, 66),
     "unexpected": (204, 121, 167),
@@ -80,6 +84,14 @@ class VisibilityTolerances:
     them (24-bit fixed depth: ~6e-6 relative at depth 10 with near 0.1) shows up as
     wrong_surface, which is what that research knob is meant to reveal.
 
+    clip_rel = 1e-6: a surface whose eye depth at the sample lies within clip_rel * plane
+    * |d| of the near or the far plane (plane its depth, |d| the length of the sample's
+    ray direction scaled to one unit of eye depth: 1 on the axis, more off it) is on the
+    plane at a float32 reference's precision. The references start their rays just
+    before the near plane and keep a hit whose float32 depth is within 8 ulps of |p| ~
+    plane |d| of it (8 x 6e-8 = 4.8e-7 of plane |d|), and the hit point itself is
+    uncertain by a few ulps more: 1e-6 covers both, and is the depth tie's tolerance.
+
     cover_barycentric = 1e-9: how far outside a triangle (in barycentric units) the ray
     may pass and still count as hitting it for a depth tie: only rounding, since any
     sample close to an edge has already been called an edge tie.
@@ -90,6 +102,7 @@ class VisibilityTolerances:
 
     edge_pixels: float = 1e-3
     depth_rel: float = 1e-6
+    clip_rel: float = 1e-6
     cover_barycentric: float = 1e-9
     crack_min_neighbours: int = 3
 
@@ -221,6 +234,8 @@ def _classify_differences(scene, tol, mine, theirs, points, jj, ii, ss, ref3) ->
             tie = np.abs(t_mine - t_theirs) <= tol.depth_rel * np.maximum(np.abs(t_mine), np.abs(t_theirs))
         code[np.flatnonzero(both)[tie]] = DEPTH_TIE
 
+    code[_on_a_clip_plane(view, tol, points, triangles, slot_mine, slot_theirs, code)] = CLIP_TIE
+
     crack_candidates = np.flatnonzero((code == _UNDECIDED) & (theirs == -1) & (mine >= 0))
     if len(crack_candidates):
         rows = crack_candidates
@@ -232,6 +247,23 @@ def _classify_differences(scene, tol, mine, theirs, points, jj, ii, ss, ref3) ->
     code[rest & (theirs == -1)] = UNEXPECTED
     code[rest & (mine >= 0) & (theirs >= 0)] = WRONG_SURFACE
     return code
+
+
+def _on_a_clip_plane(view, tol, points, triangles, slot_mine, slot_theirs, code) -> np.ndarray:
+    """The undecided samples where the ray meets one of the two triangles on the near or
+    the far plane, to within tol.clip_rel * plane * |d| (VisibilityTolerances)."""
+    tied = np.zeros(len(points), dtype=bool)
+    for slot in (slot_mine, slot_theirs):
+        rows = np.flatnonzero((code == _UNDECIDED) & (slot >= 0))
+        if not len(rows):
+            continue
+        origin, direction = _rays(view, points[rows])
+        depth = _hit_depth(origin, direction, triangles[slot[rows]], tol.cover_barycentric)
+        reach = np.linalg.norm(direction, axis=1) * tol.clip_rel
+        with np.errstate(invalid="ignore"):
+            on_plane = (np.abs(depth - view.near) <= reach * view.near) | (np.abs(depth - view.far) <= reach * view.far)
+        tied[rows[on_plane]] = True
+    return tied
 
 
 def _triangles(scene, view, ids) -> tuple[np.ndarray, np.ndarray]:

@@ -13,8 +13,10 @@ Conventions, the same as the renderer's (DESIGN.md), implemented here on their o
 - rays through pixel centres (i + 0.5, j + 0.5), row 0 at the top, built in float64 by
   the camera convention of scenes/camera_rays.py and cast to float32; directions scaled
   so that the ray parameter is eye depth;
-- near <= depth <= far: rays start on the near plane (embreex's tnear is fixed at 0) and
-  are capped at the far plane;
+- near <= depth <= far, both inclusive: rays start just before the near plane
+  (embreex's tnear is fixed at 0) and end just past the far plane, and a hit counts
+  where its depth lies in [near, far] to within float32's uncertainty of its hit point
+  (scenes/camera_rays.py: a surface lying on the near plane is met at t > 0);
 - back faces: a hit on the back of a closed opaque mesh (V.N >= 0, V from the eye to
   the triangle, as the renderer's back-face detection decides) does not count: the ray
   goes on past it.
@@ -35,7 +37,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from scenes.camera_rays import camera_basis, camera_rays, surface_points  # noqa: F401 - re-exported
+from scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
 from scenes.frame import Frame
 from scenes.sampling import centre_subsample
 
@@ -157,17 +159,19 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None, ce
     if centre_only:
         centre = 0
     shape = origins.shape[:-1]
-    o = origins.reshape(-1, 3)
     d = directions.reshape(-1, 3)
-    tfar = np.full(len(o), camera.far - camera.near)
+    # from just before the near plane to just past the far plane (scenes/camera_rays.py)
+    o = origins.reshape(-1, 3) - (CLIP_MARGIN * camera.near) * d
+    start_depth = camera.near * (1.0 - CLIP_MARGIN)
+    tfar = np.full(len(o), camera.far * (1.0 + CLIP_MARGIN) - start_depth)
     timings["ray generation"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
-    geom, prim, t, ng, recasts = _first_visible(embree, o, d, tfar, camera, threads)
+    geom, prim, t, ng, recasts = _first_visible(embree, o, d, tfar, camera, threads, start_depth)
     timings["tracing"] = (time.perf_counter_ns() - clock) * 1e-9
     clock = time.perf_counter_ns()
     hit = geom >= 0
     ids = np.where(hit, (geom << 32) | prim, -1).reshape(shape)
-    depth = np.where(hit, t + camera.near, np.inf).reshape(shape)
+    depth = np.where(hit, t + start_depth, np.inf).reshape(shape)
     culled = [m.name for m in scene.meshes if m.closed and scene.materials[m.material].opaque]
     independence = [
         {"term": "visibility", "by": "embree", "classes": ["rtcIntersect (robust)"],
@@ -210,14 +214,23 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None, ce
     return frame.check()
 
 
-def _first_visible(embree, origins, directions, tfar, camera, threads):
-    """Closest hits that count: past back faces of closed opaque meshes, within the far plane."""
+def _first_visible(embree, origins, directions, tfar, camera, threads, start_depth):
+    """Closest hits that count: past back faces of closed opaque meshes and past surfaces
+    in front of the near plane, none beyond the far plane (to scenes.camera_rays'
+    clip_slack). Directions are scaled to eye depth, which is start_depth + t."""
     view_direction = None if camera.projection == "perspective" else -camera_basis(camera)[2]
+    first_origins = origins
     geom, prim, t, ng = embree.intersect(origins, directions, tfar, threads)
     total = np.zeros(len(origins))
     recasts = 0
+
+    def slack(rows_t):
+        return clip_slack(first_origins + rows_t[:, None] * directions)
+
     for _ in range(64):
-        culled = (geom >= 0) & embree.back_facing(geom, prim, view_direction)
+        reached = np.where(geom >= 0, total + t, 0.0)
+        before = (geom >= 0) & (start_depth + reached < camera.near - slack(reached))
+        culled = ((geom >= 0) & embree.back_facing(geom, prim, view_direction)) | before
         if not culled.any():
             break
         rows = np.flatnonzero(culled)
@@ -236,6 +249,8 @@ def _first_visible(embree, origins, directions, tfar, camera, threads):
         geom[rows], prim[rows], ng[rows] = g, p, n
         t[rows] = tt
     t = t + total
+    beyond = (geom >= 0) & (start_depth + t > camera.far + slack(np.where(geom >= 0, t, 0.0)))
+    geom = np.where(beyond, _MISS, geom)
     return geom, prim, t, ng, recasts
 
 

@@ -19,6 +19,23 @@ import numpy as np
 
 from .sampling import subsample_offsets
 
+# Near and far are inclusive in eye depth. A float32 ray started exactly on the near plane
+# meets a surface lying on it at t = 0, which an intersector may or may not report, so the
+# references start their rays CLIP_MARGIN of the near distance before it and end them as
+# far past the far plane, and keep the hits whose eye depth lies within `clip_slack` of
+# [near, far]: CLIP_ULPS float32 ulps of the hit's distance from the eye, what its
+# float32 hit point is uncertain by. A surface that close to a plane is a clip tie for
+# the comparison (comparisons/visibility.py).
+CLIP_MARGIN = 2.0**-16
+CLIP_ULPS = 8.0
+FLOAT32_ULP = 2.0**-24
+
+
+def clip_slack(points: np.ndarray) -> np.ndarray:
+    """How far outside [near, far] a float32 hit at camera-relative `points` (N, 3) may
+    lie and still count as on the plane."""
+    return CLIP_ULPS * FLOAT32_ULP * np.linalg.norm(np.asarray(points, dtype=np.float64), axis=-1)
+
 
 def camera_basis(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(u, v, w): right, up and back, orthonormal, in float64."""

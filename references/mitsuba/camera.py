@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.camera_rays import camera_basis, rays_through, screen_points
+from scenes.camera_rays import CLIP_MARGIN, camera_basis, clip_slack, rays_through, screen_points  # noqa: F401
 
 from .backends import Rays
 
@@ -42,14 +42,17 @@ def _f32(values: np.ndarray) -> np.ndarray:
 
 def camera_rays(camera, film_xy: np.ndarray) -> Rays:
     """Rays through film positions (N, 2) in [0, 1]^2 (x to the right, y down), unit
-    directions, `maxt` at the far plane; float64 arrays holding float32 values, the ones
-    Mitsuba traces."""
+    directions, from just before the near plane to just past the far plane (CLIP_MARGIN);
+    float64 arrays holding float32 values, the ones Mitsuba traces."""
     film = np.asarray(film_xy, dtype=np.float64)
     origins, directions = rays_through(camera, film[:, 0] * camera.width, film[:, 1] * camera.height)
     length = np.linalg.norm(directions, axis=1)
     unit = _f32(directions / length[:, None])
-    # eye depth = near + t / length along the unit direction: the far plane is inclusive
-    return Rays(_f32(origins), unit, (camera.far - camera.near) * length)
+    # directions are scaled to one unit of eye depth: t along them is depth from the near plane
+    start = origins - (CLIP_MARGIN * camera.near) * directions
+    span = camera.far * (1.0 + CLIP_MARGIN) - camera.near * (1.0 - CLIP_MARGIN)
+    return Rays(_f32(start), unit, span * length)
+
 
 
 def sensor_grid(width: int, height: int, n: int = SENSOR_GRID) -> np.ndarray:
@@ -67,8 +70,8 @@ def check_sensor(camera, sensor_rays: Rays, film_xy: np.ndarray) -> float:
     film = np.asarray(film_xy, dtype=np.float64)
     x, y = screen_points(camera, sensor_rays.o, sensor_rays.d)
     apart = np.hypot(x - film[:, 0] * camera.width, y - film[:, 1] * camera.height)
-    # the origin's eye depth, to float32's rounding of the origin (far off axis under a
-    # wide field of view it lies far from the eye)
+    # the sensor's rays start on the near plane (ours CLIP_MARGIN before it), to float32's
+    # rounding of the origin (far off axis under a wide field of view it lies far from the eye)
     depth = -(sensor_rays.o @ camera_basis(camera)[2])
     off_plane = np.abs(depth - camera.near) > 1e-5 * camera.near + 1e-6 * np.linalg.norm(sensor_rays.o, axis=1)
     worst = float(np.max(apart)) if len(apart) else 0.0

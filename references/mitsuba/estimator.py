@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenes.camera_rays import clip_slack
+
 from .backends import Hits, Rays, continue_past
 
 MAX_LAYERS = 4096
@@ -119,17 +121,27 @@ class Estimator:
         return np.take(self.tables[attribute], mesh, axis=0)
 
     def first_counting_hit(self, rays: Rays, active: np.ndarray) -> Hits:
-        """The first hit that counts: past back faces of closed opaque meshes."""
+        """The first hit that counts: past back faces of closed opaque meshes and past
+        surfaces in front of the near plane; none beyond the far plane (both planes
+        inclusive, to camera.clip_slack)."""
         backend = self.backend
         hits = backend.intersect(rays, active)
         for _ in range(MAX_CULLED):
             back = np.einsum("ij,ij->i", hits.n, rays.d) >= 0.0
-            culled = back & self.cullable[hits.mesh] & (hits.mesh >= 0)
+            before = self.depth_of(hits) < self.scene.camera.near - clip_slack(hits.p)
+            culled = (back & self.cullable[hits.mesh] | before) & (hits.mesh >= 0)
             if not culled.any():
                 break
             rays = _where(culled, continue_past(hits, rays.d, rays.maxt - _t(hits, rays)), rays)
             hits = backend.merge(culled, backend.intersect(rays, culled), hits)
+        beyond = (hits.mesh >= 0) & (self.depth_of(hits) > self.scene.camera.far + clip_slack(hits.p))
+        if beyond.any():
+            hits = Hits(np.where(beyond, -1, hits.mesh), hits.prim, hits.p, hits.n, hits.shading_n, hits.raw)
         return hits
+
+    def depth_of(self, hits: Hits) -> np.ndarray:
+        """Eye depth of camera-relative hit points (0 for misses)."""
+        return hits.p @ self.forward
 
     def trace(self, rays: Rays, record_layers: bool = False) -> Traced:
         """Radiance, alpha, ids, depth and normal of each camera ray; `record_layers` also

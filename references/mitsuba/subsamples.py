@@ -25,7 +25,10 @@ what that A-buffer must compute, to within a slack:
   ray too and uses I_f(centre) there, exactly;
 - a surface met by only some of them is shaded somewhere inside their hull: the
   reference uses I_f(s) at each, and the slack grows by w_sl Delta_f, Delta_f the range
-  of I_f over the subsamples of the pixel whose rays meet f, in front or hidden.
+  of I_f over the subsamples of the pixel whose rays meet f, in front or hidden;
+- so is a surface that crosses the near or the far plane wherever it is seen: clipping
+  makes it a polygon, triangulated into pieces that may share a pixel as several
+  fragments, each shaded at its own centroid.
 
 So the fragment-rate value F = R + (1/S) sum over layers of whole-grid surfaces of
 w_sl (I_f(centre) - I_f(s)), and the slack D = (1/S) sum over layers of partial surfaces
@@ -101,8 +104,27 @@ def _lookup(sorted_keys: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.n
     return at, sorted_keys[at] == keys
 
 
+def clipped_surfaces(scene) -> np.ndarray:
+    """Sorted ids of the triangles that cross the near or the far plane: every renderer
+    clips them into a polygon and triangulates it, so one surface may reach a pixel as
+    several fragments, each shaded where it lies; such a surface is never whole-grid."""
+    camera = scene.camera
+    forward = np.asarray(camera.target, dtype=np.float64) - camera.eye
+    forward = forward / np.linalg.norm(forward)
+    found = []
+    for index, mesh in enumerate(scene.meshes):
+        if not len(mesh.triangles):
+            continue
+        depth = ((mesh.vertices - camera.eye) @ forward)[mesh.triangles]
+        low, high = depth.min(axis=1), depth.max(axis=1)
+        crossing = ((low < camera.near) & (high > camera.near)) | ((low < camera.far) & (high > camera.far))
+        found.append((np.int64(index) << 32) | np.flatnonzero(crossing).astype(np.int64))
+    return np.sort(np.concatenate(found)) if found else np.zeros(0, dtype=np.int64)
+
+
 def fragment_rate_value(composited: Layers, every: Layers, centre: Layers, mixed: np.ndarray, samples: int,
-                        average: np.ndarray, centre_radiance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                        average: np.ndarray, centre_radiance: np.ndarray,
+                        clipped: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """F and D of the module docstring, (P, 3) each: `composited`, the layers every
     subsample ray composited (ray = pixel * S + subsample); `every`, every surface along
     the subsample rays of the `mixed` pixels; `centre`, every surface along those
@@ -129,6 +151,8 @@ def fragment_rate_value(composited: Layers, every: Layers, centre: Layers, mixed
     order = np.argsort(pairs.key(centre.ray, centre.surface))
     at, on_centre = _lookup(pairs.key(centre.ray, centre.surface)[order], key)
     whole = known & on_centre & (met[row_group] == samples)
+    if clipped is not None and len(clipped):
+        whole &= ~np.isin(surface, clipped)
     np.add.at(value, pixel[whole], weight[whole] * (centre.shading[order[at[whole]]] - shading[whole]) / samples)
     partial = ~whole
     # a surface not found again (never, tracing the same rays) counts its whole value as slack
@@ -200,11 +224,15 @@ def render_subsamples(scene, estimator, samples: int, wide=None) -> dict:
     # (a sliver between the subsamples): every surface is traced there
     signature = _surfaces_signature(composited, n).reshape(pixels, samples)
     centre_signature = _surfaces_signature(_concatenated(centre_parts), pixels)
-    mixed = np.flatnonzero(np.any(signature != signature[:, :1], axis=1) | (centre_signature != signature[:, 0]))
+    clipped = clipped_surfaces(scene)
+    split = np.zeros(pixels, dtype=bool)  # a clipped surface may reach a pixel in pieces
+    split[composited.ray[np.isin(composited.surface, clipped)] // samples] = True
+    mixed = np.flatnonzero(np.any(signature != signature[:, :1], axis=1) | (centre_signature != signature[:, 0])
+                           | split)
     every, cut_off = _every_hit(estimator, camera, film, (mixed[:, None] * samples + np.arange(samples)).ravel())
     centre, centre_cut = _every_hit(estimator, camera, centre_film, mixed)
     average = radiance.reshape(pixels, samples, 3).mean(axis=1)
-    value, slack = fragment_rate_value(composited, every, centre, mixed, samples, average, centre_radiance)
+    value, slack = fragment_rate_value(composited, every, centre, mixed, samples, average, centre_radiance, clipped)
     middle = np.arange(pixels) * samples + centre_subsample(samples)
     return {
         "radiance": average, "alpha": alpha.reshape(pixels, samples).mean(axis=1),

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenes.camera_rays import CLIP_ULPS, FLOAT32_ULP
+
 from .backends import _flat, _soa, bsdf_contexts
 from .camera import camera_rays
 from .estimator import MAX_CULLED
@@ -66,6 +68,7 @@ class WideEstimator:
         self.background = mi.Color3f(*[float(c) for c in scene.render.background])
         forward = np.asarray(scene.camera.target, dtype=np.float64) - scene.camera.eye
         self.forward = forward / np.linalg.norm(forward)
+        self.view = mi.Vector3f(*[float(c) for c in self.forward])
 
     def _mesh(self, si, hit):
         """Mesh index of each hit, -1 for a miss."""
@@ -78,14 +81,21 @@ class WideEstimator:
         index = dr.select(mesh >= 0, mi.UInt32(mesh), dr.width(table) - 1)
         return dr.gather(type(table), table, index)
 
+    def _slack(self, si):
+        """camera.clip_slack of each hit: CLIP_ULPS float32 ulps of its distance."""
+        return CLIP_ULPS * FLOAT32_ULP * self.dr.norm(si.p)
+
     def _first_counting_hit(self, ray):
-        """The first hit that counts: past back faces of closed meshes (estimator.py)."""
+        """The first hit that counts: past back faces of closed meshes and surfaces in
+        front of the near plane, none beyond the far plane (estimator.py)."""
         mi, dr = self.mi, self.dr
         si = self.mi_scene.ray_intersect(ray)
         hit = si.is_valid()
         mesh = self._mesh(si, hit)
+        near, far = float(self.scene.camera.near), float(self.scene.camera.far)
         for _ in range(MAX_CULLED):
-            culled = hit & (dr.dot(si.n, ray.d) >= 0.0) & (self._per_mesh(self.cullable, mesh) != 0)
+            before = dr.dot(si.p, self.view) < near - self._slack(si)
+            culled = hit & (((dr.dot(si.n, ray.d) >= 0.0) & (self._per_mesh(self.cullable, mesh) != 0)) | before)
             if not dr.any(culled):
                 break
             # go on along the ray itself from just past the hit (backends.continue_past)
@@ -98,6 +108,8 @@ class WideEstimator:
             si = dr.select(culled, again, si)
             hit = dr.select(culled, again.is_valid(), hit)
             mesh = dr.select(culled, self._mesh(again, hit), mesh)
+        hit &= dr.dot(si.p, self.view) <= far + self._slack(si)
+        mesh = dr.select(hit, mesh, -1)
         return si, hit, mesh
 
     def _shade(self, si, hit, mesh, ray):

@@ -300,11 +300,12 @@ def test_pixel_ids_sampled_off_centre_are_judged_at_their_sample():
 def test_class_image_uses_the_legend():
     assert tuple(LEGEND) == CLASSES
     assert len(set(LEGEND.values())) == len(CLASSES)
-    scene = load(ortho(width=7, height=1), MATERIAL, rect("q", -9.0, 9.0, -9.0, 9.0))
-    result = classify(scene, np.zeros((1, 7), np.int64), np.zeros((1, 7), np.int64))
-    result.classes[0] = np.arange(7)
+    n = len(CLASSES)
+    scene = load(ortho(width=n, height=1), MATERIAL, rect("q", -9.0, 9.0, -9.0, 9.0))
+    result = classify(scene, np.zeros((1, n), np.int64), np.zeros((1, n), np.int64))
+    result.classes[0] = np.arange(n)
     image = class_image(result)
-    assert image.dtype == np.uint8 and image.shape == (1, 7, 3)
+    assert image.dtype == np.uint8 and image.shape == (1, n, 3)
     for k, name in enumerate(CLASSES):
         assert tuple(image[0, k]) == LEGEND[name]
 
@@ -362,3 +363,32 @@ def test_thousands_of_disagreements_on_a_megapixel_are_fast():
     elapsed = time.perf_counter() - start
     assert sum(result.counts.values()) == ours.size
     assert elapsed < 1.0, elapsed
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_a_surface_on_a_clipping_plane_to_float32_precision_is_a_clip_tie(projection):
+    near, far = 1.0, 9.0
+    camera = f"""
+    [camera]
+    eye = [0.0, 0.0, 5.0]
+    target = [0.0, 0.0, 4.0]
+    projection = "{projection}"
+    {'ortho_height = 8.0' if projection == 'orthographic' else 'fov_y = 90.0'}
+    width = 8
+    height = 8
+    near = {near}
+    far = {far}
+    """
+    # in front of the near plane by 3e-7 of it (float32 cannot say which side), by 1e-4
+    # (it can), and beyond the far plane by 3e-7 of it
+    on_near = rect("on-near", -1.0, 1.0, -1.0, 1.0, z=lambda x, y: 5.0 - near * (1.0 - 3e-7))
+    off_near = rect("off-near", -1.0, 1.0, -1.0, 1.0, z=lambda x, y: 5.0 - near * (1.0 - 1e-4))
+    on_far = rect("on-far", -9.0, 9.0, -9.0, 9.0, z=lambda x, y: 5.0 - far * (1.0 + 3e-7))
+    for part, expected in ((on_near, "clip_tie"), (off_near, "unexpected"), (on_far, "clip_tie")):
+        scene = load(camera, MATERIAL, part)
+        ref = np.full((8, 8), -1, dtype=np.int64)
+        ref[4, 4] = surface(0, 0)  # the reference kept it; ours clipped it away
+        ours = np.full((8, 8), -1, dtype=np.int64)
+        result = classify(scene, ref, ours)
+        assert CLASSES[result.classes[4, 4]] == expected, (projection, expected)
+        assert result.agreement_up_to_ties == (1.0 if expected == "clip_tie" else 0.0)

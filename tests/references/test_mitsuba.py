@@ -135,7 +135,11 @@ def test_the_renderer_and_mitsuba_agree_on_radiance_without_shadows(path):
     assert (ours.ids != reference.ids).sum() <= 0.001 * ours.ids.size
     eps = 1e-3 * np.percentile(np.abs(reference.radiance), 99)
     rel = np.abs(ours.radiance - reference.radiance)[same] / np.maximum(np.abs(reference.radiance)[same], eps)
-    assert rel.max() < 2e-3, rel.max()
+    # a point on a discontinuity of the model (a spot's cone or flap, N.L = 0) may be
+    # decided one way in float32 and the other in float64: warn-studio has one, on a
+    # cone to 2e-8 in cos(gamma); at most one agreeing pixel in 10,000
+    assert np.count_nonzero(rel.max(axis=-1) >= 2e-3) <= max(1, 1e-4 * rel.shape[0]), np.sort(rel.ravel())[-5:]
+    assert np.percentile(rel, 99.99) < 2e-3
 
 
 @pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane"])
