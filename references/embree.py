@@ -39,6 +39,7 @@ import numpy as np
 
 from scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
 from scenes.frame import Frame
+from scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 from scenes.sampling import centre_subsample
 
 _MISS = -1
@@ -259,14 +260,18 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
     """S_i of DESIGN.md at world points (N, 3): RGB, the product of kt of the transparent
     surfaces strictly between each point and the light, 0 behind anything opaque.
 
-    Point lights and spots: rays from the light toward the point, stopping just short of
-    it (t < 1 - 1e-4 of the segment), so the receiver never shadows itself. Directional
-    lights: rays from the point toward the light, the origin offset along the geometric
-    normal (`normals`, required) by an amount scaled to the magnitude of the coordinates
-    (Ray Tracing Gems, ch. 6). Transparent hits are passed by re-casting past them.
+    Rays from each point toward the light (to the light's position for point lights and
+    spots, along -direction for directional ones), by scenes/shadow_rays.py's rule: the
+    origin offset by the float32 slack along the receiver's geometric normal (`normals`,
+    required) toward the light, and a hit counting only where it lies more than the
+    slack above the receiver's plane and away from the light, so that neither the
+    receiver nor a surface coplanar with it ever shadows it. Hits that do not count, and
+    transparent ones (their kt multiplied), are passed by re-casting past them.
     `threads`: as `EmbreeScene.intersect` (default all cores).
     """
     points = np.asarray(points, dtype=np.float64)
+    if normals is None:
+        raise ValueError("shadow rays need the receivers' geometric normals")
     if origin is None:
         origin = scene.camera.eye
     if embree is None:
@@ -274,24 +279,23 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
     rel = points - embree.origin
     n = len(rel)
     if light.type == "directional":
-        if normals is None:
-            raise ValueError("shadow rays for a directional light need the receivers' normals")
         to_light = -np.asarray(light.direction, dtype=np.float64)
-        to_light = to_light / np.linalg.norm(to_light)
-        normals = np.asarray(normals, dtype=np.float64)
-        side = np.sign(normals @ to_light)[:, None]
-        side[side == 0] = 1.0
-        scale = np.maximum(np.abs(rel).max(axis=1, initial=0.0), 1.0)
-        start = rel + side * normals * (scale * 2.0**-16)[:, None]
-        directions = np.broadcast_to(to_light, rel.shape).copy()
+        to_light = np.broadcast_to(to_light / np.linalg.norm(to_light), rel.shape)
+        target = None
         limit = np.full(n, 1e30)
     else:
-        position = np.asarray(light.position, dtype=np.float64) - embree.origin
-        start = np.broadcast_to(position, rel.shape).copy()
-        directions = rel - position  # t in [0, 1] spans the segment light -> point
-        limit = np.full(n, 1.0 - 1e-4)
+        target = np.asarray(light.position, dtype=np.float64) - embree.origin
+        segment = target - rel
+        limit = np.linalg.norm(segment, axis=1)
+        to_light = segment / np.maximum(limit, 1e-300)[:, None]
+    up = toward(normals, to_light)
+    start = rel + up * plane_slack(rel)[:, None]
+    if target is not None:
+        limit = np.linalg.norm(target - start, axis=1)
+    directions = np.ascontiguousarray(to_light)
     s = np.ones((n, 3))
-    active = np.arange(n)
+    s[limit <= 0.0] = 1.0
+    active = np.flatnonzero(limit > 0.0)
     travelled = np.zeros(n)
     for _ in range(256):
         if len(active) == 0:
@@ -302,17 +306,19 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
         active, g, t = active[hit], g[hit], t[hit]
         if len(active) == 0:
             break
+        hit_point = start[active] + t[:, None] * directions[active]
+        counts = counts_as_occluder(rel[active], up[active], hit_point, target)
         kt = np.array([embree.kt[k] for k in g]).reshape(-1, 3)
-        opaque = ~np.any(kt > 0.0, axis=1)
+        opaque = counts & ~np.any(kt > 0.0, axis=1)
         s[active[opaque]] = 0.0
+        filtering = counts & ~opaque
+        s[active[filtering]] *= kt[filtering]
+        # go on past every hit that left light through (a transparent one, or one that is
+        # not between): tnear is 0, so restart just past it, by an offset scaled to the
+        # coordinates' magnitude so that the float32 origin really lies beyond the surface
         keep = ~opaque & np.any(s[active] > 0, axis=1)
-        s[active[keep]] *= kt[keep]
-        # restart past the transparent hit (tnear is 0): an offset scaled to the
-        # coordinates' magnitude, so the float32 origin really lies beyond the surface
         rows = active[keep]
-        hit_point = start[rows] + t[keep][:, None] * directions[rows]
-        length = np.linalg.norm(directions[rows], axis=1)
-        offset = np.maximum(np.abs(hit_point).max(axis=1), 1.0) * 2.0**-16 / length
+        offset = np.maximum(np.abs(hit_point[keep]).max(axis=1), 1.0) * 2.0**-16
         step = t[keep] + offset
         travelled[rows] += step
         start[rows] += step[:, None] * directions[rows]

@@ -333,7 +333,7 @@ def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance
     still shares out evenly). Each pixel is shaded as on one thread, so the images are
     the same to the bit; the shadow lookups are counted per thread and summed."""
     shadowing = surfaces[SHADOWING_SLOT]
-    counts = [np.zeros(1, dtype=np.int64) for _ in range(threads)]
+    counts = [np.zeros_like(shadowing[-1]) for _ in range(threads)]
 
     def rows(t):
         own = surfaces[:SHADOWING_SLOT] + (shadowing[:-1] + (counts[t],),) + surfaces[SHADOWING_SLOT + 1:]
@@ -341,7 +341,7 @@ def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance
                           t, threads)
 
     shaded = sum(run_on_threads(threads, rows, range(threads)))
-    shadowing[-1][0] += sum(int(c[0]) for c in counts)
+    shadowing[-1][:] += sum(counts)
     return shaded
 
 
@@ -355,14 +355,24 @@ def term_names(scene) -> list[str]:
 
 def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alpha, terms, counters) -> Frame:
     counters = {**counters, **(prep.shadow_counters or {})}
+    effects = prep.effects
+    source = _source(settings)
     if prep.shadow_maps is not None and prep.shadow_counters.get("shadow_maps"):
-        counters["shadow_lookups"] = int(prep.shadow_maps.lookups[0])
+        lookups, grazing = (int(v) for v in prep.shadow_maps.lookups[:2])
+        counters["shadow_lookups"] = lookups
+        counters["shadow_lookups_grazing"] = grazing
+        source["shadow_maps"] = prep.shadow_maps.maps
+        if grazing:
+            # where precision runs out, the Frame says so (as the A-buffer counts what it discards)
+            effects = {**effects, "limits": {**effects.get("limits", {}), "shadows": (
+                f"{grazing:,} of {lookups:,} shadow lookups on receivers the light grazes within one texel's angle: "
+                "undecided at this map resolution")}}
     timings = dict(clock.timings)
     timings["total"] = sum(timings.values())
     return Frame(
         ids=ids, depth=depth, radiance=radiance, normal=normal, alpha=alpha,
         terms=None if terms is None else {name: terms[k] for k, name in enumerate(term_names(scene))},
-        timings=timings, counters=counters, effects=prep.effects, source=_source(settings),
+        timings=timings, counters=counters, effects=effects, source=source,
     )
 
 

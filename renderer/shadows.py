@@ -23,7 +23,12 @@ opaque occluder shadows a point at map depth z when z lies beyond the midpoint o
 two nearest opaque depths (A. Woo's midpoint shadow maps, Graphics Gems III, 1992) plus a
 bias: the occluder itself, at the first depth, never falls behind the midpoint, so it
 needs no bias to escape shadowing itself, and a receiver just behind a thin wall (a
-closed box) is not let through by a bias as wide as a texel's depth slope. Transparent
+closed box) is not let through by a bias as wide as a texel's depth slope. Coplanar
+duplicates (depths within COPLANAR_REL) count as one surface. Where a texel sees one
+surface alone (a receiver nearly edge-on to the light registers in almost no texel),
+the texel keeps that surface's depth plane, and the test evaluates it along the
+receiver's own direction: a receiver on that surface is never behind it, and everything
+behind it is in its shadow, without a bias. Transparent
 surfaces filter the light of a point at depth z when they lie nearer than z - bias.
 The bias is a constant plus a slope-scaled part (the depth a surface at angle theta to
 the light gains across one texel). `filter` > 1 averages S over a filter x filter block
@@ -60,7 +65,8 @@ OFFSET = 18  # first texel in the flat texel arrays
 BIAS = 19
 SLOPE_BIAS = 20
 FILTER = 21
-FACE_COLUMNS = 22
+PLANES = 22  # the face's first row in ShadowMaps.planes
+FACE_COLUMNS = 23
 
 # With midpoint maps an opaque occluder needs no slope-scaled bias to escape itself, and a
 # slope bias would let light under thin walls, so its default is 0; transparent surfaces
@@ -70,11 +76,12 @@ TRANSPARENT_SLOPE = 2.0
 DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
 # per texel: the opaque midpoint depth kept for shading, and the transparent list head
-# where transparent surfaces cast shadows (8 bytes each); and the two nearest depths of
-# the face being rendered, in two scratch buffers the size of the largest face
+# where transparent surfaces cast shadows (8 bytes each); and the two nearest depths and
+# the nearest one's triangle of the face being rendered, in scratch buffers the size of the
+# largest face
 BYTES_PER_TEXEL = 8
 BYTES_PER_TRANSPARENT_TEXEL = 8
-BYTES_PER_FACE_TEXEL = 16
+BYTES_PER_FACE_TEXEL = 24
 DEFAULT_SHADOW_MEMORY_GIB = 4.0
 
 
@@ -100,15 +107,38 @@ class ShadowMaps:
     depth: np.ndarray  # (entries,) eye depth of a transparent surface
     kt: np.ndarray  # (entries, 3) its transparency
     counters: dict
-    lookups: np.ndarray = None  # (1,) int64, counted by shadow_factors as shading runs
+    # (rows, 3): the depth planes (q0, dq/dx, dq/dy, over the face's texel coordinates) of
+    # each face's opaque raster triangles, from faces[f, PLANES]; a texel that sees one
+    # surface alone holds -(its face-local row + 1) in opaque_depth instead of a depth
+    planes: np.ndarray = None
+    # (2,) int64, counted by shadow_factors as shading runs: lookups, and those of them on
+    # receivers the light grazes within one texel's angle (GRAZING), undecided at this resolution
+    lookups: np.ndarray = None
+    maps: list = None  # per shadow-casting light: what its maps resolve (map_description)
 
     def __post_init__(self):
         if self.lookups is None:
-            self.lookups = np.zeros(1, dtype=np.int64)
+            self.lookups = np.zeros(2, dtype=np.int64)
+        if self.maps is None:
+            self.maps = []
+        if self.planes is None:
+            self.planes = np.zeros((0, 3))
 
     def as_tuple(self) -> tuple:
-        return (self.faces, self.light_faces, self.opaque_depth, self.head, self.link, self.depth, self.kt,
-                self.lookups)
+        return (self.faces, self.light_faces, self.opaque_depth, self.planes, self.head, self.link, self.depth,
+                self.kt, self.lookups)
+
+
+def map_description(light_index: int, rows: list) -> dict:
+    """What one light's maps resolve, for the comparison's shadow classes: their kind and
+    resolution, and one texel's size: its angle in radians (at the centre of a
+    perspective face, tan spanned per texel) or its width in scene units (orthographic)."""
+    row = rows[0]
+    perspective = row[PERSPECTIVE] > 0.0
+    texel = 2.0 / (row[SCALE_X] * row[RESOLUTION])
+    return {"light": int(light_index), "kind": ("cube" if len(rows) == 6 else "spot") if perspective else "orthographic",
+            "faces": len(rows), "resolution": int(row[RESOLUTION]), "texel_angle": float(texel) if perspective else None,
+            "texel_size": None if perspective else float(texel)}
 
 
 def no_shadows(light_count: int) -> ShadowMaps:
@@ -172,22 +202,67 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def _opaque_midpoints(first, second, opaque_depth, start):
+def _opaque_midpoints(first, second, nearest, opaque_depth, start):
     """A face's opaque depths into the flat array: the midpoint of the two nearest
-    surfaces, +inf with fewer than two. One pass; numpy's where, ravel and slice
-    assignment took 10 ms a 1024^2 face."""
-    first_flat, second_flat = first.ravel(), second.ravel()
+    surfaces; where a texel sees one surface alone, -(its raster triangle + 1), whose
+    plane shadow_factors evaluates at the receiver's own position in the map (a receiver
+    on that surface is never behind it, everything behind it is); +inf where it sees
+    none. One pass; numpy's where, ravel and slice assignment took 10 ms a 1024^2 face."""
+    first_flat, second_flat, nearest_flat = first.ravel(), second.ravel(), nearest.ravel()
     for k in range(first_flat.shape[0]):
-        s = second_flat[k]
-        opaque_depth[start + k] = 0.5 * (first_flat[k] + s) if np.isfinite(s) else np.inf
+        if np.isfinite(second_flat[k]):
+            opaque_depth[start + k] = 0.5 * (first_flat[k] + second_flat[k])
+        elif np.isfinite(first_flat[k]):
+            opaque_depth[start + k] = -(nearest_flat[k] + 1.0)
+        else:
+            opaque_depth[start + k] = np.inf
+
+
+# Two surfaces whose depths at a texel differ by less than this, relatively, are one
+# (coplanar duplicates): the second nearest is the next surface beyond them. Float64
+# planes of one plane triangulated apart differ by ~1e-15; no occluder is resolved this close.
+COPLANAR_REL = 1e-9
+
+
+def texel_planes(view_vertices, triangles, perspective: bool, scale_x: float, scale_y: float,
+                 resolution: int) -> np.ndarray:
+    """(T, 3): each triangle's depth plane over the face's texel coordinates (tx, ty):
+    q = A + B tx + C ty, with q = 1 / depth under perspective and q = depth otherwise.
+
+    From the triangle's own plane in the face's view space, n . X = d, in float64: along
+    the ray t (sx, sy, -1) of a texel position, 1 / t = (nx sx + ny sy - nz) / d, affine
+    in (sx, sy), and so in (tx, ty). Never from the raster triangles, whose planes a clip
+    at a near plane close to the light makes ill-conditioned far from the cut.
+    """
+    a, b, c = (view_vertices[triangles[:, k]] for k in range(3))
+    n = np.cross(b - a, c - a)
+    d = np.einsum("ij,ij->i", n, a)
+    # tx -> sx = (2 tx / res - 1) / scale_x; ty -> sy = (1 - 2 ty / res) / scale_y
+    ax, bx = -1.0 / scale_x, 2.0 / (resolution * scale_x)
+    ay, by = 1.0 / scale_y, -2.0 / (resolution * scale_y)
+    planes = np.zeros((len(triangles), 3))
+    if perspective:
+        ok = d != 0.0
+        planes[ok, 0] = (n[ok, 0] * ax + n[ok, 1] * ay - n[ok, 2]) / d[ok]
+        planes[ok, 1] = n[ok, 0] * bx / d[ok]
+        planes[ok, 2] = n[ok, 1] * by / d[ok]
+    else:
+        # the ray (sx, sy, 0) - t (0, 0, 1): t = (nx sx + ny sy - d) / nz
+        ok = n[:, 2] != 0.0
+        planes[ok, 0] = (n[ok, 0] * ax + n[ok, 1] * ay - d[ok]) / n[ok, 2]
+        planes[ok, 1] = n[ok, 0] * bx / n[ok, 2]
+        planes[ok, 2] = n[ok, 1] * by / n[ok, 2]
+    return planes
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def two_nearest(screen, q, resolution, perspective, first, second):
+def two_nearest(screen, q, resolution, perspective, first, second, nearest_triangle):
     """The depth buffer with two depth fields: per texel the eye depths of the nearest and
     the second-nearest opaque surface (+inf where there is none), into `first` and
-    `second` (resolution x resolution, overwritten: the caller reuses them across faces,
-    since fresh buffers of this size cost their page faults on every face).
+    `second`, and the nearest one's raster triangle into `nearest_triangle` (resolution x
+    resolution each, overwritten: the caller reuses them across faces, since fresh
+    buffers of this size cost their page faults on every face). Surfaces within
+    COPLANAR_REL of the nearest are the nearest again, not a second.
 
     The depth buffer's own pixels and depth: the per-texel predicate (each row's span
     from raster.row_span for wide triangles, the same texels to the bit) and q from the
@@ -216,10 +291,14 @@ def two_nearest(screen, q, resolution, perspective, first, second):
                     continue
                 qp = q_row + qx * (i + 0.5)
                 z = 1.0 / qp if perspective else qp
-                if z < first[j, i]:
-                    second[j, i] = first[j, i]
+                nearest = first[j, i]
+                tolerance = COPLANAR_REL * abs(z)
+                if z < nearest - tolerance:
+                    if nearest - z > COPLANAR_REL * abs(nearest):
+                        second[j, i] = nearest
                     first[j, i] = z
-                elif z < second[j, i]:
+                    nearest_triangle[j, i] = r
+                elif z > nearest + tolerance and z < second[j, i]:
                     second[j, i] = z
 
 
@@ -268,10 +347,11 @@ def transparent_entries(screen, q, kt, nearest, offset, resolution, perspective,
 
 
 def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head, largest):
-    """One map face: its opaque depths into its texels of opaque_depth and, where
+    """One map face: its opaque depths into its texels of opaque_depth; and, where
     transparent surfaces cross it, its entries (link, depth, tint), numbered from 0 for
-    its texels of head; None where none do. Its working arrays are this thread's
-    (scratch.py), `largest` texels for the two nearest depths."""
+    its texels of head, None where none do; and its opaque triangles' depth planes. Its
+    working arrays are this thread's (scratch.py), `largest` texels for the two nearest
+    depths."""
     rotation = f[ROTATION : ROTATION + 9].reshape(3, 3)
     resolution = int(f[RESOLUTION])
     perspective = bool(f[PERSPECTIVE])
@@ -295,17 +375,22 @@ def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle
     start = int(f[OFFSET])
     first_scratch = scratch.reused("shadow first", largest)
     second_scratch = scratch.reused("shadow second", largest)
+    nearest_scratch = scratch.reused("shadow nearest triangle", largest)
     first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
     second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
-    two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second)
-    _opaque_midpoints(first, second, opaque_depth, start)
+    nearest = nearest_scratch[: resolution * resolution].reshape(resolution, resolution)
+    opaque_source = source[~is_transparent] if any_transparent else source
+    planes = texel_planes(view_vertices, triangles[opaque_source], perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
+                          resolution)
+    two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second, nearest)
+    _opaque_midpoints(first, second, nearest, opaque_depth, start)
     if not any_transparent:
-        return None
+        return None, planes
     return transparent_entries(
         np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
         np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],
         start, resolution, perspective, head, 1024,
-    )
+    ), planes
 
 
 def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, threads: int = 1) -> ShadowMaps:
@@ -321,7 +406,7 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     extent = max(extent, 1e-12)
     kt_of_triangle = materials[soup.material, KT : KT + 3]
     transparent = np.any(kt_of_triangle > 0.0, axis=1) if "transparency" in simulated else np.zeros(len(soup.material), bool)
-    faces, light_rows = [], np.zeros((len(scene.lights), 2), dtype=np.int64)
+    faces, light_rows, described = [], np.zeros((len(scene.lights), 2), dtype=np.int64), []
     for index, light in enumerate(scene.lights):
         if not light.casts_shadows or not np.any(light.intensity > 0):
             continue
@@ -330,6 +415,7 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
         rows = light_faces(light, position, vertices, settings, extent)
         light_rows[index] = (len(faces), len(rows))
         faces.extend(rows)
+        described.append(map_description(index, rows))
     if not faces:
         return no_shadows(len(scene.lights))
     faces = np.array(faces)
@@ -362,12 +448,15 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
         return _render_face(f, vertices, soup.triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head,
                             face_texels)
 
-    links, depths, tints = [], [], []
-    entry_count = 0
+    links, depths, tints, planes = [], [], [], []
+    entry_count = plane_count = 0
     texels = 0
-    for f, entries in zip(faces, run_on_threads(threads, render_face, faces)):
+    for f, (entries, face_planes) in zip(faces, run_on_threads(threads, render_face, faces)):
         resolution = int(f[RESOLUTION])
         texels += resolution * resolution
+        f[PLANES] = plane_count
+        planes.append(face_planes)
+        plane_count += len(face_planes)
         if entries is None:
             continue
         link, depth, tint = entries
@@ -385,12 +474,14 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
         link=np.concatenate(links) if links else np.zeros(0, dtype=np.int64),
         depth=np.concatenate(depths) if depths else np.zeros(0),
         kt=np.concatenate(tints) if tints else np.zeros((0, 3)),
+        planes=np.concatenate(planes) if planes else np.zeros((0, 3)),
         counters={
             "shadow_maps": int(len(faces)),
             "shadow_map_resolutions": sorted({int(f[RESOLUTION]) for f in faces}),
             "shadow_texels": int(texels),
             "shadow_transparent_entries": int(entry_count),
         },
+        maps=described,
     )
 
 
@@ -419,7 +510,7 @@ def shadow_factors(count, points, normals, owner, lvec, shadowing, out):
     A batch at a time, the maps' tuple unpacked once: a call that passes arrays costs
     Numba reference counting on each, and a lookup per call paid it on all eight.
     """
-    faces, light_faces, opaque_depth, head, link, depth, kt, lookups = shadowing
+    faces, light_faces, opaque_depth, planes, head, link, depth, kt, lookups = shadowing
     for k in range(count):
         if owner[k] < 0:
             continue
@@ -435,6 +526,12 @@ def shadow_factors(count, points, normals, owner, lvec, shadowing, out):
                 continue
             lookups[0] += 1
             first = light_faces[i, 0]
+            # a perspective face's texel spans 2 / (scale resolution) in tan(angle) at its
+            # centre: a receiver the light meets at a shallower angle (N.L below it) lies
+            # within one texel of edge-on, where no depth map can place it
+            if faces[first, PERSPECTIVE] > 0.0 and nx * lx + ny * ly + nz * lz < 2.0 / (
+                    faces[first, SCALE_X] * faces[first, RESOLUTION]):
+                lookups[1] += 1
             f = _face_for(first, maps, px - faces[first, ORIGIN], py - faces[first, ORIGIN + 1],
                           pz - faces[first, ORIGIN + 2])
             ox, oy, oz = px - faces[f, ORIGIN], py - faces[f, ORIGIN + 1], pz - faces[f, ORIGIN + 2]
@@ -467,7 +564,17 @@ def shadow_factors(count, points, normals, owner, lvec, shadowing, out):
                     ti = min(max(ci + di, 0), resolution - 1)
                     tj = min(max(cj + dj, 0), resolution - 1)
                     texel_index = offset + tj * resolution + ti
-                    if opaque_depth[texel_index] < opaque_limit:
+                    opaque = opaque_depth[texel_index]
+                    if opaque < 0.0:
+                        # one surface alone at this texel (at a neighbour under a filter too):
+                        # its plane's depth along the receiver's own direction, exact for a
+                        # plane, which a receiver on that surface never lies behind
+                        row = int(faces[f, PLANES]) + int(-opaque) - 1
+                        qp = planes[row, 0] + planes[row, 1] * tx + planes[row, 2] * ty
+                        surface = 1.0 / qp if perspective else qp
+                        if z - faces[f, BIAS] > surface * (1.0 + COPLANAR_REL) and surface > 0.0:
+                            continue
+                    elif opaque < opaque_limit:
                         continue  # an opaque surface lies in between
                     sr, sg, sb = 1.0, 1.0, 1.0
                     e = head[texel_index] if head.shape[0] > 0 else -1

@@ -146,17 +146,6 @@ class WideBackend:
         ds, value = self.tr.emitters[k].sample_direction(hits.raw, mi.Point2f(0.5, 0.5), mi.Bool(active))
         return _soa(ds.d, n), _flat(ds.dist, n).astype(np.float64), _soa(value, n) / np.pi
 
-    def spawn_toward(self, hits: Hits, directional: bool, d: np.ndarray, target: np.ndarray) -> Rays:
-        """Mitsuba's own shadow ray from each hit: toward `target`, or along d for directional lights."""
-        mi = self.mi
-        si = hits.raw
-        if directional:
-            ray = si.spawn_ray(self._vector(mi.Vector3f, d))
-        else:
-            ray = si.spawn_ray_to(self._vector(mi.Point3f, target))
-        return self._rays(ray, len(d))
-
-
 class ScalarBackend:
     """The same questions, one ray at a time (scalar_rgb)."""
 
@@ -232,15 +221,3 @@ class ScalarBackend:
             ds, v = emitter.sample_direction(si, mi.Point2f(0.5, 0.5), True)
             d[i], dist[i], value[i] = list(ds.d), ds.dist, list(v)
         return d, dist, value / np.pi
-
-    def spawn_toward(self, hits: Hits, directional: bool, d: np.ndarray, target: np.ndarray) -> Rays:
-        mi = self.mi
-        rays = []
-        for i, si in enumerate(hits.raw):
-            if si is None:
-                rays.append(mi.Ray3f(mi.Point3f(0.0), mi.Vector3f(0.0, 0.0, 1.0), 0.0, 0.0, mi.Color0f()))
-            elif directional:
-                rays.append(si.spawn_ray(mi.Vector3f(*map(float, d[i]))))
-            else:
-                rays.append(si.spawn_ray_to(mi.Point3f(*map(float, target[i]))))
-        return self._rays(rays)

@@ -11,10 +11,10 @@ What the estimator adds itself, because no emitter or BSDF can express it: ka * 
 the skipping of back-face hits on culled meshes (closed, opaque), per DESIGN.md's
 table, the ray going on; transparency, by continuing the camera ray through
 transparent surfaces and compositing the layers front to back with the seed's rule
-I = (1 - kt) I_refl + kt I_trans; shadow rays re-cast past transparent surfaces,
-multiplying their kt (the receiver itself excluded: Mitsuba's `spawn_ray_to` starts
-past the receiver and stops short of the light). No sampler, no randomness: the same
-rays give the same answer.
+I = (1 - kt) I_refl + kt I_trans; shadow rays from the receiver toward the light by
+scenes/shadow_rays.py's rule (neither the receiver nor a surface coplanar with it is
+between), re-cast past transparent surfaces, multiplying their kt. No sampler, no
+randomness: the same rays give the same answer.
 
 With `with_terms`, the estimator also returns each term of the sum apart (ambient, and
 the diffuse and the specular term of every light, named as `scenes.frame.term_names`),
@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.camera_rays import clip_slack
+from scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 
 from .backends import Hits, Rays, continue_past
 
@@ -219,12 +220,17 @@ class Estimator:
 
     def transmittance(self, hits: Hits, k: int, to_light: np.ndarray, distance: np.ndarray,
                       lit: np.ndarray) -> np.ndarray:
-        """S_i along the shadow ray: 0 behind anything opaque, the product of kt otherwise."""
+        """S_i along the shadow ray: 0 behind anything opaque, the product of kt otherwise,
+        by scenes/shadow_rays.py's rule (neither the receiver nor a surface coplanar with
+        it is between it and the light), the same as Embree's shadow rays."""
         light = self.scene.lights[k]
         directional = light.type == "directional"
         s = np.ones((len(lit), 3))
-        target = hits.p + to_light * distance[:, None] if not directional else hits.p
-        rays = self.backend.spawn_toward(hits, directional, to_light, target)
+        up = toward(hits.n, to_light)
+        origin = hits.p + up * plane_slack(hits.p)[:, None]
+        target = None if directional else hits.p + to_light * distance[:, None]
+        maxt = np.full(len(lit), np.inf) if directional else np.linalg.norm(target - origin, axis=1)
+        rays = Rays(origin, to_light, maxt)
         alive = lit.copy()
         for _ in range(MAX_SHADOW_LAYERS):
             if not alive.any():
@@ -232,13 +238,14 @@ class Estimator:
             blocker = self.backend.intersect(rays, alive)
             mesh = np.where(alive, blocker.mesh, -1)
             blocked = mesh >= 0
-            clear = blocked & self.transparent[mesh]
-            s[blocked & ~clear] = 0.0
+            between = blocked & counts_as_occluder(hits.p, up, blocker.p, target)
+            clear = between & self.transparent[mesh]
+            s[between & ~clear] = 0.0
             s[clear] *= self.per_hit("kt", mesh)[clear]
-            alive = clear & _any_positive(s)
+            # past a transparent surface, or one that is not between, toward the light
+            alive = blocked & (clear | ~between) & _any_positive(s)
             if not alive.any():
                 break
-            # past the transparent surface toward the light, on the same line
             remaining = None if directional else np.linalg.norm(target - blocker.p, axis=1)
             rays = _where(alive, continue_past(blocker, rays.d, remaining), rays)
         return s

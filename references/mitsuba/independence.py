@@ -89,8 +89,8 @@ def statement(scene, translation, effects, mode: str, integrator: str | None = N
     if "shadows" in effects and any(scene.lights[k].casts_shadows for k in lit):
         transparent = "transparency" in effects and any(not m.opaque for m in materials)
         terms.append({"term": "shadows", "by": BOTH if transparent else MITSUBA,
-                      "classes": ["SurfaceInteraction.spawn_ray_to", "Scene.ray_intersect"],
-                      "how": "Mitsuba's shadow rays" + (", re-cast past transparent surfaces with kt multiplied by "
+                      "classes": ["Scene.ray_intersect"],
+                      "how": "Mitsuba's ray_intersect along shadow rays cast by scenes/shadow_rays.py's rule" + (", re-cast past transparent surfaces with kt multiplied by "
                                                         "crossrender's estimator" if transparent else "")})
     if "transparency" in effects and any(not m.opaque for m in materials):
         terms.append({"term": "transparency", "by": CROSSRENDER, "classes": ["estimator.py"],

@@ -28,10 +28,11 @@ from __future__ import annotations
 import numpy as np
 
 from scenes.camera_rays import CLIP_ULPS, FLOAT32_ULP
+from scenes.shadow_rays import SHADOW_ULPS
 
 from .backends import _flat, _soa, bsdf_contexts
 from .camera import camera_rays
-from .estimator import MAX_CULLED
+from .estimator import MAX_CULLED, MAX_SHADOW_LAYERS
 
 
 def applies(effects) -> bool:
@@ -112,6 +113,38 @@ class WideEstimator:
         mesh = dr.select(hit, mesh, -1)
         return si, hit, mesh
 
+    def _occluded(self, si, ds, directional: bool, active):
+        """Whether an opaque surface lies between each hit and the light, by
+        scenes/shadow_rays.py's rule (estimator.py's `transmittance`, opaque)."""
+        mi, dr = self.mi, self.dr
+        slack_of = SHADOW_ULPS * FLOAT32_ULP
+        up = dr.mulsign(si.n, dr.dot(si.n, ds.d))
+        o = si.p + up * (slack_of * dr.norm(si.p))
+        if directional:
+            d, maxt = mi.Vector3f(ds.d), mi.Float(3.0e38)
+        else:
+            segment = ds.p - o
+            maxt = dr.norm(segment)
+            d = segment / dr.maximum(maxt, 1e-30)
+        blocked = mi.Bool(False)
+        for _ in range(MAX_SHADOW_LAYERS):
+            shadow = self.mi_scene.ray_intersect(mi.Ray3f(o, d, maxt, 0.0, mi.Color0f()), active)
+            met = active & shadow.is_valid()
+            slack = slack_of * dr.maximum(dr.norm(si.p), dr.norm(shadow.p))
+            between = met & (dr.dot(shadow.p - si.p, up) > slack)
+            if not directional:
+                between &= dr.norm(shadow.p - ds.p) > slack
+            blocked |= between
+            active = met & ~between
+            if not dr.any(active):
+                break
+            # past a surface that is not between, on the same line (backends.continue_past)
+            step = dr.dot(shadow.p - o, d) + (dr.maximum(dr.maximum(dr.abs(shadow.p.x), dr.abs(shadow.p.y)),
+                                                          dr.abs(shadow.p.z)) + 1.0) * 2.0**-16
+            o = dr.select(active, o + d * step, o)
+            maxt = dr.select(active, dr.maximum(maxt - step, 0.0), maxt)
+        return blocked
+
     def _shade(self, si, hit, mesh, ray):
         """I_refl of each hit, all lights summed, and the normal it used (estimator.py's
         `shade`, opaque)."""
@@ -131,8 +164,7 @@ class WideEstimator:
                 lit = (hit & (ds.dist > 0.0) & (dr.dot(normal, ds.d) > 0.0) & ~black
                        & ((value.x > 0.0) | (value.y > 0.0) | (value.z > 0.0)))
                 if "shadows" in effects and light.casts_shadows:
-                    shadow = si.spawn_ray(ds.d) if light.type == "directional" else si.spawn_ray_to(ds.p)
-                    lit &= ~self.mi_scene.ray_test(shadow, lit)
+                    lit &= ~self._occluded(si, ds, light.type == "directional", lit)
                 reflected = si.bsdf().eval(self.context, si, si.to_local(ds.d), lit)
                 radiance += dr.select(lit, value * reflected, 0.0)
         return dr.select(hit & ~black, radiance, 0.0), normal

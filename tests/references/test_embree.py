@@ -322,7 +322,8 @@ position = [0.0, 0.0, 5.0]
 intensity = 1.0
 """)
     light = scene.lights[0]
-    s = embree.shadow_factor(scene, np.array([[0.1, 0.2, 0.0], [0.1, 0.2, 1.0], [0.1, 0.2, 2.0]]), light)
+    s = embree.shadow_factor(scene, np.array([[0.1, 0.2, 0.0], [0.1, 0.2, 1.0], [0.1, 0.2, 2.0]]), light,
+                             normals=np.tile([0.0, 0.0, 1.0], (3, 1)))
     np.testing.assert_allclose(s[0], [0.5 * 0.4, 0.25 * 0.4, 0.8 * 0.4])  # floor: behind both
     np.testing.assert_allclose(s[1], [0.5, 0.25, 0.8])  # pane B: behind A only
     np.testing.assert_allclose(s[2], [1.0, 1.0, 1.0])  # pane A: nothing in front

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import renderer
+from renderer.shadows import BYTES_PER_FACE_TEXEL
 from renderer.camera import pixel_rays, view_of
 from renderer.lights import LIGHT_COLUMNS, pack_lights, warn_factor
 from scenes.model import Flaps, Light
@@ -371,7 +372,7 @@ def test_maps_of_opaque_casters_need_8_bytes_a_texel_and_transparent_ones_16(mon
     texels = reference.counters["shadow_texels"]
     largest = max(reference.counters["shadow_map_resolutions"])
     assert (reference.counters["shadow_transparent_entries"] > 0) == transparent
-    limit_bytes = texels * 8 + largest**2 * 16 + 1024
+    limit_bytes = texels * 8 + largest**2 * BYTES_PER_FACE_TEXEL + 1024
     monkeypatch.setenv("CROSSRENDER_SHADOW_MEMORY", repr(limit_bytes / 2**30))
     if transparent:
         with pytest.raises(ShadowMemoryError, match="CROSSRENDER_SHADOW_MEMORY"):
@@ -382,7 +383,7 @@ def test_maps_of_opaque_casters_need_8_bytes_a_texel_and_transparent_ones_16(mon
 
 @pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no second thread")
 def test_each_thread_rendering_a_face_is_counted_in_the_memory_the_maps_need(monkeypatch):
-    # two threads hold two faces' two nearest depths at once (16 bytes a texel each)
+    # two threads hold two faces' two nearest depths and slope at once (24 bytes a texel each)
     import scenes
     from renderer.shadows import ShadowMemoryError
 
@@ -390,7 +391,7 @@ def test_each_thread_rendering_a_face_is_counted_in_the_memory_the_maps_need(mon
     reference = renderer.render(scene)
     texels = reference.counters["shadow_texels"]
     largest = max(reference.counters["shadow_map_resolutions"])
-    monkeypatch.setenv("CROSSRENDER_SHADOW_MEMORY", repr((texels * 8 + largest**2 * 16 + 1024) / 2**30))
+    monkeypatch.setenv("CROSSRENDER_SHADOW_MEMORY", repr((texels * 8 + largest**2 * BYTES_PER_FACE_TEXEL + 1024) / 2**30))
     np.testing.assert_array_equal(renderer.render(scene).radiance, reference.radiance)
     with pytest.raises(ShadowMemoryError, match="CROSSRENDER_SHADOW_MEMORY"):
         renderer.render(scene, threads=2)
