@@ -310,15 +310,20 @@ VERDICT_MARKUP = {"pass": "[green]pass[/green]", "fail": "[red]FAIL[/red]", "unj
                   "reported": "reported", "skipped": "[yellow]skipped[/yellow]", "error": "[red]ERROR[/red]"}
 
 
+RADIANCE_CELL = (("radiance_excess_p999", "*"), ("radiance_rel_p999", ""), ("shadow_unexplained_fraction", " s"),
+                 ("shadow_outlier_fraction", " o"))
+
+
 def _radiance_cell(values: dict) -> str:
-    """The pairing's radiance figure: the excess beyond the fragment slack where an
-    A-buffer shades once per fragment (marked *), else the relative error's p99.9."""
-    for name, mark in (("radiance_excess_p999", "*"), ("radiance_rel_p999", "")):
+    """The pairing's judged radiance figure, marked by what it is (the legend under the
+    table); the relative error's p99.9 where none is judged."""
+    for name, mark in RADIANCE_CELL:
         metric = values.get(name)
-        if metric is not None and metric.value is not None:
+        if metric is not None and metric.value is not None and metric.passed is not None:
             text = _fmt(metric.value) + mark
             return f"[red]{text}[/red]" if metric.passed is False else text
-    return "-"
+    metric = values.get("radiance_rel_p999")
+    return "-" if metric is None or metric.value is None else f"({_fmt(metric.value)})"
 
 
 def _print_result(result) -> None:
@@ -343,9 +348,10 @@ def _print_result(result) -> None:
                   f"{result.scene['triangles']:,} triangles" + (f"; Mitsuba {variant}" if variant else "")
                   + "; verdict " + VERDICT_MARKUP.get(result.verdict, result.verdict), soft_wrap=True)
     console.print(table)
-    console.print("ids: agreement up to ties; depth: largest relative error; radiance: p99.9 of the relative error "
-                  "(* beyond the slack of shading once per fragment); reported: shown, judged by nothing",
-                  soft_wrap=True, markup=False)
+    console.print("ids: agreement up to ties; depth: largest relative error; radiance: the judged figure, p99.9 of "
+                  "the relative error (* beyond the slack of shading once per fragment; s: the unexplained share of "
+                  "misclassified shadow factors; o: the share of shadowed pixels off by 1e-2; in brackets where "
+                  "nothing is judged); reported: shown, judged by nothing", soft_wrap=True, markup=False)
     for reason in result.unjudged:
         console.print(f"[red]unjudged[/red] {reason}", soft_wrap=True)
     statements = [p.independence for p in result.pairings if p.independence]

@@ -77,7 +77,7 @@ class _Work:
     method usually produce the same image) reuses those numbers and files.
     """
 
-    STAGES = ("visibility", "metrics", "flip", "images")
+    STAGES = ("visibility", "metrics", "flip", "images", "shadows")
 
     def __init__(self):
         self.seconds = dict.fromkeys(self.STAGES, 0.0)
@@ -257,7 +257,7 @@ OUTLIER_REL = 1e-2
 
 
 def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, judged, note, shadowed=False,
-              flip="primary", primary=True):
+              flip="primary", primary=True, classified_shadows=False):
     with_flip = _with_flip(flip, tolerances, primary)
     arrays = (ours_radiance, ref_radiance, agreeing)
     found = work.radiance.get(arrays, tag=with_flip)
@@ -288,8 +288,39 @@ def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, 
                                        note=metric_note))
     pairing.metrics.append(_metric("radiance_outlier_fraction", outliers, tolerances, judged=False))
     if shadowed:
-        pairing.metrics.append(_metric("shadow_outlier_fraction", outliers, tolerances, judged=judged, note=SHADOW_NOTE))
+        # where the shadows are compared factor by factor (classified first), this share is reported
+        pairing.metrics.append(_metric("shadow_outlier_fraction", outliers, tolerances,
+                                       judged=judged and not classified_shadows,
+                                       note=SHADOW_CLASSIFIED_NOTE if classified_shadows else SHADOW_NOTE))
     return flip_map
+
+
+SHADOW_CLASSIFIED_NOTE = ("shadows from shadow maps: the factors are compared with Embree's exact shadow rays per "
+                          "pixel and light, classified first, and the unexplained share judged "
+                          "(shadow_unexplained_fraction); the illumination is judged at 1e-4 in the pairing without "
+                          "shadows")
+
+
+def _classified_shadows(ctx, pairing, side, tolerances) -> None:
+    """The shadow maps' factors against Embree's exact shadow rays, at the method's own
+    pixel centres, every disagreement classified before the rest is judged (shadows.py)."""
+    from .shadows import classify_shadows
+
+    with ctx.work.stage("shadows"):
+        method, settings = side.method, ctx.render_settings
+        shadowed = renderer.render(ctx.scene, method, terms=True, **settings)
+        unshadowed = renderer.render(_unshadowed(ctx.scene), method, terms=True, **settings)
+        found = classify_shadows(ctx.scene, shadowed, shadowed.terms, unshadowed.terms)
+    pairing.shadows = found
+    judged = side.judged
+    note = (f"{found['lit_pairs']:,} lit (pixel, light) pairs; misclassified: "
+            + ", ".join(f"{name.replace('_', ' ')} {count}" for name, count in found["counts"].items())
+            + "; against " + found.get("exact", "Embree's shadow rays")) if found["lit_pairs"] else \
+        "no pixel is lit by a shadow-casting light"
+    pairing.metrics.append(_metric("shadow_unexplained_fraction", found["unexplained_fraction"], tolerances,
+                                   judged=judged, note=note))
+    pairing.metrics.append(_metric("shadow_misclassified_fraction", found["misclassified_fraction"], tolerances,
+                                   judged=False, note=note))
 
 
 SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by the share of pixels off by more "
@@ -551,8 +582,11 @@ def _mitsuba_centre_pairings(ctx: _Context, side: _Side, tolerances) -> list[Pai
     ctx.link(pairing, side.label, name)
     result, agreeing = _visibility(ctx.work, ctx.scene, pairing, side.frame, ref, tolerances)
     pairing.images.update(ctx.images.classes(result, f"{side.label} vs mitsuba"))
+    shadowed = "shadows" in effects
     flip_map = _radiance(ctx.work, pairing, side.frame.radiance, ref.radiance, agreeing, tolerances, side.judged,
-                         side.shading_note, shadowed="shadows" in effects, flip=ctx.flip)
+                         side.shading_note, shadowed=shadowed, flip=ctx.flip, classified_shadows=shadowed)
+    if shadowed:
+        _classified_shadows(ctx, pairing, side, tolerances)
     pairing.images.update(ctx.images.errors(side.frame.radiance, ref.radiance, f"{side.label} vs {name}", flip_map))
     out = [_verdict(pairing, ref)]
     ctx.trace(pairing, side.method, ctx.scene, side.ref_scene, effects, agreeing)

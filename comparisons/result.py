@@ -36,6 +36,7 @@ class Pairing:
     radiance: dict | None = None  # {"agreeing": {...}, "all": {...}}
     ztest: dict | None = None
     terms: dict | None = None  # term tracing (terms.py): the worst term, its share, per-term errors
+    shadows: dict | None = None  # shadow factors against exact shadow rays, classified (shadows.py)
     images: dict[str, str] = field(default_factory=dict)  # name -> path, relative to the out folder
     # "pass" or "fail": at least one metric judged; "reported": metrics shown, none judged,
     # and none meant to be; "unjudged": meant to judge (primary), judged nothing;

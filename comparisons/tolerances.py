@@ -33,6 +33,10 @@ DEFAULTS: dict[str, Tolerance] = {
     # shadows come from maps, its radiance is judged by the share of agreeing pixels off
     # by more than 1% (and its illumination at 1e-4 in a pairing without shadows)
     "shadow_outlier_fraction": Tolerance(0.01, "<=", "agreeing pixels with relative error > 1e-2, shadowed"),
+    # the shadow maps against Embree's exact shadow rays, per lit (pixel, light) pair, what
+    # no class explains (comparisons/shadows.py); the pixel-centre pairings judge this, not
+    # shadow_outlier_fraction (docs/comparisons.md)
+    "shadow_unexplained_fraction": Tolerance(0.01, "<=", "lit (pixel, light) pairs misclassified and unexplained"),
     # Mitsuba's own render tests: 99.75% of pixels pass the Sidak-corrected z-test
     "ztest_fraction": Tolerance(0.9975, ">=", "fraction of pixels passing Mitsuba's z-test"),
 }
@@ -43,7 +47,8 @@ KNOWN_METRICS = (
     "radiance_excess_p999", "radiance_excess_max", "radiance_slack_mean",
     "radiance_abs_mean", "radiance_abs_max", "radiance_rmse", "radiance_relmse", "radiance_psnr",
     "radiance_ciede2000_mean", "radiance_ciede2000_max", "radiance_flip_mean", "ztest_fraction",
-    "radiance_outlier_fraction", "shadow_outlier_fraction",
+    "radiance_outlier_fraction", "shadow_outlier_fraction", "shadow_unexplained_fraction",
+    "shadow_misclassified_fraction",
 )
 
 REFERENCES = ("embree", "mitsuba", "image")

@@ -256,7 +256,7 @@ def _first_visible(embree, origins, directions, tfar, camera, threads, start_dep
 
 
 def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
-                  threads: int | None = None) -> np.ndarray:
+                  threads: int | None = None, min_height=None) -> np.ndarray:
     """S_i of DESIGN.md at world points (N, 3): RGB, the product of kt of the transparent
     surfaces strictly between each point and the light, 0 behind anything opaque.
 
@@ -267,7 +267,9 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
     slack above the receiver's plane and away from the light, so that neither the
     receiver nor a surface coplanar with it ever shadows it. Hits that do not count, and
     transparent ones (their kt multiplied), are passed by re-casting past them.
-    `threads`: as `EmbreeScene.intersect` (default all cores).
+    `threads`: as `EmbreeScene.intersect` (default all cores). `min_height` (scalar or
+    (N,)) passes occluders lower than that above the receiver's plane too
+    (shadow_rays.counts_as_occluder).
     """
     points = np.asarray(points, dtype=np.float64)
     if normals is None:
@@ -307,7 +309,8 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
         if len(active) == 0:
             break
         hit_point = start[active] + t[:, None] * directions[active]
-        counts = counts_as_occluder(rel[active], up[active], hit_point, target)
+        height = None if min_height is None else np.broadcast_to(min_height, (n,))[active]
+        counts = counts_as_occluder(rel[active], up[active], hit_point, target, height)
         kt = np.array([embree.kt[k] for k in g]).reshape(-1, 3)
         opaque = counts & ~np.any(kt > 0.0, axis=1)
         s[active[opaque]] = 0.0

@@ -78,11 +78,29 @@ def suite_markdown(suite) -> str:
             for s in suite.slowdowns:
                 lines.append(f"| {_cell(s['scene'])} | {_cell(s['run'])} | {s['old']:.3f} | {s['new']:.3f} | "
                              f"{s['ratio']:.2f}x |")
+    lines += _shadow_classes(suite)
     lines += _independence(suite)
     failed = [c for c in checks(suite) if c.status != "pass"]
     if not failed:
         lines += ["", "Every check passed."]
     return "\n".join(lines) + "\n"
+
+
+def _shadow_classes(suite) -> list[str]:
+    """Per scene and pairing whose shadows were compared factor by factor, the classes of
+    its misclassified (pixel, light) pairs (comparisons/shadows.py)."""
+    rows = [(result, pairing) for result in suite.results for pairing in result.pairings
+            if pairing.shadows and pairing.shadows.get("lit_pairs")]
+    if not rows:
+        return []
+    lines = ["", "## Shadow classes", "", "| scene | pairing | lit pairs | terminator | coplanar occluder | "
+             "texel boundary | unexplained |", "|---|---|---|---|---|---|---|"]
+    for result, pairing in rows:
+        counts = pairing.shadows["counts"]
+        lines.append(f"| {_cell(result.scene['name'])} | {_cell(pairing.method)} vs {pairing.reference} "
+                     f"{pairing.reference_mode} | {pairing.shadows['lit_pairs']} | {counts['terminator']} | "
+                     f"{counts['coplanar_occluder']} | {counts['texel_boundary']} | {counts['unexplained']} |")
+    return lines
 
 
 def _independence(suite) -> list[str]:

@@ -43,11 +43,15 @@ def toward(normals: np.ndarray, to_light: np.ndarray) -> np.ndarray:
     return n * side[:, None]
 
 
-def counts_as_occluder(receivers, normals_toward, hits, light=None) -> np.ndarray:
+def counts_as_occluder(receivers, normals_toward, hits, light=None, min_height=None) -> np.ndarray:
     """Whether each hit (N, 3) on a shadow ray from receivers (N, 3) is between the
     receiver and the light: above its plane by more than the slack, and (point lights,
-    `light` (3,) or (N, 3)) not within the slack of the light."""
+    `light` (3,) or (N, 3)) not within the slack of the light. `min_height` (scalar or
+    (N,)) widens the slack above the plane: the comparison's test for occluders a shadow
+    map cannot tell from the receiver's own plane."""
     slack = plane_slack(receivers, hits)
+    if min_height is not None:
+        slack = np.maximum(slack, min_height)
     height = np.einsum("ij,ij->i", np.asarray(hits, dtype=np.float64) - receivers, normals_toward)
     between = height > slack
     if light is not None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 from .translate import MitsubaUnsupported
 from .variant import VariantChoice, select_variant
 
-__all__ = ["MitsubaUnsupported", "VariantChoice", "render", "select_variant"]
+__all__ = ["MitsubaUnsupported", "VariantChoice", "render", "select_variant", "shadow_factor"]
 
 MODES = ("center", "area", "subsample")
 
@@ -61,3 +61,36 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
             raise ValueError(f"samples must be one of {', '.join(map(str, GRIDS))}, got {samples}")
     return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant,
                        terms=terms, analytic_spheres=analytic_spheres, samples=samples, builtins=builtins)
+
+
+def shadow_factor(scene, points, light_index: int, normals, effects=None):
+    """S_i of DESIGN.md at world points (N, 3) with geometric normals (N, 3), by
+    Mitsuba's shadow rays (estimator.py's `transmittance`, scenes/shadow_rays.py's rule):
+    RGB, 0 behind anything opaque, the product of kt of the transparent surfaces between.
+    `effects` as `render` (transparency decides whether kt passes light)."""
+    import numpy as np
+
+    from .backends import Hits
+    from .estimator import Estimator
+    from .modes import _backend, _mitsuba
+    from .translate import translate
+
+    choice = select_variant()
+    mi, dr = _mitsuba(choice)
+    wanted = set(scene.effects().enabled) if effects is None else set(effects)
+    tr = translate(scene, mi, dr, wanted)
+    estimator = Estimator(scene, tr, _backend(choice, mi, dr, tr), wanted)
+    rel = np.asarray(points, dtype=np.float64) - tr.origin
+    n = len(rel)
+    light = scene.lights[light_index]
+    if light.type == "directional":
+        to_light = np.broadcast_to(-np.asarray(light.direction, dtype=np.float64), rel.shape)
+        to_light = to_light / np.linalg.norm(to_light, axis=1, keepdims=True)
+        distance = np.full(n, np.inf)
+    else:
+        segment = np.asarray(light.position, dtype=np.float64) - tr.origin - rel
+        distance = np.linalg.norm(segment, axis=1)
+        to_light = segment / np.maximum(distance, 1e-300)[:, None]
+    hits = Hits(np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), rel, np.asarray(normals, dtype=np.float64),
+                np.asarray(normals, dtype=np.float64), None)
+    return estimator.transmittance(hits, light_index, np.ascontiguousarray(to_light), distance, distance > 0.0)

@@ -169,7 +169,9 @@ def _emitter_class(mi, dr):
                     lo_hi = _rgb(props, f"flap_{axis}", (0.0, 0.0, 0.0))
                     self.flaps[k] = (lo_hi[0], lo_hi[1])
             frame = light_frame(_rgb(props, "direction", (0.0, 0.0, -1.0)))
-            self.frame = [mi.Vector3f(*[float(c) for c in axis]) for axis in frame]
+            # plain floats: a Dr.Jit Vector3f constant such as (0, 1, 0) was widened in place
+            # to the first batch it met in dr.dot, and the next batch of another size failed
+            self.frame = [tuple(float(c) for c in axis) for axis in frame]
             self.m_flags = +mi.EmitterFlags.DeltaPosition
             self.m_needs_sample_2 = False
             self.m_needs_sample_3 = False
@@ -181,7 +183,7 @@ def _emitter_class(mi, dr):
             f = dr.select(denominator > 0.0, dr.minimum(1.0, 1.0 / dr.maximum(denominator, 1e-38)), 1.0)
             if not self.spot:
                 return f
-            x, y, z = (dr.dot(to_point, axis) for axis in self.frame)
+            x, y, z = (to_point.x * a[0] + to_point.y * a[1] + to_point.z * a[2] for a in self.frame)
             cos_gamma = dr.select(distance > 0.0, z / dr.maximum(distance, 1e-38), 0.0)
             factor = dr.select(z > 0.0, dr.power(dr.maximum(cos_gamma, 0.0), self.exponent), 0.0)
             if self.exponent == 0.0:
