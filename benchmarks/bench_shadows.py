@@ -1,11 +1,13 @@
-"""Shadow-map accuracy against cost: misclassified shadow pixels vs map resolution.
+"""Shadow-map accuracy against cost: misclassified shadow pixels vs map resolution, for
+each lookup rule (renderer/shadow_lookup.py).
 
-Run: `python benchmarks/bench_shadows.py [--repeats 3]`.
+Run: `python benchmarks/bench_shadows.py [--repeats 3] [--rules triangles,midpoint]`.
 A sphere of radius 1 at height 2 over a plane under a directional light, seen from
 above (orthographic, 256x256); the analytic shadow is the set of floor points whose ray
 to the light meets the sphere. For each map resolution: the fraction of floor pixels
 whose lit/shadowed classification disagrees with the analytic answer (all of them, no
-boundary band excluded), and the median render time, after a warm-up. One core.
+boundary band excluded), and the median render time, after a warm-up, the rules of one
+resolution timed in turn. One core.
 """
 
 from __future__ import annotations
@@ -51,19 +53,21 @@ quad = {{ center = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = [8.0, 8.0] 
 type = "directional"
 direction = [0.3, -1.0, 0.2]
 intensity = 1.0
-shadow = {{ resolution = {resolution} }}
+shadow = {{ resolution = {resolution}, rule = "{rule}" }}
 """
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rules", default="triangles,midpoint,depth,receiver_plane")
     args = parser.parse_args()
     direction = np.array([0.3, -1.0, 0.2])
     to_light = -direction / np.linalg.norm(direction)
-    print(f"{'resolution':>10} {'misclassified':>14} {'render ms':>10} {'shadows ms':>11}")
-    for resolution in (64, 128, 256, 512, 1024, 2048, 4096):
-        scene = scenes.loads(SCENE.format(resolution=resolution))
+    print(f"{'rule':>15} {'resolution':>10} {'misclassified':>14} {'render ms':>10} {'shadows ms':>11}")
+    for resolution, rule in ((r, rule) for r in (64, 128, 256, 512, 1024, 2048, 4096)
+                             for rule in args.rules.split(",")):
+        scene = scenes.loads(SCENE.format(resolution=resolution, rule=rule))
         renderer.render(scene)
         frames = [renderer.render(scene) for _ in range(args.repeats)]
         frame = frames[-1]
@@ -81,7 +85,7 @@ def main() -> None:
         wrong = (shadowed != analytic) & floor
         total = np.median([f.timings["total"] for f in frames])
         maps = np.median([f.timings.get("shadows", 0.0) for f in frames])
-        print(f"{resolution:>10} {wrong.sum() / floor.sum():>14.4%} {total * 1e3:>10.1f} {maps * 1e3:>11.1f}")
+        print(f"{rule:>15} {resolution:>10} {wrong.sum() / floor.sum():>14.4%} {total * 1e3:>10.1f} {maps * 1e3:>11.1f}")
 
 
 if __name__ == "__main__":

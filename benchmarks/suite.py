@@ -348,7 +348,11 @@ def bench_shadows(scene, repeats: int) -> dict:
         return time.perf_counter() - start
 
     effects = set(frame.effects["simulated"])
+    # the rule before the triangles rule (shadow_lookup.py), for what the default costs
+    midpoint = dataclasses.replace(scene, shadows=dataclasses.replace(scene.shadows, rule="midpoint"))
     sides = {"zbuffer with shadow maps (one core)": lambda: renderer.render(scene, "zbuffer").timings["total"],
+             "zbuffer with midpoint shadow maps (one core)":
+                 lambda: renderer.render(midpoint, "zbuffer").timings["total"],
              "embree shadow rays, 1 thread": lambda: embree_rays(1),
              f"embree shadow rays, {os.cpu_count()} threads": lambda: embree_rays(None),
              **with_threads("mitsuba estimator with shadows",
@@ -356,8 +360,6 @@ def bench_shadows(scene, repeats: int) -> dict:
     threaded_check: dict = {}
     sides.update(_threaded_render_side(scene, frame, "zbuffer with shadow maps", threaded_check))
     from comparisons.sweep import shadow_errors
-
-    import dataclasses
 
     unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
     errors = shadow_errors(scene, renderer.render(scene, terms=True).terms,

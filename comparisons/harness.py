@@ -319,8 +319,9 @@ def _classified_shadows(ctx, pairing, side, tolerances) -> None:
         "no pixel is lit by a shadow-casting light"
     pairing.metrics.append(_metric("shadow_unexplained_fraction", found["unexplained_fraction"], tolerances,
                                    judged=judged, note=note))
+    # no default: judged only where a scene sets it
     pairing.metrics.append(_metric("shadow_misclassified_fraction", found["misclassified_fraction"], tolerances,
-                                   judged=False, note=note))
+                                   judged=judged, note=note))
 
 
 SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by the share of pixels off by more "

@@ -11,10 +11,12 @@ first of these classes that holds, from the geometry alone and the method's own
 account of what its maps resolve (`Frame.source["shadow_maps"]`: one texel's angle, or
 its size):
 
-- terminator: the light meets the receiver's geometric plane at an angle within one
-  texel's angle of grazing it (N_g . L no more than the texel's angle; for an
-  orthographic map, no more than 1e-6), or from its back while the shading normal
-  faces it (the terminator of a smooth mesh): no depth map places such a receiver;
+- terminator: the light lies within the float32 uncertainty of the receiver's plane
+  (its height above the plane, d N_g . L, no more than scenes/shadow_rays.py's
+  plane_slack of the point, or for a directional light N_g . L no more than SHADOW_ULPS
+  float32 ulps), or the light meets the receiver's geometric plane from its back while
+  the shading normal faces it (the terminator of a smooth mesh): no float32 geometry
+  decides which side of the plane the light is on;
 - coplanar_occluder: an occluder lies within one texel footprint w (the texel's angle
   times the distance to the light, or its size) of the receiver's plane: the exact
   rays with occluders up to w above the plane passed over decide the other way;
@@ -32,9 +34,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack
+
 CLASSES = ("terminator", "coplanar_occluder", "texel_boundary", "unexplained")
 DISAGREE = 0.5
-ORTHOGRAPHIC_GRAZING = 1e-6
 
 
 def geometric_normals(scene, ids) -> np.ndarray:
@@ -80,6 +83,8 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
     geometric = geometric * side[..., None]
     maps = {m["light"]: m for m in (maps if maps is not None else frame.source.get("shadow_maps", []))}
     tracer = embree.EmbreeScene(scene, scene.camera.eye)
+    # a method that treats every surface as opaque is compared with opaque surfaces
+    transparency = "transparency" in frame.effects.get("simulated", ())
     counts = dict.fromkeys(CLASSES, 0)
     per_light, lit_total = [], 0
     for k, light in enumerate(scene.lights):
@@ -92,11 +97,13 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
             continue
         p, n_g, n_s = points[lit], geometric[lit], shading[lit]
         ours = _light_term(shadowed_terms, k)[lit] / unshadowed[lit]
-        exact = embree.shadow_factor(scene, p, light, normals=n_g, embree=tracer).mean(axis=1)
+        exact = embree.shadow_factor(scene, p, light, normals=n_g, embree=tracer,
+                                     transparency=transparency).mean(axis=1)
         wrong = np.flatnonzero(np.abs(ours - exact) > DISAGREE)
         found = dict.fromkeys(CLASSES, 0)
         if len(wrong):
-            found = _classes(scene, light, maps[k], tracer, p[wrong], n_g[wrong], n_s[wrong], exact[wrong])
+            found = _classes(scene, light, maps[k], tracer, p[wrong], n_g[wrong], n_s[wrong], exact[wrong],
+                             transparency)
         for name in CLASSES:
             counts[name] += found[name]
         lit_total += int(lit.sum())
@@ -111,7 +118,7 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
             "exact": "Embree's shadow rays at the method's own surface points (scenes/shadow_rays.py's rule)"}
 
 
-def _classes(scene, light, described, tracer, points, normals, shading, exact) -> dict:
+def _classes(scene, light, described, tracer, points, normals, shading, exact, transparency) -> dict:
     """The class counts of the disagreeing pairs (module docstring)."""
     from references import embree
 
@@ -125,20 +132,24 @@ def _classes(scene, light, described, tracer, points, normals, shading, exact) -
         to_light = segment / np.maximum(distance, 1e-300)[:, None]
     angle = described.get("texel_angle")
     if angle is not None and distance is not None:
-        footprint, grazing = angle * distance, angle
+        footprint = angle * distance
     else:
         footprint = np.full(len(points), described.get("texel_size") or 0.0)
-        grazing = ORTHOGRAPHIC_GRAZING
     cos_geometric = np.einsum("ij,ij->i", normals, to_light)
     cos_shading = np.einsum("ij,ij->i", shading, to_light)
+    if distance is None:
+        undecidable = cos_geometric <= SHADOW_ULPS * FLOAT32_ULP
+    else:
+        undecidable = distance * cos_geometric <= plane_slack(points - scene.camera.eye)
     code = np.full(len(points), len(CLASSES) - 1)
     undecided = np.ones(len(points), dtype=bool)
-    terminator = (cos_geometric <= grazing) | ((cos_geometric <= 0.0) & (cos_shading > 0.0))
+    terminator = undecidable | ((cos_geometric <= 0.0) & (cos_shading > 0.0))
     code[terminator] = 0
     undecided &= ~terminator
 
     def factor(at, rows, **kwargs):
-        return embree.shadow_factor(scene, at, light, normals=normals[rows], embree=tracer, **kwargs).mean(axis=1)
+        return embree.shadow_factor(scene, at, light, normals=normals[rows], embree=tracer,
+                                    transparency=transparency, **kwargs).mean(axis=1)
 
     rows = np.flatnonzero(undecided)
     if len(rows):

@@ -47,7 +47,8 @@ REFERENCE_KEYS = {"mitsuba": ("spp", "mode"), "embree": ("samples",)}
 DEFAULT_SPP = 256
 DEFAULT_METRIC = {"mitsuba": "radiance_rmse", "embree": "visibility_mismatch"}
 LOWER_IS_BETTER = {"radiance_rmse", "radiance_relmse", "radiance_abs_mean", "radiance_rel_p999", "visibility_mismatch",
-                   "depth_rel_max", "shadow_misclassified", "shadow_abs_error"}
+                   "depth_rel_max", "shadow_misclassified", "shadow_abs_error", "shadow_acne", "shadow_leak",
+                   "shadow_displacement_p99"}
 
 
 class SweepError(ValueError):
@@ -170,17 +171,31 @@ def _render_point(job: dict) -> dict:
     return out
 
 
+SHADOW_METRICS = ("shadow_misclassified", "shadow_abs_error", "shadow_acne", "shadow_leak",
+                  "shadow_displacement_p99")
+
+
 def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_frame) -> dict:
     """Over lit (pixel, light) pairs: the share whose shadow factor differs from Embree's
-    exact shadow ray by more than 0.5 (`shadow_misclassified`), and the mean absolute
-    difference (`shadow_abs_error`, which also sees a filter's soft edge); None where no
-    pixel is lit by a shadowing light."""
+    exact shadow ray by more than 0.5 (`shadow_misclassified`), split into acne (ours in
+    shadow where the exact ray is lit, `shadow_acne`) and leaks (ours lit where it is not,
+    `shadow_leak`); the mean absolute difference (`shadow_abs_error`, which also sees a
+    filter's soft edge); and how far the misclassified pairs lie from the exact shadow
+    boundary, in pixels (`shadow_displacement_p99`: the 99th percentile of each one's
+    distance to the nearest lit pixel of the other exact class: a boundary moved by k
+    pixels gives k, scattered acne 1). None where no pixel is lit by a shadowing light."""
+    from scipy.ndimage import distance_transform_edt
+
     from references import embree
+
+    from .shadows import geometric_normals
 
     hit = reference_frame.ids >= 0
     points = embree.surface_points(scene.camera, reference_frame.depth)
-    wrong = lit_total = 0
+    normals = geometric_normals(scene, reference_frame.ids)
+    wrong = acne = leak = lit_total = 0
     difference = 0.0
+    distances = []
     for k, light in enumerate(scene.lights):
         if not light.casts_shadows or not np.any(light.intensity > 0):
             continue
@@ -190,14 +205,32 @@ def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_f
         lit = hit & (level > 1e-12 * max(float(level.max()), 1e-30))
         if not lit.any():
             continue
-        ours = shadowed.mean(axis=2)[lit] / level[lit]
-        exact = embree.shadow_factor(scene, points[lit], light, normals=reference_frame.normal[lit]).mean(axis=1)
-        wrong += int((np.abs(ours - exact) > 0.5).sum())
-        difference += float(np.abs(ours - exact).sum())
+        ours = np.zeros(lit.shape)
+        exact = np.zeros(lit.shape)
+        ours[lit] = shadowed.mean(axis=2)[lit] / level[lit]
+        exact[lit] = embree.shadow_factor(scene, points[lit], light, normals=normals[lit]).mean(axis=1)
+        dark_acne = lit & (exact - ours > 0.5)
+        bright_leak = lit & (ours - exact > 0.5)
+        acne += int(dark_acne.sum())
+        leak += int(bright_leak.sum())
+        wrong += int((dark_acne | bright_leak).sum())
+        difference += float(np.abs(ours - exact)[lit].sum())
         lit_total += int(lit.sum())
+        # distance of each misclassified pixel to the nearest lit pixel the exact rays put
+        # in the class the method chose (the image's diagonal where there is none)
+        diagonal = float(np.hypot(*lit.shape))
+        for wrong_pixels, other in ((dark_acne, lit & (exact < 0.5)), (bright_leak, lit & (exact >= 0.5))):
+            if not wrong_pixels.any():
+                continue
+            if other.any():
+                distances.append(distance_transform_edt(~other)[wrong_pixels])
+            else:
+                distances.append(np.full(int(wrong_pixels.sum()), diagonal))
     if not lit_total:
-        return {"shadow_misclassified": None, "shadow_abs_error": None}
-    return {"shadow_misclassified": wrong / lit_total, "shadow_abs_error": difference / lit_total}
+        return dict.fromkeys(SHADOW_METRICS)
+    return {"shadow_misclassified": wrong / lit_total, "shadow_abs_error": difference / lit_total,
+            "shadow_acne": acne / lit_total, "shadow_leak": leak / lit_total,
+            "shadow_displacement_p99": float(np.percentile(np.concatenate(distances), 99)) if distances else 0.0}
 
 
 def _metrics(scene, against: str, frame, reference, terms) -> dict:
@@ -217,7 +250,7 @@ def _metrics(scene, against: str, frame, reference, terms) -> dict:
     out = {"visibility_mismatch": 1.0 - result.strict_agreement, "visibility_agreement": result.agreement_up_to_ties,
            "depth_rel_max": visibility.depth_error(frame.depth, reference.depth, agree).get("max")}
     if "shadows" in scene.effects().enabled:
-        out.update({"shadow_misclassified": None, "shadow_abs_error": None} if terms is None
+        out.update(dict.fromkeys(SHADOW_METRICS) if terms is None
                    else shadow_errors(scene, terms[0], terms[1], reference))
     return out
 

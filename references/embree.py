@@ -256,7 +256,7 @@ def _first_visible(embree, origins, directions, tfar, camera, threads, start_dep
 
 
 def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
-                  threads: int | None = None, min_height=None) -> np.ndarray:
+                  threads: int | None = None, min_height=None, transparency: bool = True) -> np.ndarray:
     """S_i of DESIGN.md at world points (N, 3): RGB, the product of kt of the transparent
     surfaces strictly between each point and the light, 0 behind anything opaque.
 
@@ -269,7 +269,8 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
     transparent ones (their kt multiplied), are passed by re-casting past them.
     `threads`: as `EmbreeScene.intersect` (default all cores). `min_height` (scalar or
     (N,)) passes occluders lower than that above the receiver's plane too
-    (shadow_rays.counts_as_occluder).
+    (shadow_rays.counts_as_occluder). `transparency=False`: every surface is opaque (a
+    method that does not simulate transparency is compared with that).
     """
     points = np.asarray(points, dtype=np.float64)
     if normals is None:
@@ -311,7 +312,7 @@ def shadow_factor(scene, points, light, normals=None, embree=None, origin=None,
         hit_point = start[active] + t[:, None] * directions[active]
         height = None if min_height is None else np.broadcast_to(min_height, (n,))[active]
         counts = counts_as_occluder(rel[active], up[active], hit_point, target, height)
-        kt = np.array([embree.kt[k] for k in g]).reshape(-1, 3)
+        kt = np.array([embree.kt[k] for k in g]).reshape(-1, 3) if transparency else np.zeros((len(g), 3))
         opaque = counts & ~np.any(kt > 0.0, axis=1)
         s[active[opaque]] = 0.0
         filtering = counts & ~opaque

@@ -291,6 +291,9 @@ def render_frame(scene, settings, with_terms: bool = False, threads: int = 1, su
 
 # where surface_data's tuple holds the shadow maps' tuple, whose last array counts lookups
 SHADOWING_SLOT = 21
+# what a lookup cannot decide, by its rule (shadow_lookup.py): depth rules (True), triangles (False)
+UNDECIDED = {True: "receivers the light meets within one texel's angle of edge-on",
+             False: "receivers whose plane the light lies within float32's slack of"}
 
 
 def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, q, width, height, perspective, near,
@@ -358,15 +361,16 @@ def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alph
     effects = prep.effects
     source = _source(settings)
     if prep.shadow_maps is not None and prep.shadow_counters.get("shadow_maps"):
-        lookups, grazing = (int(v) for v in prep.shadow_maps.lookups[:2])
+        lookups, undecided, by_planes = (int(v) for v in prep.shadow_maps.lookups[:3])
         counters["shadow_lookups"] = lookups
-        counters["shadow_lookups_grazing"] = grazing
+        counters["shadow_lookups_undecided"] = undecided
+        counters["shadow_lookups_by_planes"] = by_planes
         source["shadow_maps"] = prep.shadow_maps.maps
-        if grazing:
+        if undecided:
             # where precision runs out, the Frame says so (as the A-buffer counts what it discards)
             effects = {**effects, "limits": {**effects.get("limits", {}), "shadows": (
-                f"{grazing:,} of {lookups:,} shadow lookups on receivers the light grazes within one texel's angle: "
-                "undecided at this map resolution")}}
+                f"{undecided:,} of {lookups:,} shadow lookups undecided at the maps' precision: "
+                + "; ".join(UNDECIDED[rule] for rule in sorted({m["rule"] != "triangles" for m in prep.shadow_maps.maps})))}}
     timings = dict(clock.timings)
     timings["total"] = sum(timings.values())
     return Frame(

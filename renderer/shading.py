@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from .illumination import TWO_SIDED, illuminate_batch, light_vectors
-from .shadows import shadow_factors
+from .shadow_lookup import shadow_factors
 
 FLAT, FACETED, GOURAUD, PHONG = 0, 1, 2, 3
 CHANNEL_BATCH = 1024  # triangles (Gouraud) or polygons (flat) lit per batch

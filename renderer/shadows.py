@@ -17,22 +17,12 @@ renderer's own depth buffer (zbuffer.py), never culling back faces, with the dep
 - a point light, or a wider spot: the six faces of a cube map;
 - a directional light: one orthographic map fitted to the scene's bounds.
 
-Per texel the map keeps the eye depths (along the map's axis) of the two nearest opaque
-surfaces, and the depths and kt of the transparent surfaces in front of the nearest. An
-opaque occluder shadows a point at map depth z when z lies beyond the midpoint of the
-two nearest opaque depths (A. Woo's midpoint shadow maps, Graphics Gems III, 1992) plus a
-bias: the occluder itself, at the first depth, never falls behind the midpoint, so it
-needs no bias to escape shadowing itself, and a receiver just behind a thin wall (a
-closed box) is not let through by a bias as wide as a texel's depth slope. Coplanar
-duplicates (depths within COPLANAR_REL) count as one surface. Where a texel sees one
-surface alone (a receiver nearly edge-on to the light registers in almost no texel),
-the texel keeps that surface's depth plane, and the test evaluates it along the
-receiver's own direction: a receiver on that surface is never behind it, and everything
-behind it is in its shadow, without a bias. Transparent
-surfaces filter the light of a point at depth z when they lie nearer than z - bias.
-The bias is a constant plus a slope-scaled part (the depth a surface at angle theta to
-the light gains across one texel). `filter` > 1 averages S over a filter x filter block
-of texels (percentage-closer filtering).
+Per texel the maps keep the two nearest opaque surfaces the light sees through the
+texel's centre (their raster triangles, with each triangle's scene triangle and its
+depth plane over the face, from its own plane in float64), coplanar duplicates (depths
+within COPLANAR_REL) counted once, and the depths and kt of the transparent surfaces in
+front of the nearest. What a receiver's lookup makes of them, by the light's
+`shadows.rule`, is shadow_lookup.py's.
 
 Map near planes come from the scene (a small fraction of its extent), so a light lying on
 a surface still has a map.
@@ -66,22 +56,29 @@ BIAS = 19
 SLOPE_BIAS = 20
 FILTER = 21
 PLANES = 22  # the face's first row in ShadowMaps.planes
-FACE_COLUMNS = 23
+RULE = 23  # RULES[settings.rule]
+NORMAL_OFFSET = 24  # texels
+NEARNESS = 25  # the light's row in ShadowMaps.nearness
+FACE_COLUMNS = 26
 
-# With midpoint maps an opaque occluder needs no slope-scaled bias to escape itself, and a
-# slope bias would let light under thin walls, so its default is 0; transparent surfaces
-# (kept at their own depth) are skipped within TRANSPARENT_SLOPE texels of depth slope.
+# how a lookup decides that a receiver is in shadow (shadow_lookup.py)
+RULES = {"triangles": 0, "midpoint": 1, "depth": 2, "receiver_plane": 3}
+
+# The default rule (triangles) needs no bias for opaque occluders, nor does the midpoint's
+# occluder to escape itself, and a slope bias would let light under thin walls, so its
+# default is 0; transparent surfaces (kept at their own depth) are skipped within
+# TRANSPARENT_SLOPE texels of depth slope.
 DEFAULT_SLOPE_BIAS = 0.0  # texels of depth per unit tan(theta)
 TRANSPARENT_SLOPE = 2.0
 DEFAULT_BIAS_FRACTION = 1e-6  # of the scene's extent
 CUBE_CUTOFF = 60.0  # spots wider than this get a cube map
-# per texel: the opaque midpoint depth kept for shading, and the transparent list head
-# where transparent surfaces cast shadows (8 bytes each); and the two nearest depths and
-# the nearest one's triangle of the face being rendered, in scratch buffers the size of the
+# per texel: the two nearest opaque surfaces' rows kept for shading (4 bytes each), and
+# the transparent list head where transparent surfaces cast shadows (8 bytes); and the
+# two nearest depths of the face being rendered, in scratch buffers the size of the
 # largest face
 BYTES_PER_TEXEL = 8
 BYTES_PER_TRANSPARENT_TEXEL = 8
-BYTES_PER_FACE_TEXEL = 24
+BYTES_PER_FACE_TEXEL = 16
 DEFAULT_SHADOW_MEMORY_GIB = 4.0
 
 
@@ -101,32 +98,48 @@ class ShadowMaps:
 
     faces: np.ndarray  # (F, FACE_COLUMNS)
     light_faces: np.ndarray  # (L, 2) int64: first face, face count (0: the light casts no shadow)
-    opaque_depth: np.ndarray  # (texels,) midpoint of the two nearest opaque eye depths, +inf where none
+    opaque_depth: np.ndarray  # (texels,) int32: the second-nearest opaque surface's row in `planes`, or -1
     head: np.ndarray  # (texels,) first transparent entry, -1 where none; empty with no transparent caster
     link: np.ndarray  # (entries,) next entry
     depth: np.ndarray  # (entries,) eye depth of a transparent surface
     kt: np.ndarray  # (entries, 3) its transparency
     counters: dict
-    # (rows, 3): the depth planes (q0, dq/dx, dq/dy, over the face's texel coordinates) of
-    # each face's opaque raster triangles, from faces[f, PLANES]; a texel that sees one
-    # surface alone holds -(its face-local row + 1) in opaque_depth instead of a depth
+    # (texels,) int32: the nearest opaque surface's row in `planes`, face-local (from
+    # faces[f, PLANES]), -1 where a texel sees none; and (rows, 3) those depth planes
+    # (q0, dq/dx, dq/dy, over the face's texel coordinates) of each face's opaque raster
+    # triangles
+    nearest: np.ndarray = None
     planes: np.ndarray = None
-    # (2,) int64, counted by shadow_factors as shading runs: lookups, and those of them on
-    # receivers the light grazes within one texel's angle (GRAZING), undecided at this resolution
+    # (rows,) int64: the scene triangle of each row of `planes`; (T, CANDIDATE_COLUMNS)
+    # every scene triangle as the triangles rule tests it (candidate_rows); and (lights
+    # with maps, T) how near each comes to each light (light_nearness, row faces[f, NEARNESS])
+    sources: np.ndarray = None
+    candidates: np.ndarray = None
+    nearness: np.ndarray = None
+    # (3,) int64, counted by shadow_lookup.shadow_factors as shading runs: lookups, those
+    # undecided at the maps' precision, and those the triangles rule left to the planes
     lookups: np.ndarray = None
     maps: list = None  # per shadow-casting light: what its maps resolve (map_description)
 
     def __post_init__(self):
         if self.lookups is None:
-            self.lookups = np.zeros(2, dtype=np.int64)
+            self.lookups = np.zeros(3, dtype=np.int64)
         if self.maps is None:
             self.maps = []
         if self.planes is None:
             self.planes = np.zeros((0, 3))
+        if self.nearest is None:
+            self.nearest = np.zeros(0, dtype=np.int32)
+        if self.sources is None:
+            self.sources = np.zeros(0, dtype=np.int64)
+        if self.candidates is None:
+            self.candidates = np.zeros((0, CANDIDATE_COLUMNS))
+        if self.nearness is None:
+            self.nearness = np.zeros((0, 0))
 
     def as_tuple(self) -> tuple:
-        return (self.faces, self.light_faces, self.opaque_depth, self.planes, self.head, self.link, self.depth,
-                self.kt, self.lookups)
+        return (self.faces, self.light_faces, self.opaque_depth, self.nearest, self.planes, self.sources,
+                self.candidates, self.nearness, self.head, self.link, self.depth, self.kt, self.lookups)
 
 
 def map_description(light_index: int, rows: list) -> dict:
@@ -136,15 +149,16 @@ def map_description(light_index: int, rows: list) -> dict:
     row = rows[0]
     perspective = row[PERSPECTIVE] > 0.0
     texel = 2.0 / (row[SCALE_X] * row[RESOLUTION])
+    rule = next(name for name, code in RULES.items() if code == int(row[RULE]))
     return {"light": int(light_index), "kind": ("cube" if len(rows) == 6 else "spot") if perspective else "orthographic",
-            "faces": len(rows), "resolution": int(row[RESOLUTION]), "texel_angle": float(texel) if perspective else None,
+            "rule": rule, "faces": len(rows), "resolution": int(row[RESOLUTION]), "texel_angle": float(texel) if perspective else None,
             "texel_size": None if perspective else float(texel)}
 
 
 def no_shadows(light_count: int) -> ShadowMaps:
     return ShadowMaps(
         faces=np.zeros((0, FACE_COLUMNS)), light_faces=np.zeros((light_count, 2), dtype=np.int64),
-        opaque_depth=np.zeros(0), head=np.zeros(0, dtype=np.int64), link=np.zeros(0, dtype=np.int64),
+        opaque_depth=np.zeros(0, dtype=np.int32), head=np.zeros(0, dtype=np.int64), link=np.zeros(0, dtype=np.int64),
         depth=np.zeros(0), kt=np.zeros((0, 3)), counters={"shadow_maps": 0},
     )
 
@@ -158,8 +172,10 @@ def _basis(axis: np.ndarray) -> np.ndarray:
     return np.stack([u, np.cross(w, u), w])
 
 
-def _face_row(rotation, origin, perspective, sx, sy, near, far, resolution, bias, slope_bias, filter_width):
+def _face_row(rotation, origin, perspective, sx, sy, near, far, resolution, bias, slope_bias, filter_width,
+              rule=0, normal_offset=0.0):
     row = np.zeros(FACE_COLUMNS)
+    row[RULE], row[NORMAL_OFFSET] = rule, normal_offset
     row[ROTATION : ROTATION + 9] = rotation.ravel()
     row[ORIGIN : ORIGIN + 3] = origin
     row[PERSPECTIVE] = 1.0 if perspective else 0.0
@@ -176,6 +192,7 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
     bias = settings.bias if settings.bias is not None else DEFAULT_BIAS_FRACTION * extent
     slope_bias = settings.slope_bias if settings.slope_bias is not None else DEFAULT_SLOPE_BIAS
     filter_width = int(settings.filter)
+    lookup = (RULES[settings.rule], float(settings.normal_offset))
     if light.type == "directional":
         rotation = _basis(np.asarray(light.direction, dtype=np.float64))
         local = vertices @ rotation.T
@@ -186,7 +203,7 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
         origin = rotation.T @ np.array([centre[0], centre[1], hi[2] + margin])
         far = hi[2] - lo[2] + 2 * margin
         return [_face_row(rotation, origin, False, 1.0 / half, 1.0 / half, 0.5 * margin, far,
-                          resolution, bias, slope_bias, filter_width)]
+                          resolution, bias, slope_bias, filter_width, *lookup)]
     distance = np.linalg.norm(vertices - position, axis=1) if len(vertices) else np.zeros(1)
     near = max(1e-6 * extent, 1e-12)
     far = float(distance.max()) * 1.01 + near
@@ -194,28 +211,13 @@ def light_faces(light, position, vertices, settings, extent) -> list[np.ndarray]
         half_angle = np.radians(min(light.cutoff + 2.0, 89.0))
         scale = 1.0 / np.tan(half_angle)
         rotation = _basis(np.asarray(light.direction, dtype=np.float64))
-        return [_face_row(rotation, position, True, scale, scale, near, far, resolution, bias, slope_bias, filter_width)]
+        return [_face_row(rotation, position, True, scale, scale, near, far, resolution, bias, slope_bias, filter_width,
+                          *lookup)]
     return [
-        _face_row(_basis(np.array(axis)), position, True, 1.0, 1.0, near, far, resolution, bias, slope_bias, filter_width)
+        _face_row(_basis(np.array(axis)), position, True, 1.0, 1.0, near, far, resolution, bias, slope_bias, filter_width,
+                  *lookup)
         for axis in _CUBE_AXES
     ]
-
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def _opaque_midpoints(first, second, nearest, opaque_depth, start):
-    """A face's opaque depths into the flat array: the midpoint of the two nearest
-    surfaces; where a texel sees one surface alone, -(its raster triangle + 1), whose
-    plane shadow_factors evaluates at the receiver's own position in the map (a receiver
-    on that surface is never behind it, everything behind it is); +inf where it sees
-    none. One pass; numpy's where, ravel and slice assignment took 10 ms a 1024^2 face."""
-    first_flat, second_flat, nearest_flat = first.ravel(), second.ravel(), nearest.ravel()
-    for k in range(first_flat.shape[0]):
-        if np.isfinite(second_flat[k]):
-            opaque_depth[start + k] = 0.5 * (first_flat[k] + second_flat[k])
-        elif np.isfinite(first_flat[k]):
-            opaque_depth[start + k] = -(nearest_flat[k] + 1.0)
-        else:
-            opaque_depth[start + k] = np.inf
 
 
 # Two surfaces whose depths at a texel differ by less than this, relatively, are one
@@ -224,45 +226,98 @@ def _opaque_midpoints(first, second, nearest, opaque_depth, start):
 COPLANAR_REL = 1e-9
 
 
-def texel_planes(view_vertices, triangles, perspective: bool, scale_x: float, scale_y: float,
-                 resolution: int) -> np.ndarray:
-    """(T, 3): each triangle's depth plane over the face's texel coordinates (tx, ty):
-    q = A + B tx + C ty, with q = 1 / depth under perspective and q = depth otherwise.
+# Columns of ShadowMaps.candidates, one row per scene triangle: its first vertex,
+# camera-relative, its two edges from it (Moller and Trumbore's e1, e2), its longest edge
+CORNER, EDGE_1, EDGE_2, LONGEST = 0, 3, 6, 9
+CANDIDATE_COLUMNS = 10
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def candidate_rows(vertices, triangles):
+    """(T, CANDIDATE_COLUMNS): triangles (T, 3) of camera-relative `vertices` as the
+    triangles rule tests them, set up once per frame instead of once per lookup."""
+    rows = np.empty((triangles.shape[0], CANDIDATE_COLUMNS))
+    for t in range(triangles.shape[0]):
+        a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        longest = 0.0
+        for k in range(3):
+            rows[t, CORNER + k] = vertices[a, k]
+            rows[t, EDGE_1 + k] = vertices[b, k] - vertices[a, k]
+            rows[t, EDGE_2 + k] = vertices[c, k] - vertices[a, k]
+        for u, v in ((a, b), (b, c), (c, a)):
+            length = 0.0
+            for k in range(3):
+                length += (vertices[u, k] - vertices[v, k]) ** 2
+            longest = max(longest, length)
+        rows[t, LONGEST] = np.sqrt(longest)
+    return rows
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def light_nearness(vertices, triangles, position, toward, point_light, out):
+    """out[t]: how near the light triangle t comes, in the measure the lookup compares
+    with a receiver's: the least distance of its vertices from a point light at
+    `position`, or for a directional light the least -(v . toward) (toward: unit, toward
+    the light), both camera-relative."""
+    for t in range(triangles.shape[0]):
+        nearest = np.inf
+        for k in range(3):
+            v = triangles[t, k]
+            if point_light:
+                m = np.sqrt((vertices[v, 0] - position[0]) ** 2 + (vertices[v, 1] - position[1]) ** 2
+                            + (vertices[v, 2] - position[2]) ** 2)
+            else:
+                m = -(vertices[v, 0] * toward[0] + vertices[v, 1] * toward[1] + vertices[v, 2] * toward[2])
+            nearest = min(nearest, m)
+        out[t] = nearest
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def texel_planes(view_vertices, triangles, sources, perspective, scale_x, scale_y, resolution):
+    """(R, 3): the depth plane of triangle sources[r] over the face's texel coordinates
+    (tx, ty): q = A + B tx + C ty, with q = 1 / depth under perspective and q = depth
+    otherwise.
 
     From the triangle's own plane in the face's view space, n . X = d, in float64: along
     the ray t (sx, sy, -1) of a texel position, 1 / t = (nx sx + ny sy - nz) / d, affine
     in (sx, sy), and so in (tx, ty). Never from the raster triangles, whose planes a clip
     at a near plane close to the light makes ill-conditioned far from the cut.
     """
-    a, b, c = (view_vertices[triangles[:, k]] for k in range(3))
-    n = np.cross(b - a, c - a)
-    d = np.einsum("ij,ij->i", n, a)
     # tx -> sx = (2 tx / res - 1) / scale_x; ty -> sy = (1 - 2 ty / res) / scale_y
     ax, bx = -1.0 / scale_x, 2.0 / (resolution * scale_x)
     ay, by = 1.0 / scale_y, -2.0 / (resolution * scale_y)
-    planes = np.zeros((len(triangles), 3))
-    if perspective:
-        ok = d != 0.0
-        planes[ok, 0] = (n[ok, 0] * ax + n[ok, 1] * ay - n[ok, 2]) / d[ok]
-        planes[ok, 1] = n[ok, 0] * bx / d[ok]
-        planes[ok, 2] = n[ok, 1] * by / d[ok]
-    else:
-        # the ray (sx, sy, 0) - t (0, 0, 1): t = (nx sx + ny sy - d) / nz
-        ok = n[:, 2] != 0.0
-        planes[ok, 0] = (n[ok, 0] * ax + n[ok, 1] * ay - d[ok]) / n[ok, 2]
-        planes[ok, 1] = n[ok, 0] * bx / n[ok, 2]
-        planes[ok, 2] = n[ok, 1] * by / n[ok, 2]
+    planes = np.zeros((sources.shape[0], 3))
+    for r in range(sources.shape[0]):
+        t = sources[r]
+        i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        ux, uy, uz = (view_vertices[j, 0] - view_vertices[i, 0], view_vertices[j, 1] - view_vertices[i, 1],
+                      view_vertices[j, 2] - view_vertices[i, 2])
+        vx, vy, vz = (view_vertices[k, 0] - view_vertices[i, 0], view_vertices[k, 1] - view_vertices[i, 1],
+                      view_vertices[k, 2] - view_vertices[i, 2])
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        d = nx * view_vertices[i, 0] + ny * view_vertices[i, 1] + nz * view_vertices[i, 2]
+        if perspective:
+            if d != 0.0:
+                planes[r, 0] = (nx * ax + ny * ay - nz) / d
+                planes[r, 1] = nx * bx / d
+                planes[r, 2] = ny * by / d
+        elif nz != 0.0:
+            # the ray (sx, sy, 0) - t (0, 0, 1): t = (nx sx + ny sy - d) / nz
+            planes[r, 0] = (nx * ax + ny * ay - d) / nz
+            planes[r, 1] = nx * bx / nz
+            planes[r, 2] = ny * by / nz
     return planes
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def two_nearest(screen, q, resolution, perspective, first, second, nearest_triangle):
+def two_nearest(screen, q, resolution, perspective, first, second, nearest_triangle, second_triangle):
     """The depth buffer with two depth fields: per texel the eye depths of the nearest and
     the second-nearest opaque surface (+inf where there is none), into `first` and
-    `second`, and the nearest one's raster triangle into `nearest_triangle` (resolution x
-    resolution each, overwritten: the caller reuses them across faces, since fresh
-    buffers of this size cost their page faults on every face). Surfaces within
-    COPLANAR_REL of the nearest are the nearest again, not a second.
+    `second`, and their raster triangles into `nearest_triangle` and `second_triangle`
+    (-1 where there is none; resolution x resolution each, overwritten: the depths are
+    scratch the caller reuses across faces, since fresh buffers of this size cost their
+    page faults on every face, and the triangles the maps' own rows of the face).
+    Surfaces within COPLANAR_REL of the nearest are the nearest again, not a second.
 
     The depth buffer's own pixels and depth: the per-texel predicate (each row's span
     from raster.row_span for wide triangles, the same texels to the bit) and q from the
@@ -271,6 +326,8 @@ def two_nearest(screen, q, resolution, perspective, first, second, nearest_trian
     """
     first[:, :] = np.inf
     second[:, :] = np.inf
+    nearest_triangle[:, :] = -1
+    second_triangle[:, :] = -1
     for r in range(screen.shape[0]):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
@@ -296,10 +353,12 @@ def two_nearest(screen, q, resolution, perspective, first, second, nearest_trian
                 if z < nearest - tolerance:
                     if nearest - z > COPLANAR_REL * abs(nearest):
                         second[j, i] = nearest
+                        second_triangle[j, i] = nearest_triangle[j, i]
                     first[j, i] = z
                     nearest_triangle[j, i] = r
                 elif z > nearest + tolerance and z < second[j, i]:
                     second[j, i] = z
+                    second_triangle[j, i] = r
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -346,7 +405,8 @@ def transparent_entries(screen, q, kt, nearest, offset, resolution, perspective,
     return link[:n], depth[:n], tint[:n]
 
 
-def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head, largest):
+def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle, opaque_depth, nearest_out, head,
+                 largest):
     """One map face: its opaque depths into its texels of opaque_depth; and, where
     transparent surfaces cross it, its entries (link, depth, tint), numbered from 0 for
     its texels of head, None where none do; and its opaque triangles' depth planes. Its
@@ -375,22 +435,24 @@ def _render_face(f, vertices, triangles, never_cull, transparent, kt_of_triangle
     start = int(f[OFFSET])
     first_scratch = scratch.reused("shadow first", largest)
     second_scratch = scratch.reused("shadow second", largest)
-    nearest_scratch = scratch.reused("shadow nearest triangle", largest)
     first = first_scratch[: resolution * resolution].reshape(resolution, resolution)
     second = second_scratch[: resolution * resolution].reshape(resolution, resolution)
-    nearest = nearest_scratch[: resolution * resolution].reshape(resolution, resolution)
+    texels = slice(start, start + resolution * resolution)
+    nearest = nearest_out[texels].reshape(resolution, resolution)
+    second_nearest = opaque_depth[texels].reshape(resolution, resolution)
     opaque_source = source[~is_transparent] if any_transparent else source
-    planes = texel_planes(view_vertices, triangles[opaque_source], perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
+    planes = texel_planes(view_vertices, triangles, opaque_source, perspective, float(f[SCALE_X]), float(f[SCALE_Y]),
                           resolution)
-    two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second, nearest)
-    _opaque_midpoints(first, second, nearest, opaque_depth, start)
+    two_nearest(opaque_screen, opaque_q, resolution, perspective, first, second, nearest, second_nearest)
+    # a copy: `source` is this thread's geometry-stage scratch, which the next face overwrites
+    sources = opaque_source.astype(np.int64) if any_transparent else opaque_source.copy()
     if not any_transparent:
-        return None, planes
+        return None, planes, sources
     return transparent_entries(
         np.ascontiguousarray(screen[is_transparent]), np.ascontiguousarray(q[is_transparent]),
         np.ascontiguousarray(kt_of_triangle[source[is_transparent]]), first_scratch[: resolution * resolution],
         start, resolution, perspective, head, 1024,
-    ), planes
+    ), planes, sources
 
 
 def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, threads: int = 1) -> ShadowMaps:
@@ -406,19 +468,28 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     extent = max(extent, 1e-12)
     kt_of_triangle = materials[soup.material, KT : KT + 3]
     transparent = np.any(kt_of_triangle > 0.0, axis=1) if "transparency" in simulated else np.zeros(len(soup.material), bool)
-    faces, light_rows, described = [], np.zeros((len(scene.lights), 2), dtype=np.int64), []
+    faces, light_rows, described, nearness = [], np.zeros((len(scene.lights), 2), dtype=np.int64), [], []
     for index, light in enumerate(scene.lights):
         if not light.casts_shadows or not np.any(light.intensity > 0):
             continue
         settings = light.shadow or scene.shadows
         position = None if light.position is None else np.asarray(light.position, dtype=np.float64) - eye
         rows = light_faces(light, position, vertices, settings, extent)
+        for row in rows:
+            row[NEARNESS] = len(nearness)
+        toward = np.zeros(3) if light.direction is None else -np.asarray(light.direction, dtype=np.float64)
+        toward = toward / max(np.linalg.norm(toward), 1e-300)
+        near = np.empty(len(soup.triangles))
+        light_nearness(vertices, soup.triangles, np.zeros(3) if position is None else position, toward,
+                       light.type != "directional", near)
+        nearness.append(near)
         light_rows[index] = (len(faces), len(rows))
         faces.extend(rows)
         described.append(map_description(index, rows))
     if not faces:
         return no_shadows(len(scene.lights))
     faces = np.array(faces)
+    nearness = np.stack(nearness)
     offset = 0
     for f in faces:
         f[OFFSET] = offset
@@ -438,24 +509,27 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
     # every texel belongs to one face, and each face writes all of its texels; the two
     # nearest depths live only while their face renders, in buffers every face on the
     # same thread reuses
-    opaque_depth = scratch.reused("shadow opaque depth", offset)
+    opaque_depth = scratch.reused("shadow second nearest", offset, np.int32)
+    nearest = scratch.reused("shadow nearest", offset, np.int32)
     # no transparent caster, no lists: an empty head array (25M texels of -1 took longer
     # to write than the four lights' maps took to render)
     head = np.full(offset if with_entries else 0, -1, dtype=np.int64)
     never_cull = np.zeros(len(soup.triangles), dtype=bool)
 
     def render_face(f):
-        return _render_face(f, vertices, soup.triangles, never_cull, transparent, kt_of_triangle, opaque_depth, head,
+        return _render_face(f, vertices, soup.triangles, never_cull, transparent, kt_of_triangle, opaque_depth, nearest,
+                            head,
                             face_texels)
 
-    links, depths, tints, planes = [], [], [], []
+    links, depths, tints, planes, sources = [], [], [], [], []
     entry_count = plane_count = 0
     texels = 0
-    for f, (entries, face_planes) in zip(faces, run_on_threads(threads, render_face, faces)):
+    for f, (entries, face_planes, face_sources) in zip(faces, run_on_threads(threads, render_face, faces)):
         resolution = int(f[RESOLUTION])
         texels += resolution * resolution
         f[PLANES] = plane_count
         planes.append(face_planes)
+        sources.append(face_sources)
         plane_count += len(face_planes)
         if entries is None:
             continue
@@ -470,11 +544,13 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
         tints.append(tint)
         entry_count += len(depth)
     return ShadowMaps(
-        faces=faces, light_faces=light_rows, opaque_depth=opaque_depth, head=head,
+        faces=faces, light_faces=light_rows, opaque_depth=opaque_depth, nearest=nearest, head=head,
         link=np.concatenate(links) if links else np.zeros(0, dtype=np.int64),
         depth=np.concatenate(depths) if depths else np.zeros(0),
         kt=np.concatenate(tints) if tints else np.zeros((0, 3)),
         planes=np.concatenate(planes) if planes else np.zeros((0, 3)),
+        sources=np.concatenate(sources) if sources else np.zeros(0, dtype=np.int64),
+        candidates=candidate_rows(vertices, soup.triangles), nearness=nearness,
         counters={
             "shadow_maps": int(len(faces)),
             "shadow_map_resolutions": sorted({int(f[RESOLUTION]) for f in faces}),
@@ -483,109 +559,3 @@ def build_shadow_maps(scene, soup, lights_table, materials, simulated, eye, thre
         },
         maps=described,
     )
-
-
-@njit(cache=True, error_model="numpy")
-def _face_for(first, count, dx, dy, dz):
-    """The face of a light's maps that sees direction (dx, dy, dz) from the light."""
-    if count == 1:
-        return first
-    # cube: the face whose axis (its -w) is the direction's major axis
-    ax, ay, az = abs(dx), abs(dy), abs(dz)
-    if ax >= ay and ax >= az:
-        return first + (0 if dx > 0 else 1)
-    if ay >= az:
-        return first + (2 if dy > 0 else 3)
-    return first + (4 if dz > 0 else 5)
-
-
-@njit(cache=True, error_model="numpy")
-def shadow_factors(count, points, normals, owner, lvec, shadowing, out):
-    """out[k, i] = S_i of light i at camera-relative point k (RGB), with unit normal
-    normals[k] and lvec[k, i] = (unit L toward light i, scale) from
-    `illumination.light_vectors`. Looked up only where the light could contribute (the
-    tests `illumination.illuminate` makes before it reads them); 1 elsewhere. Points
-    with owner < 0 are skipped.
-
-    A batch at a time, the maps' tuple unpacked once: a call that passes arrays costs
-    Numba reference counting on each, and a lookup per call paid it on all eight.
-    """
-    faces, light_faces, opaque_depth, planes, head, link, depth, kt, lookups = shadowing
-    for k in range(count):
-        if owner[k] < 0:
-            continue
-        px, py, pz = points[k, 0], points[k, 1], points[k, 2]
-        nx, ny, nz = normals[k, 0], normals[k, 1], normals[k, 2]
-        for i in range(lvec.shape[1]):
-            out[k, i, 0], out[k, i, 1], out[k, i, 2] = 1.0, 1.0, 1.0
-            lx, ly, lz, scale = lvec[k, i, 0], lvec[k, i, 1], lvec[k, i, 2], lvec[k, i, 3]
-            if scale == 0.0 or nx * lx + ny * ly + nz * lz <= 0.0:
-                continue
-            maps = light_faces[i, 1]
-            if maps == 0:
-                continue
-            lookups[0] += 1
-            first = light_faces[i, 0]
-            # a perspective face's texel spans 2 / (scale resolution) in tan(angle) at its
-            # centre: a receiver the light meets at a shallower angle (N.L below it) lies
-            # within one texel of edge-on, where no depth map can place it
-            if faces[first, PERSPECTIVE] > 0.0 and nx * lx + ny * ly + nz * lz < 2.0 / (
-                    faces[first, SCALE_X] * faces[first, RESOLUTION]):
-                lookups[1] += 1
-            f = _face_for(first, maps, px - faces[first, ORIGIN], py - faces[first, ORIGIN + 1],
-                          pz - faces[first, ORIGIN + 2])
-            ox, oy, oz = px - faces[f, ORIGIN], py - faces[f, ORIGIN + 1], pz - faces[f, ORIGIN + 2]
-            vx = faces[f, 0] * ox + faces[f, 1] * oy + faces[f, 2] * oz
-            vy = faces[f, 3] * ox + faces[f, 4] * oy + faces[f, 5] * oz
-            vz = faces[f, 6] * ox + faces[f, 7] * oy + faces[f, 8] * oz
-            z = -vz
-            perspective = faces[f, PERSPECTIVE] > 0.0
-            if perspective and z <= 0.0:
-                continue  # behind the light: no map covers it
-            w = z if perspective else 1.0
-            resolution = int(faces[f, RESOLUTION])
-            tx = (faces[f, SCALE_X] * vx / w + 1.0) * 0.5 * resolution
-            ty = (1.0 - faces[f, SCALE_Y] * vy / w) * 0.5 * resolution
-            # bias: constant, plus the depth the surface gains across one texel at its slope
-            cos_theta = max(nx * lx + ny * ly + nz * lz, 0.05)
-            tan_theta = min(np.sqrt(max(1.0 - cos_theta * cos_theta, 0.0)) / cos_theta, 20.0)
-            texel = 2.0 * w / (faces[f, SCALE_X] * resolution)
-            opaque_limit = z - faces[f, BIAS] - faces[f, SLOPE_BIAS] * texel * tan_theta
-            limit = z - faces[f, BIAS] - max(faces[f, SLOPE_BIAS], TRANSPARENT_SLOPE) * texel * tan_theta
-            width = int(faces[f, FILTER])
-            ci = int(np.floor(tx))
-            cj = int(np.floor(ty))
-            total_r = 0.0
-            total_g = 0.0
-            total_b = 0.0
-            offset = int(faces[f, OFFSET])
-            for dj in range(-(width // 2), width // 2 + 1):
-                for di in range(-(width // 2), width // 2 + 1):
-                    ti = min(max(ci + di, 0), resolution - 1)
-                    tj = min(max(cj + dj, 0), resolution - 1)
-                    texel_index = offset + tj * resolution + ti
-                    opaque = opaque_depth[texel_index]
-                    if opaque < 0.0:
-                        # one surface alone at this texel (at a neighbour under a filter too):
-                        # its plane's depth along the receiver's own direction, exact for a
-                        # plane, which a receiver on that surface never lies behind
-                        row = int(faces[f, PLANES]) + int(-opaque) - 1
-                        qp = planes[row, 0] + planes[row, 1] * tx + planes[row, 2] * ty
-                        surface = 1.0 / qp if perspective else qp
-                        if z - faces[f, BIAS] > surface * (1.0 + COPLANAR_REL) and surface > 0.0:
-                            continue
-                    elif opaque < opaque_limit:
-                        continue  # an opaque surface lies in between
-                    sr, sg, sb = 1.0, 1.0, 1.0
-                    e = head[texel_index] if head.shape[0] > 0 else -1
-                    while e >= 0:
-                        if depth[e] < limit:
-                            sr *= kt[e, 0]
-                            sg *= kt[e, 1]
-                            sb *= kt[e, 2]
-                        e = link[e]
-                    total_r += sr
-                    total_g += sg
-                    total_b += sb
-            n = width * width
-            out[k, i, 0], out[k, i, 1], out[k, i, 2] = total_r / n, total_g / n, total_b / n

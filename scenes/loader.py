@@ -248,7 +248,7 @@ def _array(values) -> np.ndarray:
 
 def _shadow_settings(spec, base: ShadowSettings | None = None) -> ShadowSettings:
     base = base or ShadowSettings()
-    given = {k: getattr(spec, k) for k in ("resolution", "bias", "slope_bias", "filter") if getattr(spec, k) is not None}
+    given = {k: getattr(spec, k) for k in ("resolution", "bias", "slope_bias", "filter", "rule", "normal_offset") if getattr(spec, k) is not None}
     return ShadowSettings(**{**base.__dict__, **given})
 
 

@@ -92,6 +92,8 @@ class ShadowSettings:
     bias: float | None = None  # None: chosen by the renderer
     slope_bias: float | None = None
     filter: int = 1
+    rule: str = "triangles"  # how a lookup decides "in shadow" (renderer/shadow_lookup.py)
+    normal_offset: float = 0.0  # texels the lookup point moves along its normal first
 
 
 @dataclass(frozen=True)

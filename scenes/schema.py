@@ -196,11 +196,16 @@ class AmbientSpec(Spec):
     intensity: Colour = (0.0, 0.0, 0.0)
 
 
+ShadowRule = Literal["triangles", "midpoint", "depth", "receiver_plane"]
+
+
 class ShadowsSpec(Spec):
     resolution: Annotated[int, Field(ge=1, le=32768)] = 1024
     bias: NonNegative | None = None  # None: chosen by the renderer
     slope_bias: NonNegative | None = None
     filter: Annotated[int, Field(ge=1), AfterValidator(_odd)] = 1
+    rule: ShadowRule = "triangles"
+    normal_offset: NonNegative = 0.0
 
 
 class ShadowOverrideSpec(Spec):
@@ -210,6 +215,8 @@ class ShadowOverrideSpec(Spec):
     bias: NonNegative | None = None
     slope_bias: NonNegative | None = None
     filter: Annotated[int, Field(ge=1), AfterValidator(_odd)] | None = None
+    rule: ShadowRule | None = None
+    normal_offset: NonNegative | None = None
 
 
 class MaterialSpec(Spec):

@@ -19,9 +19,11 @@ SKIPS = Path(__file__).with_name("skips.toml")
 
 # CI: a fixed, seeded number of examples (derandomized: the same examples every run)
 settings.register_profile("ci", max_examples=12, deadline=None, derandomize=True, print_blob=True,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                                 HealthCheck.large_base_example])
 settings.register_profile("slow", max_examples=300, deadline=None, derandomize=False, print_blob=True,
-                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+                          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                                 HealthCheck.large_base_example])
 
 
 def pytest_addoption(parser):

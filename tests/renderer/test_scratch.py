@@ -195,9 +195,10 @@ def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
     first = renderer.render(scene, "zbuffer")
     assert first.counters["shadow_maps"]
     kept = first.radiance.copy()
-    for name in ("shadow opaque depth", "shadow first", "shadow second"):
+    for name in ("shadow second nearest", "shadow nearest", "shadow first", "shadow second"):
         buffer = scratch._buffers()[name]
-        buffer[...] = np.nan if name == "shadow opaque depth" else -1.0
+        # a valid row where rows are kept (so that a texel not written again would be read)
+        buffer[...] = 0 if buffer.dtype.kind == "i" else -1.0
     again = renderer.render(scene, "zbuffer")
     np.testing.assert_array_equal(first.radiance, kept)
     np.testing.assert_array_equal(again.radiance, kept)
