@@ -301,9 +301,10 @@ SHADOW_CLASSIFIED_NOTE = ("shadows from shadow maps: the factors are compared wi
                           "shadows")
 
 
-def _classified_shadows(ctx, pairing, side, tolerances) -> None:
+def _classified_shadows(ctx, pairing, side, tolerances, ref_radiance, agreeing) -> None:
     """The shadow maps' factors against Embree's exact shadow rays, at the method's own
-    pixel centres, every disagreement classified before the rest is judged (shadows.py)."""
+    pixel centres, every disagreement classified before the rest is judged (shadows.py);
+    where every factor is the exact one, the radiance held to the strict tolerance."""
     from .shadows import classify_shadows
 
     with ctx.work.stage("shadows"):
@@ -311,6 +312,7 @@ def _classified_shadows(ctx, pairing, side, tolerances) -> None:
         shadowed = renderer.render(ctx.scene, method, terms=True, **settings)
         unshadowed = renderer.render(_unshadowed(ctx.scene), method, terms=True, **settings)
         found = classify_shadows(ctx.scene, shadowed, shadowed.terms, unshadowed.terms)
+    exact = found.pop("exact_pixels") & agreeing
     pairing.shadows = found
     judged = side.judged
     note = (f"{found['lit_pairs']:,} lit (pixel, light) pairs; misclassified: "
@@ -322,6 +324,14 @@ def _classified_shadows(ctx, pairing, side, tolerances) -> None:
     # no default: judged only where a scene sets it
     pairing.metrics.append(_metric("shadow_misclassified_fraction", found["misclassified_fraction"], tolerances,
                                    judged=judged, note=note))
+    with ctx.work.stage("metrics"):
+        relative = metrics.relative_error(side.frame.radiance, ref_radiance, metrics.radiance_floor(ref_radiance))
+        on_exact = relative[exact]
+        p999 = float(np.percentile(on_exact, 99.9)) if on_exact.size else None
+    pairing.shadows["exact_pixels"] = int(exact.sum())
+    pairing.metrics.append(_metric("shadow_agreeing_rel_p999", p999, tolerances, judged=judged,
+                                   note=f"{int(exact.sum()):,} agreeing pixels whose every shadow factor is the exact "
+                                        "one: the radiance there at the pixel-centre tolerance"))
 
 
 SHADOW_NOTE = ("shadows from shadow maps: relative errors reported, judged by the share of pixels off by more "
@@ -587,7 +597,7 @@ def _mitsuba_centre_pairings(ctx: _Context, side: _Side, tolerances) -> list[Pai
     flip_map = _radiance(ctx.work, pairing, side.frame.radiance, ref.radiance, agreeing, tolerances, side.judged,
                          side.shading_note, shadowed=shadowed, flip=ctx.flip, classified_shadows=shadowed)
     if shadowed:
-        _classified_shadows(ctx, pairing, side, tolerances)
+        _classified_shadows(ctx, pairing, side, tolerances, ref.radiance, agreeing)
     pairing.images.update(ctx.images.errors(side.frame.radiance, ref.radiance, f"{side.label} vs {name}", flip_map))
     out = [_verdict(pairing, ref)]
     ctx.trace(pairing, side.method, ctx.scene, side.ref_scene, effects, agreeing)

@@ -27,7 +27,9 @@ its size):
 
 Only the unexplained share of the lit pairs is judged (`shadow_unexplained_fraction`);
 the misclassified share of the lit pairs (`shadow_misclassified_fraction`) and every
-class's count are reported.
+class's count are reported. The pixels where every light's factor equals the exact one
+(within SAME) are returned as a map, so that the radiance there can be held to the
+strict tolerance: the factors alone would pass a method that gets the lighting wrong.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ from scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack
 
 CLASSES = ("terminator", "coplanar_occluder", "texel_boundary", "unexplained")
 DISAGREE = 0.5
+# factors are ratios of float32 terms: a few ulps apart where they agree
+SAME = 1e-5
 
 
 def geometric_normals(scene, ids) -> np.ndarray:
@@ -70,7 +74,8 @@ def _plane_axes(normals) -> tuple[np.ndarray, np.ndarray]:
 
 def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict, maps: list | None = None) -> dict:
     """The shadow comparison of `frame` (a method's pixel-centre Frame): per light and in
-    all, the lit pairs, the disagreements by class, and the two fractions."""
+    all, the lit pairs, the disagreements by class, and the two fractions; "exact_pixels",
+    the (H, W) map of covered pixels whose every factor is the exact one."""
     from references import embree
     from scenes.camera_rays import surface_points
 
@@ -87,6 +92,7 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
     transparency = "transparency" in frame.effects.get("simulated", ())
     counts = dict.fromkeys(CLASSES, 0)
     per_light, lit_total = [], 0
+    exact_pixels = hit.copy()
     for k, light in enumerate(scene.lights):
         if k not in maps or not light.casts_shadows:
             continue
@@ -100,6 +106,9 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
         exact = embree.shadow_factor(scene, p, light, normals=n_g, embree=tracer,
                                      transparency=transparency).mean(axis=1)
         wrong = np.flatnonzero(np.abs(ours - exact) > DISAGREE)
+        rows, columns = np.nonzero(lit)
+        differ = np.abs(ours - exact) > SAME
+        exact_pixels[rows[differ], columns[differ]] = False
         found = dict.fromkeys(CLASSES, 0)
         if len(wrong):
             found = _classes(scene, light, maps[k], tracer, p[wrong], n_g[wrong], n_s[wrong], exact[wrong],
@@ -110,12 +119,13 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
         per_light.append({"light": k, "lit_pairs": int(lit.sum()), "misclassified": int(len(wrong)), **found})
     if not lit_total:
         return {"lit_pairs": 0, "counts": counts, "per_light": per_light, "misclassified_fraction": None,
-                "unexplained_fraction": None}
+                "unexplained_fraction": None, "exact_pixels": exact_pixels}
     misclassified = sum(counts.values())
     return {"lit_pairs": lit_total, "counts": counts, "per_light": per_light,
             "misclassified_fraction": misclassified / lit_total,
             "unexplained_fraction": counts["unexplained"] / lit_total,
-            "exact": "Embree's shadow rays at the method's own surface points (scenes/shadow_rays.py's rule)"}
+            "exact": "Embree's shadow rays at the method's own surface points (scenes/shadow_rays.py's rule)",
+            "exact_pixels": exact_pixels}
 
 
 def _classes(scene, light, described, tracer, points, normals, shading, exact, transparency) -> dict:

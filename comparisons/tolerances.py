@@ -48,7 +48,7 @@ KNOWN_METRICS = (
     "radiance_abs_mean", "radiance_abs_max", "radiance_rmse", "radiance_relmse", "radiance_psnr",
     "radiance_ciede2000_mean", "radiance_ciede2000_max", "radiance_flip_mean", "ztest_fraction",
     "radiance_outlier_fraction", "shadow_outlier_fraction", "shadow_unexplained_fraction",
-    "shadow_misclassified_fraction",
+    "shadow_misclassified_fraction", "shadow_agreeing_rel_p999",
 )
 
 REFERENCES = ("embree", "mitsuba", "image")
@@ -78,6 +78,13 @@ def resolve(scene_tolerances: dict | None, reference: str) -> dict[str, Toleranc
         rel = table["radiance_rel_p999"]
         table["radiance_excess_p999"] = Tolerance(rel.value, "<=", "radiance_rel_p999's, beyond the fragment-rate slack"
                                                   + (" (set by the scene)" if rel.why == "set by the scene" else ""))
+    if "shadow_agreeing_rel_p999" not in table:
+        # where a method's shadow factors are the exact ones, its radiance is held to the
+        # pixel-centre tolerance (a scene's radiance_rel_p999 included)
+        rel = table["radiance_rel_p999"]
+        table["shadow_agreeing_rel_p999"] = Tolerance(rel.value, "<=", "radiance_rel_p999's, where the shadow factors "
+                                                      "are the exact ones"
+                                                      + (" (set by the scene)" if rel.why == "set by the scene" else ""))
     return table
 
 

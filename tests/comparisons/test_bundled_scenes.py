@@ -14,7 +14,8 @@ from references.mitsuba import select_variant
 
 pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
 
-RADIANCE_VERDICTS = ("radiance_rel_p999", "radiance_excess_p999", "shadow_outlier_fraction")
+RADIANCE_VERDICTS = ("radiance_rel_p999", "radiance_excess_p999", "shadow_outlier_fraction", "shadow_unexplained_fraction",
+                     "shadow_agreeing_rel_p999")
 
 
 @pytest.mark.slow

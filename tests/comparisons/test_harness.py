@@ -83,8 +83,10 @@ def test_a_dropped_light_fails_on_radiance_not_visibility(monkeypatch):
     result = compare(scene, methods=("zbuffer",), references=("mitsuba",))
     assert result.verdict == "fail"
     assert metric(result, "zbuffer", "mitsuba", "visibility_agreement").passed is True
-    # with shadow maps, the share of pixels off by more than 1%; without, the strict 1e-4
-    assert metric(result, "zbuffer", "mitsuba", "shadow_outlier_fraction").passed is False
+    # with shadow maps the factors still agree with the exact ones, so the radiance where
+    # they do is what fails; without shadows, the strict 1e-4 everywhere
+    assert metric(result, "zbuffer", "mitsuba", "shadow_unexplained_fraction").passed is True
+    assert metric(result, "zbuffer", "mitsuba", "shadow_agreeing_rel_p999").passed is False
     assert metric(result, "zbuffer without shadows", "mitsuba", "radiance_rel_p999").passed is False
     # term tracing names the light that is gone, in both pairings against Mitsuba
     dropped = f"light{len(scene.lights) - 1}."
@@ -121,6 +123,21 @@ def test_scene_tolerances_override_the_defaults_and_unknown_names_are_refused():
     assert m.tolerance == 1e-12 and m.passed is False and result.verdict == "fail"
     with pytest.raises(ValueError, match="tolerances.radiance_typo"):
         compare(dataclasses.replace(scene, tolerances={"radiance_typo": 1.0}), methods=("zbuffer",))
+
+
+def test_the_radiance_where_shadows_agree_follows_the_pixel_centre_tolerance():
+    from comparisons.tolerances import resolve
+
+    assert resolve(None, "mitsuba")["shadow_agreeing_rel_p999"].value == resolve(None, "mitsuba")[
+        "radiance_rel_p999"].value
+    assert resolve({"radiance_rel_p999": 3e-4}, "mitsuba")["shadow_agreeing_rel_p999"].value == 3e-4
+    assert resolve({"mitsuba": {"shadow_agreeing_rel_p999": 1e-3}}, "mitsuba")["shadow_agreeing_rel_p999"].value == 1e-3
+    scene = small("shadows-several-lights")
+    strict = dataclasses.replace(scene, tolerances={"mitsuba": {"radiance_rel_p999": 1e-12}})
+    result = compare(strict, methods=("zbuffer",), references=("mitsuba",))
+    m = metric(result, "zbuffer", "mitsuba", "shadow_agreeing_rel_p999")
+    assert m.tolerance == 1e-12 and m.passed is False and result.verdict == "fail"
+    assert metric(result, "zbuffer", "mitsuba", "shadow_unexplained_fraction").passed is True
 
 
 def pairing_of(result, reference, mode):
@@ -261,7 +278,7 @@ def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
     zbuffer, scanline = by_method["zbuffer"], by_method["scanline"]
     assert [m.value for m in zbuffer.metrics] == [m.value for m in scanline.metrics]
     assert zbuffer.images["zbuffer vs mitsuba center flip"] == scanline.images["scanline vs mitsuba center flip"]
-    assert set(result.harness_stages) == {"visibility", "metrics", "flip", "images"}
+    assert set(result.harness_stages) == {"visibility", "metrics", "flip", "images", "shadows"}
     assert abs(sum(result.harness_stages.values()) - result.harness_seconds) < 1e-9
     assert 0 < result.harness_seconds < result.wall_seconds
     off = compare(scene, methods=("zbuffer",), references=("mitsuba",), flip="off")

@@ -11,11 +11,15 @@ radiance agrees to a few float32 ulps times the pixel's conditioning: the bound 
 PARITY_REL_P999, is 1e-5 (a tenth of the verdicts' radiance_rel_p999), scaled by ns / 64
 for a specular exponent ns from 64 to 512, since spec = cos^ns multiplies the relative
 error of the cosine by ns (capped there: the hard scene's ns of thousands lights few
-pixels, and a looser bound would let a straying variant through on it). CI runs it at 4096 pixels a scene; `--slow` at full resolution.
+pixels, and a looser bound would let a straying variant through on it). Pixels beyond
+the bound whose shadow ray, for some light, is a tie of the shadow-ray rule
+(shadow_ties.py) are left out, up to MAX_TIED_FRACTION of a scene's pixels. CI runs it
+at 4096 pixels a scene; `--slow` at full resolution.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -32,6 +36,34 @@ SCENES = list(scenes.bundled_scenes()) + sorted((scenes.library_dir() / "hard").
 REDUCED_PIXELS = 4096
 PARITY_REL_P999 = 1e-5
 PARITY_REL_MAX = 1e-4
+# a shadow ray on a tie of the rule may go either way in either variant (shadow_ties.py)
+MAX_TIED_FRACTION = 1e-2
+
+
+def shadow_tie_pixels(scene, ids, depth, candidates) -> np.ndarray:
+    """Which of the `candidates` pixels (a mask) are shadow ties for some light, on the
+    camera the worker rendered (the scene's, reduced to the images' size)."""
+    from comparisons.shadows import geometric_normals
+    from references import embree
+    from scenes.camera_rays import surface_points
+
+    from .shadow_ties import shadow_ties
+
+    camera = dataclasses.replace(scene.camera, height=ids.shape[0], width=ids.shape[1])
+    scene = dataclasses.replace(scene, camera=camera)
+    rows = candidates & (ids >= 0)
+    tied = np.zeros(ids.shape, dtype=bool)
+    if "shadows" not in scene.effects().enabled or not rows.any():
+        return tied
+    points = surface_points(camera, depth)[rows]
+    normals = geometric_normals(scene, ids)[rows]
+    tracer = embree.EmbreeScene(scene, camera.eye)
+    found = np.zeros(len(points), dtype=bool)
+    for light in scene.lights:
+        if light.casts_shadows:
+            found |= shadow_ties(scene, light, tracer, points, normals)
+    tied[rows] = found
+    return tied
 
 
 def render_in_subprocess(out: Path, variant: str, max_pixels: int) -> None:
@@ -68,7 +100,12 @@ def check_parity(llvm_dir: Path, scalar_dir: Path) -> list[str]:
         ra, rb = a["radiance"].astype(np.float64), b["radiance"].astype(np.float64)
         eps = 1e-3 * max(np.percentile(np.abs(ra), 99), 1e-30)  # DESIGN.md's floor
         relative = (np.abs(ra - rb) / np.maximum(np.abs(ra), eps)).max(axis=2)
-        scale = shininess_scale(scenes.load(path))
+        scene = scenes.load(path)
+        scale = shininess_scale(scene)
+        beyond = relative > PARITY_REL_MAX * scale
+        if beyond.any() and beyond.sum() <= MAX_TIED_FRACTION * relative.size:
+            tied = shadow_tie_pixels(scene, a["ids"], a["depth"], beyond)
+            relative = relative[~tied]
         p999, worst = np.percentile(relative, 99.9), relative.max()
         if p999 > PARITY_REL_P999 * scale or worst > PARITY_REL_MAX * scale:
             problems.append(f"{path.stem}: radiance differs by p99.9 {p999:.2e}, max {worst:.2e} relative "
