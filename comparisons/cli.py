@@ -516,6 +516,13 @@ def suite(
             error_console.print(f"  {scene}: {marks.get(status, status)}", soft_wrap=True, markup=False)
 
     spec.cache = None if cache is None else str(cache.resolve())
+    if cache is not None:
+        from comparisons.cache import CacheError, ReferenceCache
+
+        try:
+            ReferenceCache(cache).open_for_use()
+        except CacheError as err:
+            _bad_input(f"--cache: {err}")
     if dask is not None:
         try:
             import distributed  # noqa: F401
@@ -544,7 +551,7 @@ def report(
 
     from comparisons.result import Result
     from comparisons.suite import SuiteResult, count_results
-    from reports.write import write_reports
+    from reports.write import ReportPathError, write_reports
 
     try:
         data = json.loads(result_file.read_text(encoding="utf-8"))
@@ -557,8 +564,11 @@ def report(
                                  counts=count_results([single]), scene_dirs=["."])
     except (OSError, ValueError, KeyError, TypeError) as err:
         _bad_input(f"{result_file}: cannot read as a crossrender result: {err}")
-    written = write_reports(stored, out, scene_root=result_file.parent, junit=junit, exposure=exposure,
-                            write_json=Path(out).resolve() != result_file.parent.resolve())
+    try:
+        written = write_reports(stored, out, scene_root=result_file.parent, junit=junit, exposure=exposure,
+                                write_json=Path(out).resolve() != result_file.parent.resolve())
+    except ReportPathError as err:
+        _bad_input(f"{result_file}: {err}")
     console.print("wrote " + ", ".join(str(p) for p in written.values()), markup=False, soft_wrap=True)
     raise typer.Exit(stored.exit_code())
 
@@ -655,19 +665,25 @@ app.add_typer(cache_app, name="cache")
 @cache_app.command("info")
 def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
     """How many reference renders the cache holds, and their size."""
-    from comparisons.cache import ReferenceCache
+    from comparisons.cache import CacheError, ReferenceCache
 
-    info = ReferenceCache(folder).info()
+    try:
+        info = ReferenceCache(folder).info()
+    except CacheError as err:
+        _bad_input(str(err))
     console.print(f"{info['root']}: {info['entries']} reference renders, {info['bytes'] / 1e6:.1f} MB",
                   markup=False, soft_wrap=True)
 
 
 @cache_app.command("clear")
 def cache_clear(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
-    """Remove every cached reference render."""
-    from comparisons.cache import ReferenceCache
+    """Remove every cached reference render, and the folder where nothing else is in it."""
+    from comparisons.cache import CacheError, ReferenceCache
 
-    removed = ReferenceCache(folder).clear()
+    try:
+        removed = ReferenceCache(folder).clear()
+    except CacheError as err:
+        _bad_input(str(err))
     console.print(f"{folder}: removed {removed} reference renders", markup=False, soft_wrap=True)
 
 

@@ -412,7 +412,7 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     if cache is not None and not hasattr(cache, "get"):
         from .cache import ReferenceCache
 
-        cache = ReferenceCache(cache)
+        cache = ReferenceCache(cache).open_for_use()
     work = _Work()
     runs, pairings, rendered = [], [], {}
     out_dir = Path(out) if out is not None else None
@@ -440,6 +440,8 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                 if cache is not None and content is not None:
                     disk_key = cache.key(*content)
                     stored = cache.get(disk_key)
+                    if cache.corrupt and cache.corrupt[-1]["key"] == disk_key:
+                        say(f"{name}: the cache entry is unreadable ({cache.corrupt[-1]['why']}): rendered again")
                 if stored is not None:
                     say(f"{name}: from the cache")
                     frame = stored
@@ -451,8 +453,8 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                     say(f"rendering {name}")
                     frame, run = _timed(name, render, repeats)
                     runs.append(run)
-                    if cache is not None and content is not None:
-                        cache.put(disk_key, frame)
+                    if cache is not None and content is not None and not cache.put(disk_key, frame):
+                        say(f"{name}: not cached ({cache.put_failures[-1]['why']})")
                 rendered[key] = frame
                 images.frame(frame, name)
             return rendered[key]
@@ -505,7 +507,8 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                   "visibility_tolerances": dataclasses.asdict(visibility.VISIBILITY_TOLERANCES),
                   "trace_terms": trace_terms, "flip": flip,
                   "cache": None if cache is None else {"root": str(cache.root), "hits": cache.hits,
-                                                       "misses": cache.misses}},
+                                                       "misses": cache.misses, "corrupt": cache.corrupt,
+                                                       "put_failures": cache.put_failures}},
         harness_seconds=work.total, harness_stages=dict(work.seconds),
         harness_background={"images": images.background_seconds}, verdict=verdict, unjudged=unjudged,
         wall_seconds=time.perf_counter() - started,
