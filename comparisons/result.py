@@ -1,7 +1,10 @@
 """The Result of a comparison: a dataclass tree with a stable, schema-versioned JSON form.
 
 Reports and later runs read these files, so field names are API. Numbers are plain
-floats or None; +inf (a PSNR of identical images) is written as the string "inf".
+floats or None; +inf and -inf (a PSNR of identical images) are written as the object
+{"$float": "inf"} (or "-inf"), which no string a user writes (a scene named "inf") can
+be taken for. Results written before that held the bare string "inf": it is read back
+as a number only where a number belongs (a metric's value, the radiance figures).
 """
 
 from __future__ import annotations
@@ -127,16 +130,21 @@ class Result:
         data = _restore(json.loads(text))
         if data.get("schema_version") != SCHEMA_VERSION:
             raise ValueError(f"result schema version {data.get('schema_version')}, this crossrender reads {SCHEMA_VERSION}")
-        pairings = [Pairing(**{**p, "metrics": [Metric(**m) for m in p["metrics"]]}) for p in data["pairings"]]
+        pairings = [Pairing(**{**p, "radiance": _legacy_infinity(p.get("radiance")),
+                               "metrics": [Metric(**{**m, "value": _legacy_infinity(m.get("value"))})
+                                           for m in p["metrics"]]}) for p in data["pairings"]]
         runs = [Run(**r) for r in data["runs"]]
         return cls(**{**data, "pairings": pairings, "runs": runs})
+
+
+INFINITY_KEY = "$float"
 
 
 def _finite(value):
     if isinstance(value, float):
         if math.isnan(value):
             raise ValueError("a NaN reached a Result")
-        return value if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+        return value if math.isfinite(value) else {INFINITY_KEY: "inf" if value > 0 else "-inf"}
     if isinstance(value, dict):
         return {str(k): _finite(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -147,12 +155,19 @@ def _finite(value):
 
 
 def _restore(value):
-    if value == "inf":
-        return math.inf
-    if value == "-inf":
-        return -math.inf
     if isinstance(value, dict):
+        if len(value) == 1 and value.get(INFINITY_KEY) in ("inf", "-inf"):
+            return math.inf if value[INFINITY_KEY] == "inf" else -math.inf
         return {k: _restore(v) for k, v in value.items()}
     if isinstance(value, list):
         return [_restore(v) for v in value]
+    return value
+
+
+def _legacy_infinity(value):
+    """The bare strings "inf" and "-inf" of older results, where a number belongs."""
+    if value in ("inf", "-inf"):
+        return math.inf if value == "inf" else -math.inf
+    if isinstance(value, dict):
+        return {k: _legacy_infinity(v) for k, v in value.items()}
     return value

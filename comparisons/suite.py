@@ -249,9 +249,11 @@ class SuiteResult:
         if data.get("schema_version") != SUITE_SCHEMA_VERSION:
             raise ValueError(f"suite schema version {data.get('schema_version')}, "
                              f"this crossrender reads {SUITE_SCHEMA_VERSION}")
+        from .result import _restore
+
         data.pop("kind")
-        data["results"] = [Result.from_json(json.dumps(r)) for r in data["results"]]
-        return cls(**data)
+        results = [Result.from_json(json.dumps(r)) for r in data.pop("results")]
+        return cls(**_restore(data), results=results)
 
     def exit_code(self) -> int:
         """DESIGN.md's exit codes: 1 when an accuracy check failed (a regression is one) or

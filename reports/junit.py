@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from .summary import checks
+from .summary import checks, scene_labels
 
 
 def suite_junit(suite) -> str:
@@ -17,7 +17,7 @@ def suite_junit(suite) -> str:
     by_scene: dict[str, list] = {}
     for case in cases:
         by_scene.setdefault(case.scene, []).append(case)
-    times = {r.scene["name"]: r.wall_seconds for r in suite.results}
+    times = {label: r.wall_seconds for label, r in zip(scene_labels(suite), suite.results)}
     for scene, scene_cases in by_scene.items():
         element = ET.SubElement(root, "testsuite", name=scene, tests=str(len(scene_cases)),
                                 failures=str(sum(c.status == "fail" for c in scene_cases)),

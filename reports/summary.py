@@ -22,10 +22,16 @@ class Check:
     message: str = ""
 
 
+def scene_labels(suite) -> list[str]:
+    """Each result's scene name, with its path where two scenes of the suite share the name."""
+    names = [r.scene["name"] for r in suite.results]
+    return [f"{name} ({r.scene.get('path')})" if names.count(name) > 1 else name
+            for name, r in zip(names, suite.results)]
+
+
 def checks(suite) -> list[Check]:
     out = []
-    for result in suite.results:
-        scene = result.scene["name"]
+    for result, scene in zip(suite.results, scene_labels(suite)):
         if result.verdict == "error":
             out.append(Check(scene, "scene", "error", result.error or "error"))
             continue

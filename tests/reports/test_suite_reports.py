@@ -287,3 +287,37 @@ def test_the_html_report_in_headless_chromium(tmp_path):
     changed = np.any(a != b, axis=2)
     # the flipped frames change in place; the rest of the page stays where it was
     assert 0.001 < changed.mean() < 0.5
+
+
+def test_a_scene_named_inf_and_infinite_metrics_survive_the_json_round_trip(tmp_path):
+    import math
+
+    named = _result("inf")
+    named.pairings[0].metrics[2].value = math.inf  # radiance_psnr of identical images
+    named.pairings[0].radiance = {"all": {"psnr": -math.inf}}
+    again = Result.from_json(named.to_json())
+    assert again.scene["name"] == "inf" and isinstance(again.scene["name"], str)
+    assert again.pairings[0].metrics[2].value == math.inf and again.pairings[0].radiance["all"]["psnr"] == -math.inf
+    suite = _suite([again, _result("-inf")])
+    restored = SuiteResult.from_json(suite.to_json())
+    assert [r.scene["name"] for r in restored.results] == ["inf", "-inf"]
+    root = ET.fromstring(suite_junit(restored))
+    assert {s.get("name") for s in root.findall("testsuite")} == {"inf", "-inf"}
+
+
+def test_results_written_with_bare_inf_strings_are_read_as_numbers_where_numbers_belong():
+    import math
+
+    old = json.loads(_result("inf").to_json())
+    old["pairings"][0]["metrics"][2]["value"] = "inf"
+    again = Result.from_json(json.dumps(old))
+    assert again.pairings[0].metrics[2].value == math.inf and again.scene["name"] == "inf"
+
+
+def test_junit_keeps_scenes_of_the_same_name_apart():
+    first, second = _result("same"), _result("same", value=3e-4)
+    first.scene["path"], second.scene["path"] = "a/same.toml", "b/same.toml"
+    root = ET.fromstring(suite_junit(_suite([first, second])))
+    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    assert set(suites) == {"same (a/same.toml)", "same (b/same.toml)"}
+    assert suites["same (a/same.toml)"].get("failures") == "0" and suites["same (b/same.toml)"].get("failures") == "1"
