@@ -29,13 +29,13 @@ import json
 import os
 import platform
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from scenes.frame import Frame
 
+from .atomic import write_bytes_atomically
 from .digests import REFERENCE_SOURCES, scene_digest, source_digest
 from .machine import library_versions, plain
 
@@ -68,24 +68,7 @@ class CacheError(ValueError):
 
 
 def _write_atomically(path: Path, data: bytes) -> None:
-    """`data` at `path` through a temporary file renamed over it, with the umask's mode;
-    the temporary file is removed whatever fails."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as out:
-            out.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    write_bytes_atomically(path, data)
 
 
 def _is_entry(relative: Path) -> bool:

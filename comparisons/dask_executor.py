@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from .atomic import write_bytes_atomically
+
 RETRIES = 2
 
 
@@ -78,10 +80,7 @@ def run_on_dask(pending, settings: dict, spec, address: str, jobs: int, say):
             try:
                 answer = future.result()
                 for name, data in answer["images"].items():
-                    target = scene_dir / name
-                    tmp = target.with_name(f".{name}.tmp")
-                    tmp.write_bytes(data)
-                    tmp.replace(target)
+                    write_bytes_atomically(scene_dir / name, data)
                 result = Result.from_json(answer["result"])
             except Exception as err:  # noqa: BLE001 - a lost worker or a job error is this scene's error
                 result = _error_result(path, scene, "crash", f"dask job failed after {RETRIES} retries: "

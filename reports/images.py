@@ -8,12 +8,12 @@ folder and renamed into place, so an interrupted run never leaves a half-written
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
+
+from comparisons.atomic import write_atomically
 
 with warnings.catch_warnings():
     # colour warns about optional back ends it does not need for sRGB encoding
@@ -22,18 +22,7 @@ with warnings.catch_warnings():
 
 
 def _atomic(path: Path, write) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomically(path, write)
 
 
 def write_exr(path, radiance: np.ndarray) -> Path:

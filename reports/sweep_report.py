@@ -8,6 +8,8 @@ import csv
 import io
 from pathlib import Path
 
+from comparisons.atomic import write_bytes_atomically
+
 from .json_result import write_text_atomic
 
 
@@ -126,9 +128,5 @@ def write_sweep(result, out, heading: str | None = None) -> dict:
                "html": write_text_atomic(out / "sweep.html", sweep_html([result], [heading] if heading else None))}
     for fmt in ("png", "svg"):
         data = _figure_bytes(result, fmt)
-        path = out / f"pareto.{fmt}"
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_bytes(data)
-        tmp.replace(path)
-        written[fmt] = path
+        written[fmt] = write_bytes_atomically(out / f"pareto.{fmt}", data)
     return written

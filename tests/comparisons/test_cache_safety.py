@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import scenes
+from comparisons import atomic
 from comparisons import cache as cache_module
 from comparisons.cache import MARKER, CacheError, ReferenceCache
 from comparisons.cli import main
@@ -146,10 +147,12 @@ def test_a_corrupt_entry_is_a_reported_miss_and_is_rewritten(tmp_path, spoil):
 def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path, monkeypatch, error):
     cache = ReferenceCache(tmp_path / "cache")
     cache.put("cd" + "1" * 62, _frame())
-    real_fdopen = os.fdopen
+    real_open = open
 
-    def failing_fdopen(fd, *args, **kwargs):
-        handle = real_fdopen(fd, *args, **kwargs)
+    def failing_open(path, mode="r", *args, **kwargs):
+        handle = real_open(path, mode, *args, **kwargs)
+        if "w" not in mode:
+            return handle
 
         class Failing:
             def __enter__(self):
@@ -162,7 +165,7 @@ def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path, monke
                 raise OSError(error, os.strerror(error))
         return Failing()
 
-    monkeypatch.setattr(cache_module.os, "fdopen", failing_fdopen)
+    monkeypatch.setattr(atomic, "open", failing_open, raising=False)
     before = _tree(cache.root)
     assert cache.put(KEY, _frame()) is False
     assert cache.put_failures and os.strerror(error) in cache.put_failures[0]["why"]
@@ -199,3 +202,17 @@ def test_compare_refuses_a_cache_folder_that_is_not_one(tmp_path, capsys):
                  "--cache", str(tmp_path)]) == 2
     assert "not a crossrender cache" in capsys.readouterr().err
     assert _tree(tmp_path) == {"notes.txt"}
+
+
+def test_results_and_reports_follow_the_umask(tmp_path):
+    from reports.images import write_png
+    from reports.json_result import write_text_atomic
+
+    previous = os.umask(0o027)
+    try:
+        text = write_text_atomic(tmp_path / "result.json", "{}")
+        image = write_png(tmp_path / "a.png", np.zeros((2, 2, 3), np.uint8))
+    finally:
+        os.umask(previous)
+    assert text.stat().st_mode & 0o777 == 0o640 and image.stat().st_mode & 0o777 == 0o640
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "result.json"]
