@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from scenes.errors import BadInput
 from scenes.frame import Frame
 
 from .atomic import write_bytes_atomically
@@ -63,7 +64,7 @@ def environment(reference: str) -> dict:
     return env
 
 
-class CacheError(ValueError):
+class CacheError(BadInput):
     """A folder crossrender will not treat as its cache: bad input (exit 2)."""
 
 

@@ -6,12 +6,14 @@ summary), `scenes` (the bundled library), `doctor` (versions and back ends) and
 against the references, pixel by pixel, with verdicts) and `inspect` (one pixel, every
 renderer side by side). Exit codes, shared by every command
 (DESIGN.md): 0 pass, 1 an accuracy check failed, 2 bad input, 3 a renderer or
-reference crashed. Bad input prints exactly one line, the SceneError, and writes
-nothing.
+reference crashed. Bad input (scenes.errors.BadInput and its subclasses) prints exactly
+one line and writes nothing; a crash prints one line naming a file that holds its
+traceback.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Optional
@@ -94,19 +96,18 @@ def render(
     from renderer.abuffer import FragmentMemoryError
     from renderer.shadows import ShadowMemoryError
     from reports.images import slug, write_frame_images
+    from scenes.errors import BadInput
 
     loaded = _load(scene)
     overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
     try:
         frame = renderer.render(loaded, method, threads=threads, **overrides)
-    except FragmentMemoryError as err:  # a ValueError: caught first
+    except FragmentMemoryError as err:  # bad input: caught first, to name its setting
         _bad_input(f"{loaded.path}: render.fragment_memory: {err}")
     except ShadowMemoryError as err:  # names its own setting
         _bad_input(f"{loaded.path}: {err}")
-    except (ValueError, TypeError) as err:
+    except BadInput as err:  # anything else the renderer raises is a crash (exit 3)
         _bad_input(f"{loaded.path}: render: {err}")
-    except NotImplementedError as err:
-        _bad_input(f"{loaded.path}: render.method: {err}")
     out_dir = out if out is not None else Path("out") / slug(loaded.name)
     written = write_frame_images(frame, out_dir, slug(loaded.name))
     _print_summary(loaded, frame, written)
@@ -266,6 +267,7 @@ def compare(
     from comparisons.harness import compare as run_compare
     from reports.images import read_exr, slug
     from reports.json_result import write_result
+    from scenes.errors import BadInput
 
     loaded = _load(scene, settings_given)
     method_list = _csv(methods, renderer.METHODS, "--methods")
@@ -297,7 +299,7 @@ def compare(
                                  reference_image=image, out=out_dir, render_settings=settings,
                                  trace_terms=trace_terms, flip=flip, cache=cache,
                                  progress=lambda text: bar.update(task, description=text, advance=1))
-    except ValueError as err:
+    except BadInput as err:  # a renderer's or a reference's own ValueError is a crash (exit 3)
         _bad_input(f"{loaded.path}: {err}")
     written = write_result(result, out_dir / "result.json")
     _print_result(result)
@@ -717,6 +719,22 @@ def export_mitsuba(
                       "(references.mitsuba.plugins.register(mi) after mi.set_variant)", markup=False, soft_wrap=True)
 
 
+def _write_traceback(err: BaseException) -> Path | None:
+    """The crash's traceback in a file of its own, for the bug report; None where no
+    file can be written (the crash is still reported, in one line)."""
+    import tempfile
+    import traceback
+
+    text = "".join(traceback.format_exception(err))
+    try:
+        fd, path = tempfile.mkstemp(prefix="crossrender-crash-", suffix=".txt")
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(text)
+    except OSError:
+        return None
+    return Path(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the process exit code."""
     try:
@@ -724,7 +742,9 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else (0 if stop.code is None else EXIT_BAD_INPUT)
     except Exception as err:  # noqa: BLE001 - a crash has its own exit code
-        error_console.print(f"crossrender crashed: {type(err).__name__}: {err}", markup=False, soft_wrap=True)
+        written = _write_traceback(err)
+        error_console.print(f"crossrender crashed: {type(err).__name__}: {err}"
+                            + (f" (traceback in {written})" if written else ""), markup=False, soft_wrap=True)
         return EXIT_CRASH
     return EXIT_OK
 

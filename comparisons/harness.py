@@ -35,6 +35,7 @@ import renderer
 from references import embree, mitsuba
 
 from references.mitsuba.translate import builtins_differ
+from scenes.errors import BadInput
 from scenes.sampling import subsample_offsets
 
 from . import metrics, terms, visibility
@@ -393,19 +394,19 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     """
     render_settings = dict(render_settings or {})
     if trace_terms not in TRACE_TERMS:
-        raise ValueError(f"trace_terms must be one of {', '.join(TRACE_TERMS)}, got {trace_terms!r}")
+        raise BadInput(f"trace_terms must be one of {', '.join(TRACE_TERMS)}, got {trace_terms!r}")
     if flip not in FLIP_POLICIES:
-        raise ValueError(f"flip must be one of {', '.join(FLIP_POLICIES)}, got {flip!r}")
+        raise BadInput(f"flip must be one of {', '.join(FLIP_POLICIES)}, got {flip!r}")
     if not methods:
-        raise ValueError("no methods to compare: a comparison judges at least one method")
+        raise BadInput("no methods to compare: a comparison judges at least one method")
     if not references and reference_image is None:
-        raise ValueError("no references to compare with: a comparison judges against at least one")
+        raise BadInput("no references to compare with: a comparison judges against at least one")
     for method in methods:
         if method not in renderer.METHODS:
-            raise ValueError(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
+            raise BadInput(f"unknown method {method!r} (available: {', '.join(renderer.METHODS)})")
     for reference in references:
         if reference not in DEFAULT_REFERENCES:
-            raise ValueError(f"unknown reference {reference!r} (available: {', '.join(DEFAULT_REFERENCES)})")
+            raise BadInput(f"unknown reference {reference!r} (available: {', '.join(DEFAULT_REFERENCES)})")
     tolerance_tables = {r: resolve(scene.tolerances, r) for r in ("embree", "mitsuba", "image")}
     say = progress or (lambda text: None)
     started = time.perf_counter()
@@ -715,7 +716,7 @@ def _image_pairing(ctx: _Context, side: _Side, reference_image, tolerances) -> P
     frame = side.frame
     ref_radiance = np.asarray(reference_image.radiance, dtype=np.float64)
     if ref_radiance.shape != frame.radiance.shape:
-        raise ValueError(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
+        raise BadInput(f"reference image is {ref_radiance.shape[1]}x{ref_radiance.shape[0]}, "
                          f"the scene renders {frame.radiance.shape[1]}x{frame.radiance.shape[0]}")
     pairing = Pairing(side.label, reference_image.name, "image", side.simulated, side.not_simulated, primary=True)
     ctx.images.array(ref_radiance, f"reference image {reference_image.name}")

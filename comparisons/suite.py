@@ -39,6 +39,8 @@ from typing import Callable
 
 import numpy as np
 
+from scenes.errors import BadInput
+
 from .digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
 from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
 from .machine import library_versions
@@ -49,7 +51,7 @@ DEFAULT_TIMEOUT = 900.0
 SUITE_KEYS = {"name", "scenes", "methods", "references", "timeout", "mitsuba_spp", "flip", "repeats"}
 
 
-class SuiteError(ValueError):
+class SuiteError(BadInput):
     """A suite file or folder that cannot be run: names the file and the field."""
 
 

@@ -42,6 +42,8 @@ from typing import Callable
 
 import numpy as np
 
+from scenes.errors import BadInput
+
 REFERENCES = ("mitsuba", "embree")
 REFERENCE_KEYS = {"mitsuba": ("spp", "mode"), "embree": ("samples",)}
 DEFAULT_SPP = 256
@@ -51,7 +53,7 @@ LOWER_IS_BETTER = {"radiance_rmse", "radiance_relmse", "radiance_abs_mean", "rad
                    "shadow_displacement_p99"}
 
 
-class SweepError(ValueError):
+class SweepError(BadInput):
     """A sweep that cannot run: an unknown key, a value the scene refuses."""
 
 

@@ -12,6 +12,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from scenes.errors import BadInput
+from scenes.tolerances import METRIC_NAMES, TOLERANCE_REFERENCES
+
 
 @dataclass(frozen=True)
 class Tolerance:
@@ -41,27 +44,18 @@ DEFAULTS: dict[str, Tolerance] = {
     "ztest_fraction": Tolerance(0.9975, ">=", "fraction of pixels passing Mitsuba's z-test"),
 }
 
-KNOWN_METRICS = (
-    "visibility_agreement", "visibility_strict", "depth_rel_max", "depth_rel_p99",
-    "radiance_rel_p50", "radiance_rel_p99", "radiance_rel_p999", "radiance_rel_max",
-    "radiance_excess_p999", "radiance_excess_max", "radiance_slack_mean",
-    "radiance_abs_mean", "radiance_abs_max", "radiance_rmse", "radiance_relmse", "radiance_psnr",
-    "radiance_ciede2000_mean", "radiance_ciede2000_max", "radiance_flip_mean", "ztest_fraction",
-    "radiance_outlier_fraction", "shadow_outlier_fraction", "shadow_unexplained_fraction",
-    "shadow_misclassified_fraction", "shadow_agreeing_rel_p999",
-)
-
-REFERENCES = ("embree", "mitsuba", "image")
+KNOWN_METRICS = METRIC_NAMES
+REFERENCES = TOLERANCE_REFERENCES
 
 
 def resolve(scene_tolerances: dict | None, reference: str) -> dict[str, Tolerance]:
     """The tolerances for one reference: defaults, then the scene's top level, then its
-    sub-table for that reference. Unknown keys raise ValueError naming the key."""
+    sub-table for that reference. Unknown keys raise BadInput naming the key."""
     table = dict(DEFAULTS)
     scene_tolerances = scene_tolerances or {}
     for key in scene_tolerances:
         if key not in KNOWN_METRICS and key not in REFERENCES:
-            raise ValueError(f"tolerances.{key}: not a metric crossrender reports "
+            raise BadInput(f"tolerances.{key}: not a metric crossrender reports "
                              f"(known: {', '.join(KNOWN_METRICS)})")
     layers = [{k: v for k, v in scene_tolerances.items() if k not in REFERENCES},
               dict(scene_tolerances.get(reference, {}) or {})]
@@ -69,7 +63,7 @@ def resolve(scene_tolerances: dict | None, reference: str) -> dict[str, Toleranc
         for key, value in layer.items():
             if key not in KNOWN_METRICS:
                 where = f"tolerances.{reference}.{key}" if layer_index else f"tolerances.{key}"
-                raise ValueError(f"{where}: not a metric crossrender reports")
+                raise BadInput(f"{where}: not a metric crossrender reports")
             direction = better_when(key)
             table[key] = Tolerance(float(value), direction, "set by the scene")
     if "radiance_excess_p999" not in table:

@@ -24,6 +24,7 @@ import os
 import time
 from pathlib import Path
 
+from scenes.errors import BadInput
 from scenes.frame import Frame
 
 from . import kernel_cache, zbuffer
@@ -52,16 +53,16 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
            **settings) -> Frame:
     cores = os.cpu_count() or 1
     if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= cores:
-        raise ValueError(f"threads = {threads!r}: expected a whole number from 1 to {cores} (this machine's cores)")
+        raise BadInput(f"threads = {threads!r}: expected a whole number from 1 to {cores} (this machine's cores)")
     resolved = resolve_settings(scene, method, **settings)
     for name, allowed in _ALLOWED.items():
         value = getattr(resolved, name)
         if value not in allowed:
-            raise ValueError(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
+            raise BadInput(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
-        raise NotImplementedError(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
+        raise BadInput(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
     if subsample_ids and resolved.method != "abuffer":
-        raise ValueError("subsample_ids: only the A-buffer has subsamples")
+        raise BadInput("subsample_ids: only the A-buffer has subsamples")
     threads = int(threads) if resolved.method != "abuffer" else 1
     warmup = warm_up(resolved, terms, threads, subsample_ids)
     frame = render_frame(scene, resolved, with_terms=terms, threads=threads, subsample_ids=subsample_ids)

@@ -49,6 +49,7 @@ import numpy as np
 from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
+from scenes.errors import BadInput
 from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
@@ -77,7 +78,7 @@ DEFAULT_FRAGMENT_MEMORY_GIB = 4.0
 _NOT_FOUND = -1
 
 
-class FragmentMemoryError(ValueError):
+class FragmentMemoryError(BadInput):
     """The A-buffer would need more fragment storage than its limit allows."""
 
 

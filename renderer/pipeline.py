@@ -18,6 +18,7 @@ from functools import partial
 import numba
 import numpy as np
 
+from scenes.errors import BadInput
 from scenes.frame import Frame, term_names as frame_term_names
 
 from . import geometry, scanline, scratch, zbuffer
@@ -466,7 +467,7 @@ def resolve_settings(scene, method=None, **overrides):
         overrides["method"] = method
     unknown = set(overrides) - set(settings.__dataclass_fields__)
     if unknown:
-        raise TypeError(f"unknown render settings: {', '.join(sorted(unknown))}")
+        raise BadInput(f"unknown render settings: {', '.join(sorted(unknown))}")
     if overrides:
         settings = replace(settings, **overrides)
     return settings

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from scenes.errors import BadInput
+
 from . import geometry, scratch
 from .camera import camera_space
 from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
@@ -82,7 +84,7 @@ BYTES_PER_FACE_TEXEL = 16
 DEFAULT_SHADOW_MEMORY_GIB = 4.0
 
 
-class ShadowMemoryError(ValueError):
+class ShadowMemoryError(BadInput):
     """The shadow maps would need more memory than their limit allows."""
 
 

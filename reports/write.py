@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from scenes.errors import BadInput
+
 from .html import suite_html
 from .json_result import write_text_atomic
 from .junit import suite_junit
 from .markdown import suite_markdown
 
 
-class ReportPathError(ValueError):
+class ReportPathError(BadInput):
     """A stored result names a file outside its results folder: refused (bad input)."""
 
 

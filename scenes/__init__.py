@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .effects import EffectSet
-from .errors import SceneError
+from .errors import BadInput, SceneError
 from .frame import Frame, FrameError
 from .loader import load, loads
 from .model import (
@@ -38,6 +38,7 @@ __all__ = [
     "Mesh",
     "RenderSettings",
     "Scene",
+    "BadInput",
     "SceneError",
     "ShadowSettings",
     "bundled_scenes",

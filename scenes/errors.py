@@ -1,7 +1,14 @@
-"""The one error type for bad input."""
+"""Bad input: the one base class of every error that means "the user's input is wrong,
+or this machine lacks an optional part" (the CLI's exit code 2). Anything else that
+escapes is a crash (exit 3): a renderer's own ValueError is never taken for bad input."""
 
 
-class SceneError(ValueError):
+class BadInput(ValueError):
+    """The user's input is wrong, or the machine lacks an optional part: one line that
+    names the file and the field (or the option) and what to do."""
+
+
+class SceneError(BadInput):
     """Bad input: names the file, the field path and what is wrong, in one line.
 
     ``str(err)`` is ``"<file>: <field.path>: <problem>"``; the CLI prints exactly that

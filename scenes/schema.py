@@ -15,6 +15,7 @@ culling is something a scene asks for, never a guess.
 
 from __future__ import annotations
 
+import difflib
 import math
 from datetime import date, datetime, time
 from typing import Annotated, Any, Iterator, Literal, Union
@@ -23,7 +24,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PlainValidator, model_validator
 from pydantic_core import PydanticCustomError
 
-from .tolerances import GEOMETRY
+from .tolerances import GEOMETRY, METRIC_NAMES, TOLERANCE_REFERENCES
 
 FORMAT_VERSION = 1
 SAMPLE_COUNTS = (1, 4, 16, 32, 64)
@@ -413,12 +414,25 @@ def _tolerance_problems(table: dict) -> Iterator[tuple[str, str]]:
             return f"must be a finite number, got {value}"
         return None
 
+    def suggestion(name: str, allowed: tuple[str, ...]) -> str:
+        close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.6)
+        return f" (did you mean {close[0]!r}?)" if close else f" (known: {', '.join(METRIC_NAMES)})"
+
     for key, value in table.items():
-        if isinstance(value, dict):
+        if key in TOLERANCE_REFERENCES:
+            if not isinstance(value, dict):
+                yield f"tolerances.{key}", (f"expected a table of metric = number for the {key} reference, got "
+                                            f"{toml_kind(value)}")
+                continue
             for metric, limit in value.items():
-                problem = number_problem(limit)
+                problem = number_problem(limit) if metric in METRIC_NAMES else \
+                    "not a metric crossrender judges" + suggestion(metric, METRIC_NAMES)
                 if problem:
                     yield f"tolerances.{key}.{metric}", problem
+        elif key not in METRIC_NAMES:
+            yield f"tolerances.{key}", (f"not a metric crossrender judges, nor a reference "
+                                        f"({', '.join(TOLERANCE_REFERENCES)})"
+                                        + suggestion(key, METRIC_NAMES + TOLERANCE_REFERENCES))
         else:
             problem = number_problem(value)
             if problem:

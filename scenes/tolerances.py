@@ -37,3 +37,17 @@ class GeometryTolerances:
 
 
 GEOMETRY = GeometryTolerances()
+
+
+# The metrics a scene's [tolerances] table may name (SCENE_FORMAT.md), at its top level
+# or in a sub-table of one reference; comparisons/tolerances.py holds their defaults.
+METRIC_NAMES = (
+    "visibility_agreement", "visibility_strict", "depth_rel_max", "depth_rel_p99",
+    "radiance_rel_p50", "radiance_rel_p99", "radiance_rel_p999", "radiance_rel_max",
+    "radiance_excess_p999", "radiance_excess_max", "radiance_slack_mean",
+    "radiance_abs_mean", "radiance_abs_max", "radiance_rmse", "radiance_relmse", "radiance_psnr",
+    "radiance_ciede2000_mean", "radiance_ciede2000_max", "radiance_flip_mean", "ztest_fraction",
+    "radiance_outlier_fraction", "shadow_outlier_fraction", "shadow_unexplained_fraction",
+    "shadow_misclassified_fraction", "shadow_agreeing_rel_p999",
+)
+TOLERANCE_REFERENCES = ("embree", "mitsuba", "image")

@@ -27,10 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scenes.errors import BadInput
+
 from . import plugins
 
 
-class MitsubaUnsupported(NotImplementedError):
+class MitsubaUnsupported(BadInput, NotImplementedError):
     """A scene feature the Mitsuba reference cannot render (yet), named in the message."""
 
 

@@ -139,7 +139,79 @@ def test_a_crash_in_a_renderer_is_exit_code_3_with_one_line(tmp_path, capsys, mo
     code = main(["render", "backface-polyhedron", "-o", str(tmp_path / "o")])
     assert code == 3
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["crossrender crashed: RuntimeError: kernel fell over"]
+    assert len(err) == 1 and err[0].startswith("crossrender crashed: RuntimeError: kernel fell over (traceback in ")
+    assert not (tmp_path / "o").exists()
+    written = Path(err[0].rsplit("(traceback in ", 1)[1].rstrip(")"))
+    assert "kernel fell over" in written.read_text() and "Traceback" in written.read_text()
+    written.unlink()
+
+
+def _raising(error):
+    def render(*args, **kwargs):
+        raise error
+    return render
+
+
+@pytest.mark.parametrize("error", [ValueError("operands could not be broadcast together"),
+                                   TypeError("unsupported operand"), NotImplementedError("not yet")],
+                         ids=["value-error", "type-error", "not-implemented"])
+@pytest.mark.parametrize("command", ["render", "compare"])
+def test_a_renderer_bug_is_a_crash_not_bad_input(tmp_path, capsys, monkeypatch, error, command):
+    import renderer
+    from scenes.frame import FrameError
+
+    monkeypatch.setattr(renderer, "render", _raising(error))
+    args = ["render", "backface-polyhedron", "-o", str(tmp_path / "o")] if command == "render" else \
+        ["compare", "backface-polyhedron", "--methods", "zbuffer", "--against", "embree", "--out", str(tmp_path / "o")]
+    assert main(args) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "crossrender crashed" in err[0]
+    Path(err[0].rsplit("(traceback in ", 1)[1].rstrip(")")).unlink()
+    monkeypatch.setattr(renderer, "render", _raising(FrameError("depth holds NaN")))
+    assert main(args) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    Path(err[0].rsplit("(traceback in ", 1)[1].rstrip(")")).unlink()
+
+
+def test_bad_input_is_one_base_class():
+    from comparisons.cache import CacheError
+    from comparisons.suite import SuiteError
+    from comparisons.sweep import SweepError
+    from references.mitsuba.translate import MitsubaUnsupported
+    from renderer.abuffer import FragmentMemoryError
+    from renderer.shadows import ShadowMemoryError
+    from reports.write import ReportPathError
+    from scenes import BadInput, SceneError
+    from scenes.frame import FrameError
+
+    for error in (SceneError, SuiteError, SweepError, CacheError, FragmentMemoryError, ShadowMemoryError,
+                  MitsubaUnsupported, ReportPathError):
+        assert issubclass(error, BadInput), error
+    assert not issubclass(FrameError, BadInput)
+
+
+@pytest.mark.parametrize("args, says", [
+    (["compare", "backface-polyhedron", "--methods", ""], "--methods"),
+    (["compare", "backface-polyhedron", "--against", "nothing"], "--against"),
+    (["render", "backface-polyhedron", "--shading", "wobbly"], "shading"),
+])
+def test_usage_errors_of_compare_and_render_exit_2(tmp_path, capsys, args, says):
+    assert main(args + ["--out" if args[0] == "compare" else "-o", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0]
+
+
+@pytest.mark.parametrize("table, field", [
+    ("[tolerances]\nmitsuba = 0.5\n", "tolerances.mitsuba"),
+    ("[tolerances]\nradiance_rel_p99_9 = 1e-3\n", "tolerances.radiance_rel_p99_9"),
+    ("[tolerances.embree]\nvisibility_agrement = 0.9\n", "tolerances.embree.visibility_agrement"),
+])
+def test_bad_tolerances_fail_at_load_naming_the_field(tmp_path, capsys, table, field):
+    path = tmp_path / "s.toml"
+    path.write_text((scenes.library_dir() / "backface-polyhedron.toml").read_text() + "\n" + table)
+    assert main(["compare", str(path), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"{path}: {field}: ")
     assert not (tmp_path / "o").exists()
 
 
