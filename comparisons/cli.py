@@ -735,8 +735,14 @@ def _write_traceback(err: BaseException) -> Path | None:
     return Path(path)
 
 
+# off a terminal (a CI log, a pipe) tables print at their full width: a figure is never cut
+FULL_WIDTH = 10_000
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the process exit code."""
+    for output in (console, error_console):
+        output.width = FULL_WIDTH if not output.is_terminal else None
     try:
         app(args=argv, standalone_mode=True)  # always ends in SystemExit, usage errors with code 2
     except SystemExit as stop:

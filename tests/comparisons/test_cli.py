@@ -225,3 +225,14 @@ def test_doctor_reports_versions_and_the_mitsuba_variant(capsys):
     for expected in ("numpy", "numba", "embreex", "mitsuba variant", "libLLVM"):
         assert expected in printed
     assert "llvm_ad_rgb" in printed or "scalar_rgb" in printed
+
+
+def test_off_a_terminal_the_verdict_table_is_printed_whole(tmp_path, capsys):
+    code = main(["compare", "coloured-lights", "--set", "camera.width=40", "--set", "camera.height=30",
+                 "--methods", "zbuffer", "--out", str(tmp_path / "o")])
+    assert code in (0, 1)
+    out = capsys.readouterr().out
+    assert "…" not in out
+    rows = [line for line in out.splitlines() if line.startswith("zbuffer without shadows  ") and "mitsuba" in line]
+    assert rows and all(line.split()[-1] in ("pass", "fail", "reported") for line in rows), out
+    assert any("mitsuba center built-ins" in line for line in rows)
