@@ -201,8 +201,9 @@ def fan_triangulate(faces) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def polygon_problem(points: np.ndarray, tol: GeometryTolerances = GEOMETRY) -> str | None:
-    """Why the polygon `points` (k > 3, in order) may not be fan-triangulated, or None.
+def polygon_problem(points: np.ndarray, tol: GeometryTolerances = GEOMETRY, indices=None) -> str | None:
+    """Why the polygon `points` (k > 3, in order) may not be fan-triangulated, or None;
+    `indices`, the mesh's numbers of its vertices, name the one a message is about.
 
     A polygon of more than 3 vertices must be planar and convex (SCENE_FORMAT.md):
     only then is the fan a faithful triangulation. Repeated vertices are allowed, and
@@ -228,8 +229,12 @@ def polygon_problem(points: np.ndarray, tol: GeometryTolerances = GEOMETRY) -> s
     if area2 <= tol.convexity_rel * extent * extent:
         return "polygon is not convex (its boundary encloses no net area)"
     n = newell / area2
-    if float(np.abs(centred @ n).max()) > tol.planarity_rel * extent:
-        return "polygon is not planar"
+    off_plane = np.abs(centred @ n)
+    if float(off_plane.max()) > tol.planarity_rel * extent:
+        worst = int(np.argmax(off_plane))
+        named = int(indices[worst]) if indices is not None else worst
+        return (f"polygon is not planar: vertex {named} lies {off_plane[worst]:.3g} off the polygon's plane "
+                f"(more than {tol.planarity_rel:g} of its extent {extent:.3g})")
 
     # Convex: drop repeated vertices, then every turn is to the left (or straight) and
     # the boundary turns once around (a star polygon turns left everywhere but winds more).
@@ -281,7 +286,7 @@ def polygon_mesh(
                     None, path, f"vertex index {index} out of range: the mesh has {count} vertices (0..{count - 1})"
                 )
         if len(face) > 3:
-            problem = polygon_problem(v[list(face)], tol)
+            problem = polygon_problem(v[list(face)], tol, indices=face)
             if problem:
                 raise SceneError(None, path, problem)
     triangles, polygon = fan_triangulate(faces)

@@ -201,6 +201,24 @@ def format_path(path: list) -> str:
     return out
 
 
+_TABLES = {"camera": schema.CameraSpec, "render": schema.RenderSpec, "effects": schema.EffectsSpec,
+           "ambient": schema.AmbientSpec, "shadows": schema.ShadowsSpec}
+_ARRAYS = {"materials": schema.MaterialSpec, "meshes": schema.MeshSpec}
+
+
+def _where_valid(key: str, holder) -> str | None:
+    """Where a key unknown in its table would be valid: a TOML key after a [table]
+    header belongs to that table, so a top-level key written below one lands there."""
+    if holder is schema.SceneSpec:
+        return None
+    if key in schema.SceneSpec.model_fields:
+        return ("at the top level: in TOML every key after a [table] header belongs to that table, so write "
+                "it before the first header") if key not in _ARRAYS and key != "lights" else \
+            f"at the top level, as [[{key}]] tables"
+    tables = [name for name, model in _TABLES.items() if model is not holder and key in model.model_fields]
+    return f"in [{tables[0]}]" if tables else None
+
+
 def describe_error(error: dict) -> tuple[str, str]:
     """One pydantic error as (user's field path, short message)."""
     path, holder = _user_path(tuple(error["loc"]))
@@ -214,6 +232,9 @@ def describe_error(error: dict) -> tuple[str, str]:
         if holder in _LIGHT_MODELS:
             light = typing.get_args(holder.model_fields["type"].annotation)[0]
             return field, f"unknown key for a {light} light (its keys: {', '.join(allowed)})"
+        elsewhere = _where_valid(key, holder)
+        if elsewhere:
+            return field, f"unknown key here; {key!r} belongs {elsewhere}"
         close = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         return field, f"unknown key{hint}"

@@ -276,11 +276,17 @@ def test_messages_say_what_is_wrong():
         return info.value.problem
 
     assert "did you mean 'fov_y'" in problem(camera="fovy = 40")
+    # a top-level key written below [camera] lands in it: say where it belongs
+    assert "'description' belongs at the top level" in problem(camera='description = "x"')
+    assert "'method' belongs in [render]" in problem(camera='method = "zbuffer"')
     assert "directional light" in problem(light=DIRECTIONAL + "\nposition = [1, 2, 3]")
     assert problem(camera='fov_y = "45"') == "expected a number, got the string '45'"
     assert problem(camera="fov_y = nan") == "must be a finite number, got nan"
     assert problem(camera="near = 0") == "must be > 0, got 0"
     assert "not planar" in problem(mesh="vertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0.5], [0, 1, 0]]\nfaces = [[0, 1, 2, 3]]")
+    skew = problem(mesh="vertices = [[5, 5, 5], [0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.01]]\nfaces = [[1, 2, 3, 4]]")
+    assert skew.startswith("polygon is not planar: vertex ") and " off the polygon's plane" in skew
+    assert skew.split()[5] in ("1", "2", "3", "4") and "0.0025" in skew  # the mesh's numbering, and how far
     assert "not convex" in problem(mesh="vertices = [[0, 0, 0], [2, 0, 0], [0.5, 0.5, 0], [0, 2, 0]]\nfaces = [[0, 1, 2, 3]]")
     unknown = problem(mesh=SPHERE + SECOND_MESH.replace('"m"', '"nope"') + SPHERE)
     assert "'nope'" in unknown and "'m'" in unknown  # names the known materials

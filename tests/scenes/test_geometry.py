@@ -164,7 +164,7 @@ def test_polygon_errors_name_the_face(points, problem):
     with pytest.raises(SceneError) as info:
         g.polygon_mesh(points, faces, where="meshes[2]")
     assert info.value.field == "meshes[2].faces[1]"
-    assert info.value.problem == problem
+    assert info.value.problem.startswith(problem)
 
 
 # -- vertex normals -----------------------------------------------------------------
