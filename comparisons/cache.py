@@ -41,7 +41,7 @@ from .digests import REFERENCE_SOURCES, scene_digest, source_digest
 from .machine import library_versions, plain
 
 ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
-REQUIRED_ARRAYS = ("ids", "depth", "radiance")
+REQUIRED_ARRAYS = ("ids", "depth")  # Embree frames have no radiance
 MARKER = "CACHEDIR.TAG"
 MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
                "# This folder is a crossrender reference cache (comparisons/cache.py).\n"
@@ -163,8 +163,7 @@ class ReferenceCache:
 
     def _create(self) -> None:
         """The folder and its marker, where the folder is new (or empty)."""
-        if not self.root.exists():
-            self.root.mkdir(parents=True)
+        self.root.mkdir(parents=True, exist_ok=True)  # workers of a suite create it at once
         if not (self.root / MARKER).exists() and not any(self.root.iterdir()):
             _write_atomically(self.root / MARKER, MARKER_TEXT.encode())
 

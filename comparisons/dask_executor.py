@@ -7,53 +7,90 @@ reference cache, when the suite has one and the workers can reach its folder), a
 returns the Result as JSON and its images as bytes; the submitter writes them into
 OUT/scenes/<slug>/ atomically. A job whose worker is lost (killed, machine gone) is
 retried (Dask reschedules it, up to `RETRIES` more times), then recorded as that
-scene's error; the rest go on. Dask is an optional extra: `pip install 'crossrender[dask]'`.
+scene's error; so is a job past the suite's timeout (cancelled), and a scene whose files
+cannot travel; the rest go on. Tasks are keyed by the scene's suite key (its content,
+crossrender's sources and the settings), and a returned Result must carry that key, so
+two suites on one scheduler never receive each other's results. Dask is an optional
+extra: `pip install 'crossrender[dask]'`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
 from pathlib import Path
+
+from scenes.errors import BadInput
 
 from .atomic import write_bytes_atomically
 
 RETRIES = 2
 
 
+class JobInputError(BadInput):
+    """A scene's files cannot travel to a worker as they are named."""
+
+
 def job_inputs(path: Path, scene) -> dict[str, bytes]:
-    """The scene file and every mesh file it names, by path relative to the scene's folder."""
+    """The scene file and every file its loader read (meshes; a Mitsuba scene's includes
+    and shape files), by path relative to the scene's folder: each must lie inside it,
+    named there without `~`, so that the worker's copy of the folder reads the same."""
+    path = Path(path)
+    folder = path.resolve().parent
     files = {path.name: path.read_bytes()}
     for mesh in scene.meshes:
-        if mesh.source.startswith("file:"):
-            relative = mesh.source[len("file:"):]
-            files[relative] = (path.parent / relative).read_bytes()
+        written = mesh.source[len("file:"):] if mesh.source.startswith("file:") else None
+        if written is not None and (written.startswith("~") or Path(written).is_absolute()):
+            raise JobInputError(f"{path}: {mesh.name}: file {written!r}: a Dask job carries the files beside its "
+                                "scene, so a mesh file must be named relative to the scene's folder")
+    for read in getattr(scene, "files", ()) or ():
+        resolved = Path(read).resolve()
+        if resolved == path.resolve():
+            continue
+        if not resolved.is_relative_to(folder):
+            raise JobInputError(f"{path}: {read}: a Dask job carries the files inside its scene's folder; this one "
+                                "is outside it")
+        try:
+            files[resolved.relative_to(folder).as_posix()] = resolved.read_bytes()
+        except OSError as err:
+            raise JobInputError(f"{path}: {read}: cannot read: {err.strerror or err}") from None
     return files
+
+
+@contextlib.contextmanager
+def job_folder(files: dict[str, bytes]):
+    """A temporary folder holding a job's files, each kept inside it."""
+    with tempfile.TemporaryDirectory(prefix="crossrender-job-") as folder:
+        root = Path(folder).resolve()
+        for relative, data in files.items():
+            target = (root / relative).resolve()
+            if root not in target.parents:
+                raise ValueError(f"{relative}: a job's file must stay inside its folder")
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(data)
+        yield root
 
 
 def run_job(job: dict) -> dict:
     """On a worker: compare one scene from its content; the Result JSON and the image bytes."""
     from .suite import compare_scene
 
-    with tempfile.TemporaryDirectory(prefix="crossrender-job-") as folder:
-        root = Path(folder)
-        for relative, data in job["files"].items():
-            target = (root / relative).resolve()
-            if root.resolve() not in target.parents:
-                raise ValueError(f"{relative}: a job's file must stay inside its folder")
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(data)
+    with job_folder(job["files"]) as root:
         out = root / "out"
         result = compare_scene(root / job["scene"], job["settings"], job["key"], out, job.get("cache"))
         result.settings["worker"] = {"pid": os.getpid(), "host": os.uname().nodename}
         images = {p.name: p.read_bytes() for p in out.glob("*") if p.is_file()} if out.exists() else {}
-        return {"result": result.to_json(), "images": images}
+        return {"result": result.to_json(), "images": images, "key": job["key"]}
+
+
+POLL_SECONDS = 0.2
 
 
 def run_on_dask(pending, settings: dict, spec, address: str, jobs: int, say):
-    """Yield (index, Result) as the jobs finish."""
-    from distributed import Client, LocalCluster, as_completed
+    """Yield (index, Result) as the jobs finish, fail, or pass the suite's timeout."""
+    from distributed import Client, LocalCluster, wait
 
     from reports.json_result import write_result
 
@@ -62,32 +99,66 @@ def run_on_dask(pending, settings: dict, spec, address: str, jobs: int, say):
 
     cluster = None
     if address == "local":
-        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1")
         client = Client(cluster)
     else:
         client = Client(address)
+
+    def finish(index, path, scene, scene_dir, result):
+        scene_dir.mkdir(parents=True, exist_ok=True)
+        write_result(result, scene_dir / "result.json")
+        say(scene.name, result.verdict)
+        return index, result
+
     try:
-        futures = {}
+        futures = []  # (future, its scene): a list, since scenes of equal content share one task
         for index, path, scene, scene_dir, key in pending:
-            job = {"files": job_inputs(path, scene), "scene": path.name, "settings": settings, "key": key,
-                   "cache": spec.cache}
-            future = client.submit(run_job, job, retries=RETRIES, pure=False, key=f"crossrender-{scene_dir.name}-{index}")
-            futures[future] = (index, path, scene, scene_dir, key, time.perf_counter())
-            say(scene.name, "running")
-        for future in as_completed(list(futures)):
-            index, path, scene, scene_dir, key, begun = futures[future]
-            scene_dir.mkdir(parents=True, exist_ok=True)
             try:
-                answer = future.result()
-                for name, data in answer["images"].items():
-                    write_bytes_atomically(scene_dir / name, data)
-                result = Result.from_json(answer["result"])
-            except Exception as err:  # noqa: BLE001 - a lost worker or a job error is this scene's error
-                result = _error_result(path, scene, "crash", f"dask job failed after {RETRIES} retries: "
-                                       f"{type(err).__name__}: {err}", key, time.perf_counter() - begun)
-            write_result(result, scene_dir / "result.json")
-            say(scene.name, result.verdict)
-            yield index, result
+                files = job_inputs(path, scene)
+            except (JobInputError, OSError) as err:
+                yield finish(index, path, scene, scene_dir, _error_result(path, scene, "bad input", str(err), key, 0.0))
+                continue
+            job = {"files": files, "scene": path.name, "settings": settings, "key": key, "cache": spec.cache}
+            task = f"crossrender-{key}"
+            future = client.submit(run_job, job, retries=RETRIES, pure=False, key=task)
+            futures.append((future, (index, path, scene, scene_dir, key, task)))
+            say(scene.name, "running")
+        started: dict[str, float] = {}
+        while futures:
+            try:
+                done, _ = wait([future for future, _ in futures], timeout=POLL_SECONDS,
+                               return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished within the poll
+                done = set()
+            now = time.perf_counter()
+            for tasks in client.processing().values():
+                for task in tasks:
+                    started.setdefault(task, now)
+            for entry in list(futures):
+                future, (index, path, scene, scene_dir, key, task) = entry
+                elapsed = now - started.get(task, now)
+                if future not in done and elapsed <= spec.timeout:
+                    continue
+                futures.remove(entry)
+                if future not in done:
+                    future.cancel()
+                    result = _error_result(path, scene, "timeout", f"timed out after {spec.timeout:g} s on a Dask "
+                                           "worker (cancelled)", key, elapsed)
+                    yield finish(index, path, scene, scene_dir, result)
+                    continue
+                try:
+                    answer = future.result()
+                    if answer.get("key") != key:
+                        raise RuntimeError(f"the worker returned the result of another task ({answer.get('key')})")
+                    result = Result.from_json(answer["result"])
+                    for name, data in answer["images"].items():
+                        write_bytes_atomically(scene_dir / Path(name).name, data)
+                    result.settings["dask_task"] = task
+                except Exception as err:  # noqa: BLE001 - a lost worker or a job error is this scene's error
+                    result = _error_result(path, scene, "crash", f"dask job failed after {RETRIES} retries: "
+                                           f"{type(err).__name__}: {err}", key, elapsed)
+                yield finish(index, path, scene, scene_dir, result)
     finally:
         client.close()
         if cluster is not None:

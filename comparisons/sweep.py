@@ -134,13 +134,14 @@ def _split(settings: dict, against: str) -> tuple[dict, dict]:
     return scene, reference
 
 
-def _load(path: str, overrides: dict, text: str | None = None):
+def _load(path: str, overrides: dict, text: str | None = None, base_dir=None):
     import scenes
     from scenes.loader import loads
 
     text = Path(path).read_text(encoding="utf-8") if text is None else text
     try:
-        return loads(text, base_dir=Path(path).parent, path=path, overrides=overrides)
+        return loads(text, base_dir=Path(base_dir) if base_dir is not None else Path(path).parent, path=path,
+                     overrides=overrides)
     except scenes.SceneError as err:
         raise SweepError(str(err)) from None
 
@@ -153,7 +154,14 @@ def _render_point(job: dict) -> dict:
     """In a worker (or in process): the point's renders, timed after a warm-up."""
     import renderer
 
-    scene = _load(job["path"], job["overrides"], job.get("text"))
+    if "files" in job:  # on a Dask worker: the scene and its mesh files travel as content
+        from .dask_executor import job_folder
+
+        with job_folder(job["files"]) as folder:
+            scene = _load(job["path"], job["overrides"], job["files"][Path(job["path"]).name].decode("utf-8"),
+                          base_dir=folder)
+    else:
+        scene = _load(job["path"], job["overrides"])
     if job["subject"] == "reference":
         from references import mitsuba
 
@@ -328,13 +336,22 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
         from distributed import Client, LocalCluster
 
         notes.append("points ran on Dask workers: their times are the workers' machines', with contention")
-        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) \
+        cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1") \
             if dask == "local" else None
         client = Client(cluster or dask)
         try:
-            # a point's inputs are content: the scene text travels, not a path the worker may not have
-            text = Path(path).read_text(encoding="utf-8")
-            futures = client.map(_render_point, [{**job, "text": text} for job in jobs_list], pure=False, retries=2)
+            # a point's inputs are content: the scene and its mesh files travel, not paths the
+            # worker may not have
+            from .dask_executor import JobInputError, job_inputs
+
+            try:
+                files = job_inputs(Path(path), base)
+            except JobInputError as err:
+                raise SweepError(str(err)) from None
+            except OSError as err:
+                raise SweepError(f"{path}: cannot read: {err}") from None
+            futures = client.map(_render_point, [{**job, "files": files} for job in jobs_list], pure=False, retries=2)
             rendered = client.gather(futures)
         finally:
             client.close()

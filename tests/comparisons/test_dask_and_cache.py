@@ -68,6 +68,7 @@ def test_a_killed_dask_worker_is_retried_and_every_scene_is_reported(tmp_path):
         while not any(client.processing().values()) and time.monotonic() < deadline:
             time.sleep(0.05)
         busy = next(address for address, tasks in client.processing().items() if tasks)
+        interrupted = set(client.processing()[busy])
         pid = client.run(os.getpid, workers=[busy])[busy]
         os.kill(pid, 9)
         thread.join(timeout=600)
@@ -76,8 +77,11 @@ def test_a_killed_dask_worker_is_retried_and_every_scene_is_reported(tmp_path):
         client.close()
         cluster.close()
     assert {r.scene["name"] for r in suite.results} == {"warn-studio", "coloured-lights", "spheres-kd"}
-    assert all(r.verdict in ("pass", "fail", "error") for r in suite.results)
     assert suite.counts["scenes"] == 3 and suite.counts["errors"] == 0, [r.error for r in suite.results]
+    assert all(r.verdict == "pass" for r in suite.results), [(r.scene["name"], r.verdict) for r in suite.results]
+    # the job the kill interrupted ran again, to its end, on a worker that lived
+    retried = [r for r in suite.results if r.settings["dask_task"] in interrupted]
+    assert retried and all(r.settings["worker"]["pid"] != pid for r in retried)
 
 
 @pytest.mark.slow
@@ -116,3 +120,111 @@ def test_a_sweep_on_dask_gives_the_same_errors_as_in_process():
                   reference_spp=64, jobs=2, dask="local")
     assert [p.metrics for p in here.points] == [p.metrics for p in there.points]
     assert any("Dask" in note for note in there.notes)
+
+
+MITSUBA_SCENE = """
+<scene version="3.0.0">
+    <include filename="parts/material.xml"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world"><lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/></film>
+    </sensor>
+    <shape type="obj"><string name="filename" value="meshes/rectangle.obj"/><ref id="white"/></shape>
+    <emitter type="directional"><vector name="direction" value="0, 0, -1"/></emitter>
+</scene>
+"""
+
+
+def _mitsuba_scene(folder: Path) -> Path:
+    (folder / "parts").mkdir(parents=True)
+    (folder / "meshes").mkdir()
+    (folder / "parts" / "material.xml").write_text(
+        '<scene version="3.0.0"><bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.5"/></bsdf></scene>')
+    (folder / "meshes" / "rectangle.obj").write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3 4\n")
+    path = folder / "scene.xml"
+    path.write_text(MITSUBA_SCENE)
+    return path
+
+
+def _mesh_scene(folder: Path, file: str) -> Path:
+    path = folder / "with-mesh.toml"
+    path.write_text(f"""
+name = "with-mesh"
+[camera]
+eye = [0.0, 0.0, 4.0]
+target = [0.0, 0.0, 0.0]
+width = 16
+height = 16
+[[materials]]
+name = "m"
+kd = 0.5
+[[meshes]]
+name = "rectangle"
+material = "m"
+file = "{file}"
+[[lights]]
+type = "directional"
+direction = [0.0, 0.0, -1.0]
+intensity = 1.0
+""")
+    return path
+
+
+def test_dask_jobs_carry_includes_and_mesh_files_and_refuse_files_outside(tmp_path):
+    from comparisons.dask_executor import JobInputError, job_folder, job_inputs
+
+    xml = _mitsuba_scene(tmp_path / "xml")
+    files = job_inputs(xml, scenes.load(xml))
+    assert set(files) == {"scene.xml", "parts/material.xml", "meshes/rectangle.obj"}
+    with job_folder(files) as folder:  # the worker's copy loads the same scene
+        assert scenes.load(folder / "scene.xml").meshes[0].triangles.tolist() == \
+            scenes.load(xml).meshes[0].triangles.tolist()
+    inside = tmp_path / "toml"
+    (inside / "meshes").mkdir(parents=True)
+    (inside / "meshes" / "rectangle.obj").write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3 4\n")
+    path = _mesh_scene(inside, "meshes/rectangle.obj")
+    assert set(job_inputs(path, scenes.load(path))) == {"with-mesh.toml", "meshes/rectangle.obj"}
+    outside = tmp_path / "elsewhere.obj"
+    outside.write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nf 1 2 3\n")
+    for name in (str(outside), "../elsewhere.obj"):
+        path = _mesh_scene(inside, name)
+        with pytest.raises(JobInputError, match="Dask job"):
+            job_inputs(path, scenes.load(path))
+
+
+@pytest.mark.slow
+def test_on_dask_a_bad_scene_and_a_timeout_are_that_scenes_errors_and_suites_keep_their_own_results(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    _scene(folder, "spheres-kd", 80, 20)
+    (tmp_path / "elsewhere.obj").write_text("v -1 -1 0\nv 1 -1 0\nv 1 1 0\nf 1 2 3\n")
+    _mesh_scene(folder, str(tmp_path / "elsewhere.obj"))
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    try:
+        spec = spec_from(folder, methods=["zbuffer"], references=["embree"])
+        first = run_suite(spec, tmp_path / "a", dask=cluster.scheduler_address)
+        by_name = {r.scene["name"]: r for r in first.results}
+        assert by_name["spheres-kd"].verdict == "pass"
+        assert by_name["with-mesh"].verdict == "error" and "Dask job" in by_name["with-mesh"].error
+        assert by_name["with-mesh"].settings["error_kind"] == "bad input"
+        # another suite's settings on the same scheduler: its own task keys, its own results
+        other = spec_from(folder, methods=["scanline"], references=["embree"])
+        second = run_suite(other, tmp_path / "b", dask=cluster.scheduler_address)
+        tasks = {r.settings["dask_task"] for r in first.results + second.results if "dask_task" in r.settings}
+        assert len(tasks) == 2
+        assert [p.method for r in second.results for p in r.pairings] == ["scanline"]
+        # a job past the suite's timeout is cancelled and is that scene's error
+        big = tmp_path / "big"
+        big.mkdir()
+        _scene(big, "warn-studio", 1600, 1200)
+        slow = spec_from(big, methods=["zbuffer", "scanline", "abuffer"])
+        slow.timeout = 1.0
+        begun = time.monotonic()
+        timed_out = run_suite(slow, tmp_path / "c", dask=cluster.scheduler_address)
+        assert time.monotonic() - begun < 60
+        (result,) = timed_out.results
+        assert result.verdict == "error" and result.settings["error_kind"] == "timeout", result.error
+    finally:
+        cluster.close()

@@ -8,6 +8,8 @@ import json
 import math
 import time
 
+import numpy as np
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -171,11 +173,24 @@ def test_truncated_mesh_files_are_a_scene_error(tmp_path_factory, cut, kind):
     data = whole.read_bytes()
     broken = folder / f"broken.{kind}"
     broken.write_bytes(data[: min(cut, len(data) - 1)])
-    text = dumps({**TEMPLATE, "meshes": [{"name": "file", "material": "m", "file": broken.name}]})
+    def load(name):
+        text = dumps({**TEMPLATE, "meshes": [{"name": "file", "material": "m", "file": name}]})
+        return scenes.loads(text, base_dir=folder, path=str(folder / "scene.toml")).meshes[0]
+
+    complete = load(whole.name)
     try:
-        scenes.loads(text, base_dir=folder, path=str(folder / "scene.toml"))
+        loaded = load(broken.name)
     except SceneError as err:
-        assert "\n" not in str(err)
+        assert "\n" not in str(err) and "broken" in str(err)
+        return
+    # what loads is a correct reading of the bytes that are there: a PLY's header counts
+    # its elements, so a cut one never loads; a cut OBJ is a smaller OBJ, whose lines
+    # before the cut are the whole file's (the line cut may read as another number)
+    assert kind == "obj", "a truncated PLY loaded"
+    vertices, triangles = len(loaded.vertices), len(loaded.triangles)
+    assert vertices <= len(complete.vertices) and triangles <= len(complete.triangles)
+    assert np.array_equal(loaded.vertices[:-1], complete.vertices[:vertices - 1])
+    assert np.array_equal(loaded.triangles[:-1], complete.triangles[:triangles - 1])
 
 
 def test_a_bad_scene_given_to_the_cli_writes_nothing(tmp_path):
