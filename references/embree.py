@@ -39,6 +39,7 @@ import numpy as np
 
 from scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
 from scenes.frame import Frame
+from scenes.frame_memory import check_frame_memory
 from scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 from scenes.sampling import centre_subsample
 
@@ -136,6 +137,10 @@ class EmbreeScene:
         return culled
 
 
+# peak memory a ray (scenes/frame_memory.py): 214 bytes measured at 2048 x 2048, with a margin
+BYTES_PER_RAY = 256
+
+
 def render(scene, effects=None, samples: int = 1, threads: int | None = None, centre_only: bool = False) -> Frame:
     """Visible surface, eye depth and geometric normal at every pixel centre.
 
@@ -148,6 +153,7 @@ def render(scene, effects=None, samples: int = 1, threads: int | None = None, ce
     `effects` is accepted for the common reference interface; Embree simulates none
     (visibility only).
     """
+    check_frame_memory(scene, "Embree", BYTES_PER_RAY * (1 if centre_only else samples))
     timings = {}
     clock = time.perf_counter_ns()
     camera = scene.camera

@@ -26,10 +26,11 @@ from pathlib import Path
 
 from scenes.errors import BadInput
 from scenes.frame import Frame
+from scenes.frame_memory import check_frame_memory
 
 from . import kernel_cache, zbuffer
 from .camera import view_of
-from .pipeline import METHODS, render_frame, resolve_settings, triangle_soup
+from .pipeline import METHODS, render_frame, resolve_settings, term_count, triangle_soup
 from .shading import SHADING_MODES
 from .zbuffer import DEPTH_MODES
 
@@ -38,6 +39,12 @@ from .zbuffer import DEPTH_MODES
 kernel_cache.drop_stale_kernels(Path(__file__).parent, kernel_cache.cache_directory(zbuffer.draw_bands))
 
 __all__ = ["render", "METHODS", "warm_up"]
+
+# peak memory a pixel (scenes/frame_memory.py): measured at 2048 x 2048, 55, 50 and 79
+# bytes, with a margin; each term image is float32 RGB twice (the buffer and the Frame's)
+FRAME_BYTES_PER_PIXEL = {"zbuffer": 64, "scanline": 64, "abuffer": 96}
+TERM_BYTES_PER_PIXEL = 24
+SUBSAMPLE_BYTES_PER_PIXEL = 16  # an id and a depth
 
 _warm: set = set()  # (method, shading, terms, 1 or 2 threads) already compiled in this process
 _ALLOWED = {
@@ -64,6 +71,9 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
     if subsample_ids and resolved.method != "abuffer":
         raise BadInput("subsample_ids: only the A-buffer has subsamples")
     threads = int(threads) if resolved.method != "abuffer" else 1
+    pixel_bytes = (FRAME_BYTES_PER_PIXEL[resolved.method] + (TERM_BYTES_PER_PIXEL * term_count(scene) if terms else 0)
+                   + (SUBSAMPLE_BYTES_PER_PIXEL * resolved.resolved_samples if subsample_ids else 0))
+    check_frame_memory(scene, f"the {resolved.method} method", pixel_bytes)
     warmup = warm_up(resolved, terms, threads, subsample_ids)
     frame = render_frame(scene, resolved, with_terms=terms, threads=threads, subsample_ids=subsample_ids)
     if warmup is not None:

@@ -50,6 +50,7 @@ from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
 from scenes.errors import BadInput
+from scenes.frame_memory import memory_setting
 from scenes.frame import Frame
 from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
@@ -752,9 +753,8 @@ def front_fragments(head, length, surface, coverage, link, plane, offsets, raste
 def fragment_memory_limit(settings) -> int:
     """Bytes the fragment storage may use: `render.fragment_memory` GiB, or the
     CROSSRENDER_FRAGMENT_MEMORY environment variable (GiB), or 4 GiB."""
-    gib = getattr(settings, "fragment_memory", None)
-    if gib is None:
-        gib = float(os.environ.get("CROSSRENDER_FRAGMENT_MEMORY", DEFAULT_FRAGMENT_MEMORY_GIB))
+    gib = memory_setting(getattr(settings, "fragment_memory", None), "CROSSRENDER_FRAGMENT_MEMORY",
+                         DEFAULT_FRAGMENT_MEMORY_GIB)
     return int(gib * 2**30)
 
 

@@ -37,6 +37,7 @@ import numpy as np
 from numba import njit
 
 from scenes.errors import BadInput
+from scenes.frame_memory import memory_setting
 
 from . import geometry, scratch
 from .camera import camera_space
@@ -90,7 +91,9 @@ class ShadowMemoryError(BadInput):
 
 def shadow_memory_limit() -> int:
     """Bytes the shadow maps may use: CROSSRENDER_SHADOW_MEMORY (GiB), or 4 GiB."""
-    return int(float(os.environ.get("CROSSRENDER_SHADOW_MEMORY", DEFAULT_SHADOW_MEMORY_GIB)) * 2**30)
+    return int(memory_setting(None, "CROSSRENDER_SHADOW_MEMORY", DEFAULT_SHADOW_MEMORY_GIB) * 2**30)
+
+
 _CUBE_AXES = ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0))
 
 

@@ -297,6 +297,7 @@ def _build(spec: schema.SceneSpec, base_dir: Path, file: str | None, text: str) 
         depth=r.depth,
         background=_array(r.background),
         fragment_memory=None if r.fragment_memory is None else float(r.fragment_memory),
+        frame_memory=None if r.frame_memory is None else float(r.frame_memory),
     )
     shadows = _shadow_settings(spec.shadows)
     materials = {

@@ -67,6 +67,7 @@ class RenderSettings:
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fragment_memory: float | None = None  # A-buffer fragment storage limit, GiB; None: 4 GiB
+    frame_memory: float | None = None  # one frame's limit, GiB; None: scenes/frame_memory.py's default
 
     @property
     def resolved_samples(self) -> int:

@@ -24,6 +24,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PlainValidator, model_validator
 from pydantic_core import PydanticCustomError
 
+from .frame_memory import MAX_MEMORY_GIB
 from .tolerances import GEOMETRY, METRIC_NAMES, TOLERANCE_REFERENCES
 
 FORMAT_VERSION = 1
@@ -182,7 +183,8 @@ class RenderSpec(Spec):
     shading_rate: Literal["fragment", "sample"] = "fragment"
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
     background: Colour = (0.0, 0.0, 0.0)
-    fragment_memory: Annotated[float, Field(gt=0)] | None = None  # GiB the A-buffer's fragments may use
+    fragment_memory: Annotated[float, Field(gt=0, le=MAX_MEMORY_GIB)] | None = None  # GiB the A-buffer's fragments may use
+    frame_memory: Annotated[float, Field(gt=0, le=MAX_MEMORY_GIB)] | None = None  # GiB one frame may use
 
 
 class EffectsSpec(Spec):

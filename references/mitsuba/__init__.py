@@ -15,12 +15,20 @@
 
 from __future__ import annotations
 
+from scenes.frame_memory import check_frame_memory
+
 from .translate import MitsubaUnsupported
 from .variant import VariantChoice, select_variant
 
 __all__ = ["MitsubaUnsupported", "VariantChoice", "render", "select_variant", "shadow_factor"]
 
 MODES = ("center", "area", "subsample")
+
+
+# peak memory a ray (scenes/frame_memory.py): 204 bytes measured at 2048 x 2048, with a
+# margin; each term image is float32 RGB twice
+BYTES_PER_RAY = 256
+TERM_BYTES_PER_PIXEL = 24
 
 
 def render(scene, mode: str = "center", spp: int | None = None, effects=None, seed: int = 0,
@@ -59,6 +67,9 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
         samples = scene.render.resolved_samples if samples is None else int(samples)
         if samples not in GRIDS:
             raise ValueError(f"samples must be one of {', '.join(map(str, GRIDS))}, got {samples}")
+    rays = samples if mode == "subsample" else 1
+    check_frame_memory(scene, "Mitsuba", BYTES_PER_RAY * rays + (TERM_BYTES_PER_PIXEL * (1 + 2 * len(scene.lights))
+                                                               if terms else 0))
     return render_mode(scene, mode, spp, wanted, seed=seed, integrator=integrator, variant=variant,
                        terms=terms, analytic_spheres=analytic_spheres, samples=samples, builtins=builtins)
 
