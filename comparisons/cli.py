@@ -489,8 +489,11 @@ def suite(
     dask: Optional[str] = typer.Option(None, "--dask", help="A Dask scheduler address, or 'local' for a LocalCluster."),
 ) -> None:
     """Compare every scene of a suite, each in its own process; write JSON, Markdown, JUnit and HTML reports."""
+    import signal
+
     from comparisons.baseline import compare_to_baseline
-    from comparisons.suite import SuiteError, read_suite, run_suite, spec_from
+    from comparisons.suite import (OutputUnwritable, SuiteError, SuiteInterrupted, read_suite, run_suite, spec_from,
+                                   write_or_stop)
     from reports.write import write_reports
 
     if jobs < 1:
@@ -530,12 +533,27 @@ def suite(
             import distributed  # noqa: F401
         except ImportError:
             _bad_input("--dask: Dask is not installed: pip install 'crossrender[dask]'")
-    result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress, dask=dask)
+    try:
+        result = run_suite(spec, out, jobs=jobs, resume=resume, progress=progress, dask=dask)
+    except SuiteError as err:
+        _bad_input(str(err))
+    except OutputUnwritable as err:
+        error_console.print(str(err), markup=False, soft_wrap=True)
+        raise typer.Exit(EXIT_CRASH)
+    except (SuiteInterrupted, KeyboardInterrupt) as stop:
+        signum = stop.signum if isinstance(stop, SuiteInterrupted) else signal.SIGINT
+        error_console.print(f"suite stopped by {signal.Signals(signum).name}: its workers are stopped; the scenes "
+                            "that finished are kept, and --resume runs the rest", markup=False, soft_wrap=True)
+        raise typer.Exit(128 + int(signum))
     if old is not None:
         result.regressions, deltas, result.slowdowns = compare_to_baseline(result, old, margin=margin)
         result.improvements = [d for d in deltas if d["better"]]
         result.baseline = str(baseline)
-    written = write_reports(result, out, junit=junit, exposure=exposure)
+    try:
+        written = write_or_stop(lambda: write_reports(result, out, junit=junit, exposure=exposure), out)
+    except OutputUnwritable as err:
+        error_console.print(str(err), markup=False, soft_wrap=True)
+        raise typer.Exit(EXIT_CRASH)
     console.print(written["markdown"].read_text(encoding="utf-8"), markup=False, soft_wrap=True)
     say("wrote " + ", ".join(str(p) for p in written.values()))
     raise typer.Exit(result.exit_code())

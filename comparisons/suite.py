@@ -24,13 +24,16 @@ A suite file (TOML) lists scenes and the comparison settings for all of them:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import errno
 import glob
 import hashlib
 import json
 import multiprocessing
 import os
 import signal
+import sys
 import time
 import tomllib
 import traceback
@@ -41,6 +44,7 @@ import numpy as np
 
 from scenes.errors import BadInput
 
+from .atomic import write_text_atomically
 from .digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
 from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
 from .machine import library_versions
@@ -187,21 +191,126 @@ def compare_scene(scene_path, settings: dict, key: str, out: Path, cache: str | 
     try:
         result = compare(scene, settings["methods"], settings["references"], repeats=settings["repeats"],
                          mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out, cache=cache)
+    except OSError as err:
+        if err.errno in OUTPUT_ERRNOS:
+            raise  # the output folder is full or read-only: the suite stops (_worker)
+        result = _crash_result(scene_path, scene, err, key, started)
     except Exception as err:  # noqa: BLE001 - any failure of a renderer is this scene's error
-        last = traceback.format_exception_only(err)[-1].strip()
-        result = _error_result(Path(scene_path), scene, "crash", f"{last} (in {_where(err)})", key,
-                               time.perf_counter() - started)
-        result.settings["traceback"] = traceback.format_exc()
+        result = _crash_result(scene_path, scene, err, key, started)
     result.settings["suite_key"] = key
     return result
 
 
-def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None) -> None:
-    """In the worker process: compare one scene, write its Result atomically."""
+def _crash_result(scene_path, scene, err: BaseException, key: str, started: float) -> Result:
+    last = traceback.format_exception_only(err)[-1].strip()
+    result = _error_result(Path(scene_path), scene, "crash", f"{last} (in {_where(err)})", key,
+                           time.perf_counter() - started)
+    result.settings["traceback"] = "".join(traceback.format_exception(err))
+    return result
+
+
+def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None,
+            parent: int | None = None) -> None:
+    """In the worker process: compare one scene, write its Result atomically; exit
+    as soon as the suite's process is gone (killed, even by SIGKILL)."""
     from reports.json_result import write_result
 
+    if parent is not None:
+        _die_with_parent(parent)
+    # past a file size limit a write fails (EFBIG) instead of the signal killing the
+    # worker mid-file, so that its temporary files are removed
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     out = Path(scene_dir)
-    write_result(compare_scene(scene_path, settings, key, out, cache), out / "result.json")
+    try:
+        write_result(compare_scene(scene_path, settings, key, out, cache), out / "result.json")
+    except OSError as err:
+        if err.errno not in OUTPUT_ERRNOS:
+            raise
+        sys.exit(EXIT_UNWRITABLE)  # the suite says it, in its one line
+
+
+PARENT_POLL_SECONDS = 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """Linux's parent-death signal where it exists, and a thread that watches the parent
+    everywhere: an orphaned worker must not keep rendering (and writing) for a suite
+    that is gone."""
+    import threading
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before the signal was asked for
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(PARENT_POLL_SECONDS)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="crossrender parent watch", daemon=True).start()
+
+
+def _process_start(pid: int) -> str | None:
+    """A live process's start time (Linux /proc), to tell it from a later one with its
+    pid; None where it is gone (a zombie included: it has exited, unreaped)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return None if fields[0] in ("Z", "X") else fields[19]
+
+
+def _marker_text(pid: int) -> str:
+    return json.dumps({"pid": pid, "start": _process_start(pid)})
+
+
+def _live_marker(marker: Path) -> int | None:
+    """The pid of the process a `.running` marker names, where that very process still
+    runs; None for a stale marker (its process gone, or its pid taken by another)."""
+    try:
+        record = json.loads(marker.read_text())
+        pid = int(record["pid"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    start = _process_start(pid)
+    return pid if start is not None and start == record.get("start") else None
+
+
+# a worker that cannot write its results exits so; the suite then stops
+EXIT_UNWRITABLE = 75  # sysexits' EX_TEMPFAIL
+OUTPUT_ERRNOS = (errno.ENOSPC, errno.EROFS, errno.EFBIG, errno.EDQUOT, errno.EACCES, errno.EPERM)
+
+
+class OutputUnwritable(Exception):
+    """The output folder is full or read-only: the suite stops, what it wrote before kept."""
+
+    def __init__(self, folder: Path, why: str):
+        super().__init__(f"{folder}: cannot write the suite's results ({why}); the results written before are kept")
+
+
+def write_or_stop(write: Callable[[], object], folder: Path):
+    """`write()`, an OSError of a full or read-only disk raised as OutputUnwritable naming `folder`."""
+    try:
+        return write()
+    except OSError as err:
+        if err.errno not in OUTPUT_ERRNOS:
+            raise
+        raise OutputUnwritable(folder, err.strerror or str(err)) from None
+
+
+class SuiteInterrupted(Exception):
+    """The suite's process was asked to stop (SIGTERM); its workers are stopped first."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = signum
 
 
 def _where(err: BaseException) -> str:
@@ -298,10 +407,17 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
             results[index] = _error_result(path, None, "bad input", str(err), None, 0.0)
             from reports.json_result import write_result
 
-            write_result(results[index], scene_dir / "result.json")
+            write_or_stop(lambda: write_result(results[index], scene_dir / "result.json"), scene_dir)
             say(path.stem, "error")
             continue
         key = suite_key(scene, spec)
+        marker = scene_dir / ".running"
+        if marker.exists():
+            live = _live_marker(marker)
+            if live is not None:
+                raise SuiteError(f"{scene_dir}: is being rendered by process {live}, of a suite still running: "
+                                 "stop it, or give this suite another --out")
+            marker.unlink(missing_ok=True)  # stale: its worker is gone
         stored = scene_dir / "result.json"
         if resume and stored.exists():
             try:
@@ -322,15 +438,51 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
             results[index] = result
         pending = []
     running: dict[int, tuple] = {}
+    with _stopping_workers_on_exit(running):
+        _run_local(pending, running, results, context, settings, spec, jobs, say)
+    ordered = [results[i] for i in sorted(results)]
+    counts = count_results(ordered, resumed)
+    return SuiteResult(name=spec.name, results=ordered, settings={**settings, "timeout": spec.timeout, "jobs": jobs},
+                       provenance=provenance(), wall_seconds=time.perf_counter() - started, counts=counts,
+                       scene_dirs=[dirs[i] for i in sorted(results)])
+
+
+@contextlib.contextmanager
+def _stopping_workers_on_exit(running: dict):
+    """While the suite runs: SIGTERM raises SuiteInterrupted in it (SIGINT raises
+    KeyboardInterrupt); on any way out, every worker still running is killed and its
+    marker removed, so that nothing is left rendering and a resume starts clean."""
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        def interrupted(signum, frame):
+            raise SuiteInterrupted(signum)
+        previous = signal.signal(signal.SIGTERM, interrupted)
+    try:
+        yield
+    finally:
+        for process, _, _, scene_dir, _, _ in running.values():
+            if process.is_alive():
+                process.kill()
+            process.join()
+            (scene_dir / ".running").unlink(missing_ok=True)
+        running.clear()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_local(pending, running, results, context, settings, spec, jobs, say) -> None:
     while pending or running:
         while pending and len(running) < max(1, jobs):
             index, path, scene, scene_dir, key = pending.pop(0)
             scene_dir.mkdir(parents=True, exist_ok=True)
             (scene_dir / "result.json").unlink(missing_ok=True)
-            process = context.Process(target=_worker, args=(str(path), str(scene_dir), settings, key, spec.cache),
+            process = context.Process(target=_worker, args=(str(path), str(scene_dir), settings, key, spec.cache,
+                                                            os.getpid()),
                                       name=f"crossrender suite: {scene.name}")
             process.start()
-            (scene_dir / ".running").write_text(str(process.pid))
+            write_text_atomically(scene_dir / ".running", _marker_text(process.pid))
             running[index] = (process, path, scene, scene_dir, key, time.perf_counter())
             say(scene.name, "running")
         time.sleep(0.05)
@@ -350,15 +502,10 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
             if result.verdict == "error":
                 from reports.json_result import write_result
 
-                write_result(result, scene_dir / "result.json")
+                write_or_stop(lambda: write_result(result, scene_dir / "result.json"), scene_dir)
             results[index] = result
             del running[index]
             say(scene.name, result.verdict)
-    ordered = [results[i] for i in sorted(results)]
-    counts = count_results(ordered, resumed)
-    return SuiteResult(name=spec.name, results=ordered, settings={**settings, "timeout": spec.timeout, "jobs": jobs},
-                       provenance=provenance(), wall_seconds=time.perf_counter() - started, counts=counts,
-                       scene_dirs=[dirs[i] for i in sorted(results)])
 
 
 def count_results(results: list[Result], resumed: int = 0) -> dict:
@@ -372,6 +519,8 @@ def count_results(results: list[Result], resumed: int = 0) -> dict:
 
 
 def _collect(exitcode: int, path: Path, scene, scene_dir: Path, key: str, elapsed: float) -> Result:
+    if exitcode == EXIT_UNWRITABLE:
+        raise OutputUnwritable(scene_dir, "its worker found the disk full or read-only")
     stored = scene_dir / "result.json"
     if exitcode == 0 and stored.exists():
         try:

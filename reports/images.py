@@ -8,6 +8,7 @@ folder and renamed into place, so an interrupted run never leaves a half-written
 from __future__ import annotations
 
 import functools
+import os
 import warnings
 from pathlib import Path
 
@@ -38,9 +39,23 @@ def write_exr(path, radiance: np.ndarray) -> Path:
     def write(tmp):
         header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
         with OpenEXR.File(header, {"RGB": pixels}) as exr:
-            exr.write(tmp)
+            try:
+                exr.write(tmp)
+            except RuntimeError as err:
+                raise _as_os_error(err) from None
 
     return _atomic(path, write)
+
+
+def _as_os_error(err: RuntimeError) -> Exception:
+    """OpenEXR reports a failed write as a RuntimeError ending in the C library's
+    message: the OSError it stands for, so that a full disk is told from a bug."""
+    import errno
+
+    for number in (errno.ENOSPC, errno.EFBIG, errno.EROFS, errno.EDQUOT, errno.EACCES, errno.EIO):
+        if str(err).rstrip(". ").endswith(os.strerror(number)):
+            return OSError(number, os.strerror(number), str(err))
+    return err
 
 
 def read_exr(path) -> np.ndarray:

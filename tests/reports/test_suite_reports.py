@@ -187,7 +187,7 @@ def test_a_killed_worker_is_that_scenes_error_and_the_rest_finish(tmp_path):
         time.sleep(0.05)
     assert marker.exists(), "the worker never started"
     time.sleep(1.0)
-    os.kill(int(marker.read_text()), signal.SIGKILL)
+    os.kill(json.loads(marker.read_text())["pid"], signal.SIGKILL)
     stdout, stderr = process.communicate(timeout=300)
     assert process.returncode == 3, stdout + stderr
     suite = read_suite(out / "suite.json")
