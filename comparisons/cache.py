@@ -9,7 +9,7 @@ libLLVM it runs on and the CPU architecture. Results from workers that differ in
 Value: the Frame (radiance, ids, depth, normal, alpha, variance and the arrays of its
 source, in one .npz; timings, counters, effects and the rest of its source in JSON),
 written to a temporary file and renamed, so a reader never sees half an entry; the JSON
-holds the sha256 of the .npz, checked on every read. An entry that cannot be read, or
+holds the sha256 of the .npz and of its own fields, both checked on every read. An entry that cannot be read, or
 whose digest or fields are wrong, is a miss, reported (`corrupt`) and rewritten; a
 write that fails (a full or read-only disk) is reported (`put_failures`) and leaves
 nothing behind, the comparison going on without it.
@@ -72,6 +72,12 @@ def _write_atomically(path: Path, data: bytes) -> None:
     write_bytes_atomically(path, data)
 
 
+def _meta_digest(meta: dict) -> str:
+    """sha256 of an entry's JSON fields but this digest itself, in a canonical form."""
+    fields = {k: v for k, v in meta.items() if k != "meta_digest"}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
+
+
 def _is_entry(relative: Path) -> bool:
     """Whether a path inside a cache folder has the layout of an entry (or of one being
     written): XX/<key>.npz or .json, XX the key's first two hex digits."""
@@ -114,9 +120,11 @@ class ReferenceCache:
 
     def _read(self, key: str, arrays_path: Path, meta_path: Path) -> Frame:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        for field in ("digest", "source", "timings", "counters", "effects"):
+        for field in ("digest", "meta_digest", "source", "timings", "counters", "effects"):
             if field not in meta:
                 raise ValueError(f"{meta_path.name}: no {field!r}")
+        if _meta_digest(meta) != meta["meta_digest"]:
+            raise ValueError(f"{meta_path.name}: its fields are not the ones its digest records")
         data_bytes = arrays_path.read_bytes()
         if hashlib.sha256(data_bytes).hexdigest() != meta["digest"]:
             raise ValueError(f"{arrays_path.name}: its sha256 is not the one its JSON records")
@@ -146,9 +154,10 @@ class ReferenceCache:
         buffer = io.BytesIO()
         np.savez_compressed(buffer, **arrays)
         data = buffer.getvalue()
-        meta = json.dumps({"digest": hashlib.sha256(data).hexdigest(), "timings": frame.timings,
-                           "counters": plain(frame.counters), "effects": frame.effects, "source": plain(source)},
-                          default=str)
+        record = json.loads(json.dumps({"digest": hashlib.sha256(data).hexdigest(), "timings": frame.timings,
+                                        "counters": plain(frame.counters), "effects": frame.effects,
+                                        "source": plain(source)}, default=str))
+        meta = json.dumps({**record, "meta_digest": _meta_digest(record)})
         try:
             self._create()
             arrays_path.parent.mkdir(exist_ok=True)

@@ -113,6 +113,7 @@ def _spoil_without_ids(arrays, meta):
     arrays.write_bytes(buffer.getvalue())
     record = json.loads(meta.read_text())
     record["digest"] = hashlib.sha256(buffer.getvalue()).hexdigest()
+    record["meta_digest"] = cache_module._meta_digest(record)  # a consistent entry, only without ids
     meta.write_text(json.dumps(record))
 
 
@@ -137,6 +138,8 @@ def test_a_corrupt_entry_is_a_reported_miss_and_is_rewritten(tmp_path, spoil):
     spoil(*_entry(cache.root))
     assert cache.get(KEY) is None
     assert cache.misses == 1 and cache.hits == 0 and cache.corrupt[0]["key"] == KEY and cache.corrupt[0]["why"]
+    if spoil is _spoil_without_ids:
+        assert "no ids" in cache.corrupt[0]["why"]
     assert cache.put(KEY, _frame())
     again = cache.get(KEY)
     assert again is not None and np.array_equal(again.ids, _frame().ids)
