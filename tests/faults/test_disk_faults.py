@@ -20,29 +20,21 @@ from pathlib import Path
 
 import pytest
 
-import scenes
 from references.mitsuba import select_variant
+
+from .resized import resized_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")]
 
 
-def _scene(folder: Path, name: str, width: int, height: int) -> Path:
-    text = (scenes.library_dir() / f"{name}.toml").read_text()
-    lines = [f"width = {width}" if l.startswith("width =") else f"height = {height}" if l.startswith("height =")
-             else l for l in text.splitlines()]
-    path = folder / f"{name}.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @pytest.fixture(scope="module")
 def scene_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("scenes")
-    _scene(folder, "blue-surface", 16, 12)  # first, small: its results fit
-    _scene(folder, "spheres-kd", 20, 8)
-    _scene(folder, "warn-studio", 320, 240)  # its images do not
+    resized_scene(folder, "blue-surface", 16, 12)  # first, small: its results fit
+    resized_scene(folder, "spheres-kd", 20, 8)
+    resized_scene(folder, "warn-studio", 320, 240)  # its images do not
     return folder
 
 

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
-import scenes
 from references.mitsuba import select_variant
+
+from .resized import resized_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow,
@@ -27,21 +28,12 @@ DIFFERING = {"timings", "warmup", "wall_seconds", "harness_seconds", "harness_st
              "resumed", "reference_cache_hits", "reference_renders", "cache", "worker", "traceback"}
 
 
-def _scene(folder: Path, name: str, width: int, height: int) -> Path:
-    text = (scenes.library_dir() / f"{name}.toml").read_text()
-    lines = [f"width = {width}" if l.startswith("width =") else f"height = {height}" if l.startswith("height =")
-             else l for l in text.splitlines()]
-    path = folder / f"{name}.toml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
 @pytest.fixture(scope="module")
 def scene_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("scenes")
-    _scene(folder, "spheres-kd", 80, 20)
-    _scene(folder, "blue-surface", 32, 24)
-    _scene(folder, "warn-studio", 640, 480)  # long enough to be interrupted mid-run
+    resized_scene(folder, "spheres-kd", 80, 20)
+    resized_scene(folder, "blue-surface", 32, 24)
+    resized_scene(folder, "warn-studio", 640, 480)  # long enough to be interrupted mid-run
     return folder
 
 
