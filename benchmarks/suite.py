@@ -55,15 +55,8 @@ def round_orders(names: list[str], repeats: int, seed: int = 12) -> list[list[st
 
     In a fixed order the first side always follows the last, and what the last leaves
     behind is charged to it; a rotation (A B C, B C A, ...) keeps every side's
-    neighbours. Here the last side was the llvmpipe peer: our process waits for its
-    answer, idle, and a run just after an idle wait is slower on these machines. The
-    depth buffer's visibility, medians of 12, after each other side in turn: after
-    llvmpipe's default threads 16.7 ms on the 99k height field and 4.72 on
-    cornell-box, after a 50 ms sleep 14.1 and 4.70, after any side in this process
-    12.7-13.0 and 3.46-3.53 (2026-12-21); a 50 ms busy wait, or 64 MB written
-    between runs, cost nothing. The effect comes and goes: in a quieter spell the
-    whole visibility section of those two workloads, fixed against shuffled, twice,
-    measured alike on every side."""
+    neighbours. A run just after an idle wait (our process waiting for the llvmpipe
+    peer) is slower on these machines (docs/decisions/2026-12-25-code-history.md)."""
     rng = np.random.default_rng(seed)
     return [[names[k] for k in rng.permutation(len(names))] for _ in range(repeats)]
 

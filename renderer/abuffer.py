@@ -311,12 +311,10 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     floating point too: the edge value fl(A(y) - B(x)) is monotone in A = dx (y - oy) and
     in B = dy (x - ox), each monotone in its coordinate, so its smallest value over the
     grid is at a corner; and the test passes every value above one it passes. Twelve edge
-    tests, where the pixel corners' states and then every subsample took up to 12 + 3 S
-    (the prepass of the 99k height field at 4x4 went from 55-63 ms to 27-28). They are
-    made for eight pixels of a row at once (subsample_masks.row_whole_pixels), which also
-    makes cutting a wide row to the triangle's strip needless: at 4x4, interleaved, the
-    prepass of the 99k height field 30.4 to 17.9 ms, against the twelve tests on one
-    vector per pixel and the cut (2026-12-23, AMD EPYC Zen 3).
+    tests, where the pixel corners' states and then every subsample took up to 12 + 3 S.
+    They are made for eight pixels of a row at once (subsample_masks.row_whole_pixels),
+    which also makes cutting a wide row to the triangle's strip needless
+    (docs/decisions/2026-12-25-code-history.md).
     """
     bound[:, :] = np.inf
     if _one_centre_sample(offsets):

@@ -45,11 +45,11 @@ _KEPT_VIEWS_AT_MOST = 16
 
 def kept_view_of(camera) -> View:
     """`view_of(camera)`, the same View object for a camera of the same values as
-    one seen before (every field, the arrays by their bytes and type): the render
-    loop's set-up had spent 130 us a frame on cornell-box recomputing it, of its
-    480 (medians of 60, interleaved, after each frame's shading pass; 2026-12-23). The
-    View's arrays are copies, so an edit of the camera's own arrays made in place is a
-    new key rather than a changed View; none of the renderer writes into a View."""
+    one seen before (every field, the arrays by their bytes and type): recomputing it
+    was a large share of the render loop's set-up
+    (docs/decisions/2026-12-25-code-history.md). The View's arrays are copies,
+    so an edit of the camera's own arrays made in place is a new key rather than a
+    changed View; none of the renderer writes into a View."""
     arrays = tuple(np.asarray(a) for a in (camera.eye, camera.target, camera.up))
     key = (*((a.dtype.str, a.shape, a.tobytes()) for a in arrays), camera.projection, camera.fov_y,
            camera.ortho_height, camera.width, camera.height, camera.near, camera.far)

@@ -87,9 +87,8 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
     # a value no triangle reads (its triangles are clipped from the source vertices).
     # Through flat views, so that LLVM sees the three coordinates' stride and projects
     # four vertices at once on vectors (the same operations, lane by lane): with the
-    # (V, 3) arrays' strides known only at run time it had stayed scalar. The stage
-    # alone, interleaved, best of 40: the 1M height field 11.4 to 10.1 ms, the bunny
-    # 1.08 to 0.95 (2026-12-23, AMD EPYC Zen 3).
+    # (V, 3) arrays' strides known only at run time it stays scalar
+    # (docs/decisions/2026-12-25-code-history.md).
     points = np.ascontiguousarray(view_vertices).reshape(-1)
     out = projected.reshape(-1)
     for v in range(view_vertices.shape[0]):
@@ -148,10 +147,8 @@ def _clipped_into(view_vertices, t, i0, i1, i2, perspective, sx, sy, width, heig
     """Triangle t clipped to near and far and fanned into raster triangles r, r + 1, ...
     (clip weights c, c + 1, ...); returns how many, 0 where nothing is left.
 
-    A function of its own, out of the geometry stage's loop: with this path written in
-    the loop, the loop's hot path kept fewer of its values in registers. Out of it, with
-    the unsigned indices, the 1M-triangle height field's geometry stage went from 15.1-15.5
-    to 11.6-12.1 ms, the bunny's from 1.68 to 1.23 (2026-12-23, AMD EPYC Zen 3)."""
+    A function of its own, out of the geometry stage's loop: written in the loop, this
+    path left the loop's hot path fewer registers (docs/decisions/2026-12-25-code-history.md)."""
     n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
                       polygon, weights, clip_scratch, clip_scratch_weights)
     if n == 0:

@@ -202,8 +202,8 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
 # apart. The loops run over all CHUNK lanes whatever the count, the lanes past it
 # computed from zeros and never stored.
 CHUNK = 128
-# The rows packed. Padding each by 8 numbers, so that no two lie a multiple of 4 KiB
-# apart (the 4K aliasing of 2026-12-21), measured alike: 29.0 against 29.1 us.
+# The rows packed: padding each so that no two lie a multiple of 4 KiB apart (4K
+# aliasing) measured alike (docs/decisions/2026-12-25-code-history.md).
 ROW_STRIDE = CHUNK
 (_PX, _PY, _PZ, _NX, _NY, _NZ, _VX, _VY, _VZ, _LX, _LY, _LZ, _SCALE, _SR, _SG, _SB, _NDL, _ON, _POWER, _BASE,
  _RED, _GREEN, _BLUE, _ROWS) = range(24)

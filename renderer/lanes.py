@@ -86,11 +86,9 @@ def opaque(builder, value):
     read, blended with new values and stored back whole.
 
     LLVM's instruction selection turns store(select(mask, new, load(p)), p) into a
-    masked store. On the AVX2 machine of 2026-12-21 (an AMD EPYC Zen 3), that is
-    vmaskmovpd, and the depth buffer's kernel was faster with a blend and a full
-    store: best of 30, interleaved, the 99k height field 15.1 to 11.6 ms, the bunny
-    18.1 to 14.7, the 1M height field 83.9 to 81.4. Vectors wider than a register
-    (256 bits with AVX, 128 without) are split in halves."""
+    masked store, vmaskmovpd on AVX2, slower there than a blend and a full store
+    (docs/decisions/2026-12-25-code-history.md).
+    Vectors wider than a register (256 bits with AVX, 128 without) are split in halves."""
     if not _X86:
         return value
     count = value.type.count

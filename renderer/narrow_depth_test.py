@@ -72,11 +72,8 @@ def _pair_depth_test(row_width: int):
             # Each row on lanes of its own, from one scalar term of the row and a vector
             # of column terms, the same in every pair of rows of the triangle (LLVM
             # takes them out of the loop), raster.edge_value with the sign folded into
-            # the slopes (lanes.folded_edge_values). Both rows had been one vector,
-            # each lane computing both terms. With the select below, the kernel
-            # alone, interleaved, best of 50, went: the bunny 12.6 to 11.1 ms and 12.2 to
-            # 10.7, the 99k height field 10.5 to 9.2 and 10.9 to 9.5, the 1M one 39.1 to
-            # 38.1 (2026-12-23, AMD EPYC Zen 3; docs/benchmarks.md).
+            # the slopes (lanes.folded_edge_values), rather than one vector for both rows
+            # with each lane computing both terms (docs/decisions/2026-12-25-code-history.md).
             column = list(range(row_width))
             # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
             px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))

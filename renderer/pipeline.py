@@ -158,18 +158,12 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
 
 def _depth_buffer_workspace(height: int, width: int, count: int, threads: int) -> tuple:
     """zbuffer.depth_buffer_into's buffers, this thread's kept ones (scratch.py): none
-    outlives the frame (the winner is read by the shading and dropped). Measured in a
-    render loop, before and after keeping the depth and winner pair: cornell-box's
-    visibility 6.6-7.1 to 4.1-4.2 ms, the 99k height field's 32.5-33.1 to 29.6-29.8 ms,
-    the overlapping triangles' 20.7 to 18.1-18.4.
+    outlives the frame (the winner is read by the shading and dropped).
 
     The depth buffer is a band's rows for each thread, not the frame's: nothing reads
     the keys once a band is drawn (the shading takes its depth from the surfaces), and
     a band's buffer, drawn into again by the next band, stays in cache where the
-    frame's 8 MiB at 1024x1024 went out to memory every frame and was read back. In
-    a render loop, interleaved, medians of 30-40, set-up to visibility (2026-12-23, a
-    slow spell): cornell-box 3.21 to 2.81 ms and 3.40 to 3.20, the 99k height field
-    14.6 to 13.5, the 1M one 65.6 to 62.4, the bunny 23.2 to 22.4."""
+    frame's went out to memory every frame and was read back (docs/decisions/2026-12-25-code-history.md)."""
     band_rows = min(height, 1 << zbuffer.BAND_SHIFT)
     return (scratch.reused("depth buffer bands", (threads * band_rows, width)),
             scratch.reused("winner", (height, width), np.int32),
@@ -307,7 +301,7 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
 
     The renderer draws this way on one thread as well, so `depth_buffer_into` is never
     compiled for a render: as a kernel that calls `draw_bands`, it had LLVM optimise the
-    whole drawing loop again, 1.1-1.6 s of the cold compile (2026-12-23)."""
+    whole drawing loop again (docs/decisions/2026-12-25-code-history.md)."""
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 

@@ -5,8 +5,9 @@ The depth buffer's drawing loop reads each listed triangle's records (its screen
 corners, depth values, depth plane and pixel bounds: four arrays) in the order its band
 lists them. Where a mesh's triangles are not in screen order, as the bunny's are not,
 consecutive entries lie far apart in those arrays, and the first load of each record
-missed the cache: 10% of the bunny kernel's samples fell on it (perf, 2026-12-21). The
-hardware prefetcher cannot guess such addresses; the loop knows them from its list.
+missed the cache
+(docs/decisions/2026-12-25-code-history.md). The hardware prefetcher cannot guess such addresses; the loop
+knows them from its list.
 
 A prefetch changes no value and cannot fault (x86 drops one to a bad address), so it
 can only cost time.

@@ -128,11 +128,8 @@ def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
     else refers to it, or to any view or buffer of it; else a new one, kept in its
     place (none above KEEP_BYTES).
 
-    Frames' images had been the only large arrays still allocated fresh every frame.
-    In a loop that drops each frame, at 1024x1024, that was 3569 page faults a frame on
-    the 99k height field, and none since. The shading pass, which writes the images
-    first, went from 85.8 to 76.4 ms there, the bunny's from 55.6 to 46.7 and
-    cornell-box's from 92.3 to 82.7 (medians of 30, interleaved; 2026-12-23, AMD EPYC Zen 3).
+    Frames' images had been the only large arrays still allocated fresh every frame,
+    each a page fault per page touched (docs/decisions/2026-12-25-code-history.md).
 
     An address taken from the array's memory (ctypes, a C extension that keeps a raw
     pointer) is no reference: such a caller must keep the array too."""

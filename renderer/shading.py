@@ -108,9 +108,7 @@ def surface_samples(surfaces, buffers, count, raster, sx, sy):
     _, normal_out, depth_out, source_out, _, bary, position, _, _, _, _ = buffers
     # Unsigned indices: Numba fixes up a negative signed index at every gather, a compare
     # and an add each, where these are known to be in range (raster triangles are the
-    # geometry stage's, vertices the loader's checked ones). The 99k height field's
-    # 771,528 pixels, this function's calls alone: 23.3 to 20.5 ms (2026-12-23, AMD EPYC
-    # Zen 3; the same bits).
+    # geometry stage's, vertices the loader's checked ones; docs/decisions/2026-12-25-code-history.md).
     for k in range(count):
         r = np.uint64(raster[k])
         px, py = sx[k], sy[k]
@@ -327,8 +325,8 @@ def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, norm
     terms_image is (C - 1, H, W, 3) when per-term images were asked for, else (0, H, W, 3).
 
     Plain Python, not a kernel: a kernel that calls another links in everything below it
-    and has LLVM optimise it all again, and as one, this wrapper of `shade_rows` took 3.4
-    s of the cold compile (2026-12-23) for no code of its own.
+    and has LLVM optimise it all again, a cost of the cold compile for no code of its own
+    (docs/decisions/2026-12-25-code-history.md).
     """
     return shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
                       terms_image, 0, 1)

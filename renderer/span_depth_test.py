@@ -3,14 +3,10 @@ whole.
 
 `zbuffer._fill_span` had been left to Numba's loop vectoriser. That made its store of
 `key if take else old` a masked store (vmaskmovpd), and its read of the old winner,
-made only where the test failed, a masked load (vpmaskmovd). On the AVX2 machine of
-2026-12-21 (an AMD EPYC Zen 3) both are slow, as lanes.opaque found for the narrow pair
-test. Here a step tests SPAN_LANES pixels at once, reads both buffers' lanes whole and
-stores select(take, new, old) whole through lanes.opaque, so no masked instruction is
-made. The kernel alone, interleaved, best of 30, the same buffers: cornell-box 2.99 to
-2.25 ms, the 1000 overlapping triangles 17.3 to 14.8; the height fields and the bunny,
-whose triangles go the narrow way, alike. 4 and 16 lanes a step measured no better, nor
-a branch that skips the stores where no lane passes.
+made only where the test failed, a masked load (vpmaskmovd); both are slow on AVX2
+machines, as lanes.opaque found for the narrow pair test. Here a step tests SPAN_LANES
+pixels at once, reads both buffers' lanes whole and stores select(take, new, old) whole
+through lanes.opaque, so no masked instruction is made (docs/decisions/2026-12-25-code-history.md).
 
 Every lane is computed with `_fill_span`'s operations in its order: the pixel centre
 (lo + 0.5) + u, q_row + qx * it, `zbuffer.depth_key`'s float64 key (rounded to float32

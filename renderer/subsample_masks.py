@@ -12,16 +12,11 @@ scalar loop's to the bit (tests/renderer/test_abuffer.py holds every grid to it)
 Written as LLVM IR because Numba's scalar code does not vectorise it: compiled from
 Python, a 4x4 mask was sixteen chains of compare, set and merge, some 200 instructions;
 as vectors it is one subtraction, multiplication and comparison per register of lanes
-and a move of the comparison's bits. The A-buffer's fragment pass, interleaved with
-the written-out scalar masks it replaces, the same lists: the 99k height field at 4x4
-79 to 52 ms, at 8x8 212 to 88; the bunny at 4x4 117 to 78; cornell-box at 4x8 31 to 29.
-The cold compile of every kernel went from 51 to 39 s with the scalar masks gone.
+and a move of the comparison's bits (docs/decisions/2026-12-25-code-history.md).
 
 Before any mask, the A-buffer's passes ask each pixel's corners which edges it lies
 wholly inside or outside of. row_corner_states and row_whole_pixels ask it of a row's
-pixels at once, neighbouring pixels sharing their corners' columns: at 4x4, interleaved
-with corner_tests a pixel at a time, the 99k height field's fragment pass went from 63
-to 51 ms and its opaque prepass from 30 to 18 (2026-12-23, AMD EPYC Zen 3).
+pixels at once, neighbouring pixels sharing their corners' columns.
 """
 
 from __future__ import annotations

@@ -57,39 +57,23 @@ from .span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float3
 DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
 DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
 _FIXED24_MAX = float(2**24 - 1)
-# Rows per band, as a shift (the band of a row is a shift, not a division: dividing by
-# a run-time row count cost the 1M height field's binning 4 ms). 16 rows had been
-# chosen on the overlapping triangles alone, when the bands first came, and measured
-# alike at 8 to 64 then. With narrow triangles as well, fewer bands pay: a triangle that
-# crosses a band border is set up in both. Measured on the kernel alone, interleaved
-# (2026-12-20), 16 / 64 / 128 / 256 rows, ms: at 1024^2 the bunny 19.1 / 16.0 / 14.6,
-# the 99k height field 12.2 / 11.5 / 11.6, the 1M one 46.7 / 44.8 / 44.3, the overlapping
-# triangles 11.8 / 10.8 / 10.6; at 2048^2 the bunny 33.1 / 32.0 / 29.7 / 28.5, the
-# overlapping triangles 32.2 / 29.9 / 30.2 / 30.9; at 512^2 alike. Since a render draws
-# into a band's depth buffer rather than the frame's (pipeline._depth_buffer_workspace),
-# a smaller band keeps that buffer in the core's L2 (1 MiB here) beside the band's
-# winners. After a 64 MiB sweep, as after a frame's shading, interleaved, medians of 40,
-# 32 / 64 / 128 rows, ms: cornell-box 1.86 / 1.99 / 2.14 and 1.95 / 2.09 / 2.39, the
-# bunny 11.85 / 11.53 / 11.55 and 12.05 / 11.79 / 11.71, the 99k height field 10.61 /
-# 10.55 / 10.66, the overlapping triangles 15.07 / 14.93 / 15.47, the 1M height field
-# 40.7 / 41.1 / 43.5 (2026-12-23, AMD EPYC Zen 3).
+# Rows per band, as a shift (a shift, not a run-time division, gives a row's band).
+# 64 rows: a band's depth buffer stays in the core's L2 beside the band's winners,
+# and fewer bands set up fewer triangles twice (figures: docs/decisions/2026-12-25-code-history.md).
 BAND_SHIFT = 6
 # Columns per depth-bound chunk: the nearest-possible key of a span's piece is tested
-# against the farthest key stored in its chunk of a row before any pixel is. Measured
-# on the 1000 overlapping triangles: 16, 32, 64, 128, 256 columns took 45, 35, 27, 26,
-# 29 ms (float64; 56 ms without the test): a wider chunk rejects a little less, and a
-# narrower one spends more on its two keys and its bound.
+# against the farthest key stored in its chunk of a row before any pixel is; a wider
+# chunk rejects less, a narrower one spends more on its keys and bound
+# (docs/decisions/2026-12-25-code-history.md).
 HIZ_COLUMNS = 64
 _farthest_key_of_chunk = farthest_in_chunk(HIZ_COLUMNS)
 # Triangles whose bounding box is narrower than this many pixels test all of a box row
-# at once (_narrow_row_span): through the span path instead, the 99k height field took
-# 1.2x to 2x longer (a band's span set-up costs more than a small box).
+# at once (_narrow_row_span): a band's span set-up costs more than a small box
+# (docs/decisions/2026-12-25-code-history.md).
 NARROW = 16
 # How many listed triangles ahead the drawing loop prefetches the records of (a band's
-# list skips through the arrays wherever a mesh is not in screen order). The kernel
-# alone, best of 30-40, interleaved (2026-12-21, AVX2): the bunny 13.8 to 12.9 ms and
-# 22.2 to 18.7 in a slower spell, alike at 3, 6 and 12 ahead; the height fields (in
-# grid order), the overlapping triangles and cornell-box alike with and without.
+# list skips through the arrays wherever a mesh is not in screen order;
+# docs/decisions/2026-12-25-code-history.md).
 PREFETCH_AHEAD = 6
 
 
@@ -424,10 +408,8 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
     where it has no pixel centre in its box, or is degenerate).
 
     Only the screen positions are read here: `draw_bands` finds each triangle's depth
-    plane and pixel bounds itself, from the record it reads anyway. Where the set-up
-    had stored them (56 bytes a triangle, read back by the binning and the drawing),
-    the 1M height field's set-up took 17-19 ms, now 11-12, and the drawing alike
-    (2026-12-21, AVX2; the same buffers to the bit)."""
+    plane and pixel bounds itself, from the record it reads anyway, rather than read
+    back what the set-up would store (docs/decisions/2026-12-25-code-history.md)."""
     count = screen.shape[0]
     bands = ((height - 1) >> band_shift) + 1
     start = np.zeros(bands + 2, dtype=np.int64)
@@ -447,9 +429,7 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
                 first, last = j_lo >> band_shift, j_hi >> band_shift
         band_range[r, 0], band_range[r, 1] = first, last
         # each band from first to last counts the triangle: +1 at first, -1 after last,
-        # summed below (for no band, first = 0 and last = -1 cancel). Where a loop over
-        # the triangle's bands counted it, its exit was a branch per triangle: the
-        # set-up alone, hot, best of 40, the bunny 1.23 to 1.05 ms (2026-12-23)
+        # summed below (for no band, first = 0 and last = -1 cancel): no branch a band
         start[first + 1] += 1
         start[last + 2] -= 1
     for band in range(bands):
@@ -506,13 +486,9 @@ def draw_bands_float64(depth, winner, farthest, start, listed, screen, q, width,
 
     A kernel of its own, so that LLVM, knowing the key, drops the other keys' code from
     its loop, and its narrow triangles that cannot go on vectors are drawn by a call
-    (_draw_narrow_rows) rather than by code in the loop. The loop so holds little more
-    than the vector path most narrow triangles take, and keeps more of its values in
-    registers. The kernel alone, against `draw_bands`, interleaved, three runs of 30 to 60
-    in a noisy spell: the 1M-triangle height field's best 40.5-43.0 to 38.7-40.7 ms, the
-    bunny's median 0.2-0.9 ms less, the others alike (2026-12-23, AMD EPYC Zen 3). The
-    other keys keep the one loop with that code in it: through a call, the narrow
-    triangles had cost float32 10% more on the 1M height field."""
+    (_draw_narrow_rows) rather than by code in the loop, which keeps more of the loop's
+    values in registers. The other keys keep the one loop with that code in it, where
+    the call cost float32 more (docs/decisions/2026-12-25-code-history.md)."""
     return _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
                        DEPTH_FLOAT64, band_shift, first, step, True)
 
