@@ -1,11 +1,15 @@
 """The `crossrender` command line.
 
 Commands: `render` (one scene through the renderer, images on disk, a one-screen
-summary), `scenes` (the bundled library), `doctor` (versions and back ends) and
-`export mitsuba` (the Mitsuba translation as XML), `compare` (the renderer's methods
-against the references, pixel by pixel, with verdicts) and `inspect` (one pixel, every
-renderer side by side). Exit codes, shared by every command
-(DESIGN.md): 0 pass, 1 an accuracy check failed, 2 bad input, 3 a renderer or
+summary), `compare` (the renderer's methods against the references, pixel by pixel,
+with verdicts), `suite` (every scene of a folder or suite file, each in its own process,
+with reports), `report` (the reports again from stored results), `sweep` (the renderer
+over a grid of settings, with the accuracy-cost front), `bench` (every method beside
+the references, verified before timing), `inspect` (one pixel, every renderer side by
+side), `doctor` (versions and back ends), `scenes` (the bundled library), `cache info`
+and `cache clear` (the reference cache), and `export mitsuba` (the Mitsuba translation
+as XML). Exit codes, shared by every command (DESIGN.md, docs/reliability.md): 0 pass,
+1 an accuracy check failed or too little was judged, 2 bad input, 3 a renderer or
 reference crashed. Bad input (scenes.errors.BadInput and its subclasses) prints exactly
 one line and writes nothing; a crash prints one line naming a file that holds its
 traceback.

@@ -3,8 +3,10 @@
 Every visible-surface method shares the stages around it: the scene flattened to one
 camera-relative triangle list (float64), back-face detection, near/far clipping,
 projection to the screen, and the deferred shading of each visible pixel. Only the
-visibility stage differs (zbuffer.py here; scanline and A-buffer later). Each stage
-runs only if the scene calls for its effect, and is timed on its own.
+visibility stage differs: the depth buffer (zbuffer.py), the scan-line method
+(scanline.py) or the A-buffer (abuffer.py, which also resolves and shades its
+fragments). Each stage runs only if the scene calls for its effect, and is timed on
+its own.
 """
 
 from __future__ import annotations
