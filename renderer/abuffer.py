@@ -91,10 +91,9 @@ def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:
 
 @njit(cache=True, error_model="numpy")
 def _fragment_estimate(screen, width, height):
-    # a loop, not numpy: the array version's temporaries took 18 ms on 100k triangles.
-    # Edge lengths by sqrt, not math.hypot, whose guard against overflow is not needed
-    # here (an infinite length still leaves the box as the bound): 1.75 to 0.74 ms on
-    # the 99k height field, 18.5 to 7.5 on the 1M one, the same estimate on both.
+    # a loop, not numpy: the array version's temporaries cost more than the loop. Edge
+    # lengths by sqrt, not math.hypot, whose guard against overflow is not needed here
+    # (an infinite length still leaves the box as the bound; docs/decisions/2026-12-25-code-history.md).
     total = 0.0
     for r in range(screen.shape[0]):
         x0, y0 = screen[r, 0, 0], screen[r, 0, 1]
@@ -171,8 +170,7 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     # corners all pass passes everywhere in it): usually one edge of three
     mask = full
     # 4x4 apart: the mask's call is then small enough for LLVM to inline at each site
-    # (through _edge_mask, the fragment pass of the 99k height field took 80 ms, and 59
-    # this way)
+    # (docs/decisions/2026-12-25-code-history.md)
     if offsets.shape[0] == 16:
         if state_a == 0:
             mask &= _edge_mask_4x4(edge_a, i, j)
@@ -242,8 +240,8 @@ def pixel_mask(edges, i, j, offsets, full):
     # at all four, every subsample fails it (the edge function is monotone in x and in
     # y separately, in floating point too); where positive at all four, every one
     # passes; otherwise the edge crosses the pixel (state 0), and its subsamples are
-    # tested. On vectors, not one corner at a time with an early return: the fragment
-    # pass of the 99k height field at 4x4 53.7 to 50.8 ms, the bunny's 74.8 to 68.8.
+    # tested. On vectors, not one corner at a time with an early return
+    # (docs/decisions/2026-12-25-code-history.md).
     tests = corner_tests(edge_a, edge_b, edge_c, i * 1.0, i + 1.0, j * 1.0, j + 1.0)
     below = tests >> np.uint64(16)
     if (((below & np.uint64(0xF)) == np.uint64(0xF)) | ((below & np.uint64(0xF0)) == np.uint64(0xF0))
@@ -364,9 +362,8 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
 
     The storage is grown here, between passes of the kernel (_fragments_from), not in
     its pixel loop: an array variable that a Numba loop may rebind is reference-counted
-    at every pixel (the fragment pass of the 99k height field at 4x4 took 135 ms with
-    the growth inside it, 90 without). Written in Python, it is one kernel fewer to
-    compile.
+    at every pixel
+    (docs/decisions/2026-12-25-code-history.md). Written in Python, it is one kernel fewer to compile.
     """
     head[:, :] = _NOT_FOUND
     length[:, :] = 0

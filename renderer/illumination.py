@@ -51,13 +51,13 @@ def pack_materials(materials) -> np.ndarray:
 
 
 # The model works on batches of points, its arrays passed once per batch: a call that
-# passes an array costs Numba an atomic reference-count pair per array, and per point
-# that was a third of the whole shading pass (measured: 36 of 165 ms of a 1024x1024
-# frame with 4 lights went on the calls alone). The per-point arithmetic is written once,
+# passes an array costs Numba an atomic reference-count pair per array, a large share
+# of the pass when paid per point
+# (docs/decisions/2026-12-25-code-history.md). The per-point arithmetic is written once,
 # inside each batch loop, and every method shades through these functions, so where two
 # methods pick the same surface at the same point their radiance is identical to the bit.
 # A normalisation is one division and three multiplications, not three divisions: the
-# divider, not the arithmetic, bounded the pass (about 1.4x on the same frame).
+# divider, not the arithmetic, bounded the pass.
 
 
 @njit(cache=True, error_model="numpy")
@@ -270,15 +270,8 @@ def _illuminate_one_material(count, which, points, normals, owner, m, perspectiv
     another, and needs no run-time checks. Where every row was an allocation of its own
     and the loops ran to the count, LLVM vectorised a loop only after checking at run
     time that the rows it wrote overlapped none of the others, and gave up beyond 8 such
-    checks: each loop could touch a few rows only, some 20 passes over 1024 points a
-    light. Now a point light's vector, distance and attenuation are one loop, and the
-    buffer, 24 KiB, stays in L1 where the rows of 1024 points had gone to L2. The light
-    vectors and the model together, 1024 points, 4 point lights, Blinn, interleaved on
-    the AVX2 machine: 44.4 to 27.2 us, the same radiance to the bit. Fused further, it
-    was slower: the diffuse term in the loop of N.L, 33 us; the power's squarings
-    unrolled, as selects, into the loop of cos phi, 72 us. (Before these rows: one
-    loop per light over the points' (n, 3) rows as they came, which LLVM kept scalar,
-    its divider the bottleneck, 82.4 us.)"""
+    checks. Now a point light's vector, distance and attenuation are one loop, and the
+    buffer, 24 KiB, stays in L1 (docs/decisions/2026-12-25-code-history.md)."""
     b = np.empty(_ROWS * ROW_STRIDE)
     whole_batch = which.shape[0] == 0
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
@@ -497,10 +490,7 @@ def illuminate_batch(count, points, normals, owner, material, perspective, ortho
                                      do_attenuation, do_spot, do_shadows, out)
             return
         # With shadows the light vectors and shadow factors come filled, and copying them
-        # into the rows cost what the rows saved: cornell-box (three materials, one
-        # light) at 1024x1024, its shading pass 78.7 against 83.6 ms grouped, and alike
-        # with 4 lights and the specular term at 512x512. Without: 102 to 60 ms with 4
-        # lights and the specular term, 41.6 to 39.3 with its one light.
+        # into the rows costs what the rows save (docs/decisions/2026-12-25-code-history.md).
         if m0 < 0 and not do_shadows:
             which, bounds = _material_groups(count, owner, material, materials, do_specular)
             rest = owner.copy()

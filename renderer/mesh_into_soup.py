@@ -2,10 +2,10 @@
 
 A scene of several meshes had its soup built by some twelve numpy operations a mesh
 (the vertices' offset, the constants of each triangle, the ids, the polygons' count),
-each of a few triangles on cornell-box: 205-229 us of its 0.44-0.5 ms per-frame set-up
-for its 7 meshes, as much as its geometry stage three times over. Here each mesh is
-one kernel call, with the same values: camera_space's own arithmetic, and the integer
-columns as numpy wrote them.
+each of a few triangles on a small scene, more than its geometry stage
+(docs/decisions/2026-12-25-code-history.md). Here each
+mesh is one kernel call, with the same values: camera_space's own arithmetic, and the
+integer columns as numpy wrote them.
 """
 
 from __future__ import annotations

@@ -5,18 +5,15 @@ pixels wide, inside test, depth key and strict depth test of all its pixels at o
 The depth buffer tests most triangles here: 90% of the 99k height field's boxes and 97%
 of the bunny's are at most 8 wide (zbuffer._narrow_row_pair_spans). Through the Python
 loops, each row found its run of inside pixels on vectors, then depth-tested the run's
-two or three pixels one at a time, and the per-run cost dominated: cut piece by piece,
-the runs were 5.3 ms of the bunny kernel's 11.6. Here the lanes are tested at once
-and the buffers read and written as two rows of lanes, through a select of old and new
-(what a lane does not take is written back unchanged). Every value is computed with
-the operations, in the order, of the scalar path: raster.edge_value (but for the sign
-of a zero, see lanes.folded_edge_values) and raster.covers for the inside test,
-zbuffer.plane_q's row term then column term, zbuffer.depth_key's float64 key, and the
-strict `key < stored` (NaN never passes). So the buffers and counters are the scalar path's to
-the bit; the kernel tests hold them to the textbook loop. The kernel alone,
-interleaved, best of 40, the same winners: the bunny 10.8 to 7.7 ms, the 99k height
-field 8.9 to 6.2, the 1M one 41.5 to 38.3; the overlapping triangles and cornell-box,
-with few narrow boxes, alike.
+two or three pixels one at a time, and the per-run cost dominated. Here the lanes are
+tested at once and the buffers read and written as two rows of lanes, through a select
+of old and new (what a lane does not take is written back unchanged). Every value is
+computed with the operations, in the order, of the scalar path: raster.edge_value (but
+for the sign of a zero, see lanes.folded_edge_values) and raster.covers for the inside
+test, zbuffer.plane_q's row term then column term, zbuffer.depth_key's float64 key, and
+the strict `key < stored` (NaN never passes). So the buffers and counters are the
+scalar path's to the bit; the kernel tests hold them to the textbook loop
+(docs/decisions/2026-12-25-code-history.md).
 """
 
 from __future__ import annotations
@@ -61,10 +58,8 @@ def _pair_depth_test(row_width: int):
             def covered(value, top_left):
                 """raster.covers of every lane of value, for one edge's top_left (a
                 scalar): value >= 0 where top_left, else value > 0. Ordered, so a NaN lane
-                fails. LLVM makes it a branch on the flag, which cost less than both
-                comparisons, an and and an or on every lane: the kernel alone,
-                interleaved, best of 50, the bunny 11.0 to 10.7 ms, the 99k height field
-                9.9 to 9.4."""
+                fails. LLVM makes it a branch on the flag, which costs less than both
+                comparisons, an and and an or on every lane (docs/decisions/2026-12-25-code-history.md)."""
                 zero = constant([0.0] * row_width)
                 return builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
                                       builder.fcmp_ordered(">", value, zero))
@@ -108,11 +103,10 @@ def _pair_depth_test(row_width: int):
                 inside_bits = builder.bitcast(row_inside, bits)
                 fragments = builder.add(fragments, builder.zext(builder.call(population, [inside_bits]), i64))
                 # Row 0 is always read and written, what no lane takes written back as it
-                # was read: a branch on whether any lane lies inside had been
-                # mispredicted at the triangles' top and bottom rows (the 1M height field's
-                # kernel 62.7-64.4 to 59.1-61.1 ms, best of 25, interleaved; the bunny and
-                # the 99k one alike). Row 1 is touched only where `second`: past the last
-                # pair it may lie past the buffer.
+                # was read: a branch on whether any lane lies inside is mispredicted at
+                # the triangles' top and bottom rows
+                # (docs/decisions/2026-12-25-code-history.md). Row 1 is touched only where
+                # `second`: past the last pair it may lie past the buffer.
                 touch = ir.Constant(i1, 1) if row == 0 else second
                 with builder.if_then(touch):
                     pointers = [lanes_at(context, builder, array, builder.add(first_row, ir.Constant(i64, row)), i_lo,
@@ -143,9 +137,8 @@ _pair_depth_test_8 = _pair_depth_test(8)
 def pair_row_width(box):
     """The fewest lanes a row, of 2, 4 and 8, that hold a box `box` <= 8 pixels wide.
     Fewer lanes for a smaller box: most of the 1M height field's boxes are 1 or 2
-    pixels wide, and 8 lanes a row spent most of their work outside them (the kernel
-    alone, interleaved, best of 30: 72.1 ms on 8 lanes, 57.6 with 4 for boxes up to 4,
-    51.8 with 2 as well; the bunny 19.0 to 17.3)."""
+    pixels wide, and 8 lanes a row spend most of their work outside them
+    (docs/decisions/2026-12-25-code-history.md)."""
     return 2 if box <= 2 else (4 if box <= 4 else 8)
 
 

@@ -70,10 +70,9 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     """The scene's meshes in one list. With `reuse`, the arrays the soup makes are this
     thread's kept under that name (scratch.py), valid until its next call with it.
     Where there is one mesh, its triangles, normals and polygons are used as they are,
-    and its per-triangle constants are kept ones, written again only when they change:
-    a 1M-triangle mesh's columns were 4 ms of writing a frame. Several meshes are
-    written in one kernel call each (mesh_into_soup.py): cornell-box's 7 took 114 us
-    a frame by numpy's operations, 52 so (medians of 400, interleaved)."""
+    and its per-triangle constants are kept ones, written again only when they change.
+    Several meshes are written in one kernel call each (mesh_into_soup.py;
+    docs/decisions/2026-12-25-code-history.md)."""
     meshes = scene.meshes
     vertex_count = sum(len(mesh.vertices) for mesh in meshes)
     count = sum(len(mesh.triangles) for mesh in meshes)

@@ -33,13 +33,11 @@ def _step(context, builder, sig, buffers, rows, r, window, lo, q_row, qx, perspe
     index in the depth buffer, then in the winner buffer), all in the
     span or (part = (first, hi)) those in [first, hi). Returns the writes (i64). The
     whole step carries no mask of the lanes: combining it with the depth test's took a
-    dozen instructions of packing and widening, and made the step 1.6x slower (a
-    1024-pixel span, 128 rows). `float32`: the key rounded to float32 and back. `u`:
-    the lanes' offsets from lo, where the caller carries them; `counts`: where the
-    caller keeps each lane's writes (int32 lanes), added to there instead of returned.
-    Carried so, both spared each whole step a broadcast and a popcount (the kernel
-    alone, best of 30, interleaved: cornell-box 1.90 to 1.83 and 1.89 to 1.80 ms, the
-    overlapping triangles 14.0 to 13.8 and 13.6)."""
+    dozen instructions of packing and widening. `float32`: the key rounded to float32
+    and back. `u`: the lanes' offsets from lo, where the caller carries them; `counts`:
+    where the caller keeps each lane's writes (int32 lanes), added to there instead of
+    returned. Carried so, both spare each whole step a broadcast and a popcount
+    (docs/decisions/2026-12-25-code-history.md)."""
     i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
     lanes_count = SPAN_LANES
 

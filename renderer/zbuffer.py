@@ -134,8 +134,7 @@ def _fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, nea
     negative-index fix-up), a select in place of the branch, and the pixel centre as
     (lo + 0.5) plus the lane's offset converted from int32, the same double as
     (lo + u) + 0.5: AVX2 converts int32 lanes to doubles on vectors but int64 ones only
-    one at a time (kernel alone, best of 30, interleaved: cornell-box 4.43 to 3.79 ms,
-    the overlapping triangles 35.9 to 34.3).
+    one at a time (docs/decisions/2026-12-25-code-history.md).
     """
     depth_row = depth[depth_j, lo:hi]
     winner_row = winner[j, lo:hi]
@@ -203,10 +202,8 @@ def _bound_written_chunks(farthest, j, c_lo, c_hi, lo, hi, q_row, qx, perspectiv
     tested and wrote. A chunk the run tested whole now holds at every pixel at most the
     run's key there, so at most the larger of the keys at its two borders (the key is
     monotone along the row): its bound, if below the old one, with no pixel read. A
-    chunk tested in part gets NaN, to be computed again when asked. Before, every
-    written chunk got NaN, and was read back: the kernel on 1000 overlapping triangles
-    took 11.0-11.7 ms at best of 40, interleaved, and 9.2-10.0 ms this way (cornell-box
-    and the height fields alike)."""
+    chunk tested in part gets NaN, to be computed again when asked, so that a written
+    chunk is not read back (docs/decisions/2026-12-25-code-history.md)."""
     for c in range(c_lo, c_hi):
         a = c * HIZ_COLUMNS
         b = a + HIZ_COLUMNS
@@ -245,8 +242,7 @@ def _fill_span_bounded(depth, winner, farthest, j, depth_j, r, lo, hi, q_row, qx
     key_span = min(key_next, depth_key(q_row + qx * ((hi - 1) + 0.5), perspective, near, far, mode))
     behind_all = True
     # no branch, so the loop runs on vectors; unsigned, so its loads carry no fix-up of
-    # a negative index (that and _farthest_key's: the kernel alone, best of 40,
-    # interleaved, the overlapping triangles 28.6 to 25.8 ms, cornell-box 3.70 to 3.31)
+    # a negative index (docs/decisions/2026-12-25-code-history.md)
     bounds_row = farthest[j]
     for c in range(lo // HIZ_COLUMNS, (hi - 1) // HIZ_COLUMNS + 1):
         behind_all &= key_span >= bounds_row[np.uint64(c)]
@@ -301,9 +297,8 @@ def _narrow_row_span(edges, i_lo, count, py):
     All NARROW pixels are tested, with no branch on the outcome, so the loop runs on
     vectors; they form one run, since along a row each edge's test passes on a prefix
     or a suffix of the pixels. Testing them one by one and stopping at the first edge
-    that fails mispredicted its branches at every entry and exit of the triangle:
-    the depth buffer took 17.4 ms on the 99k height field and 23.7 on the bunny, where
-    this takes 16.5 and 20.7, interleaved.
+    that fails mispredicts its branches at every entry and exit of the triangle
+    (docs/decisions/2026-12-25-code-history.md).
     """
     lo = NARROW
     hi = 0
@@ -323,10 +318,8 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
     `second`), of a box at most NARROW // 2 wide: the two rows' pixels tested in one
     vector loop of NARROW // 2. Returns (lo, hi) of the first row, then of the second.
 
-    Most narrow boxes are that narrow (90% of the 99k height field's, 97% of the
-    bunny's), and a 16-pixel test of each row spent half its lanes outside them. The
-    kernel alone, interleaved, the same buffers: the 99k height field 11.8 to 9.9 ms,
-    the bunny 14.7 to 12.5 (the 1M height field, bound by memory, alike)."""
+    Most narrow boxes are that narrow, and a 16-pixel test of each row spent half its
+    lanes outside them (docs/decisions/2026-12-25-code-history.md)."""
     half = NARROW // 2
     py1 = py + 1.0
     lo0 = lo1 = half
@@ -371,11 +364,9 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode, band_sh
     Returns (depth buffer (H, W) of keys, winner (H, W) int32 raster index or -1,
     fragments (samples inside some triangle), depth writes, degenerate triangles,
     fragments whose test a chunk's depth bound decided without reading their pixels).
-    The buffer is float64 in every mode: it holds every mode's keys exactly. (A
-    float32 buffer for the quantised modes, kept for a while, gave about 1.1x on 1000
-    overlapping triangles before the chunk bound; after it, float32 there was 1.03x to
-    1.09x faster on this buffer, and at most 7% slower on the other workloads, and the
-    second buffer type cost a second compilation of this function, some 5 s cold.)
+    The buffer is float64 in every mode: it holds every mode's keys exactly, and a
+    second buffer type would cost a second compilation of this function
+    (docs/decisions/2026-12-25-code-history.md).
     """
     depth = np.empty((height, width))
     winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
@@ -441,11 +432,7 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
     listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
     # Consecutive triangles mostly fall in one band; the place in that band's list is
     # kept in a register until a triangle lists elsewhere, rather than read from and
-    # written back to `fill` for every triangle. Interleaved, best of 30, the same
-    # lists: the 1M height field's set-up 10.3 to 9.5 ms, the 99k one's 0.99 to 0.82,
-    # the bunny's (not in screen order) 1.22 to 1.17. Counting the bands that way too
-    # gained a little more on the height fields but cost the bunny 1.2 to 1.4 ms, and
-    # four counters a band, in turn, gained nothing.
+    # written back to `fill` for every triangle (docs/decisions/2026-12-25-code-history.md).
     run_band, at = 0, fill[0]
     for r in range(count):
         first, last = band_range[r, 0], band_range[r, 1]
@@ -517,9 +504,8 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
                 depth[j - base, i] = np.inf
                 winner[j, i] = -1
         # unsigned indices into the list, and in oriented_triangle into the records: a
-        # listed index's sign is unknown to the compiler, and each load had carried a
-        # fix-up of a negative one (the 1M height field's kernel 39.7 to 38.5 ms, best
-        # of 40, interleaved; the 99k one 10.13 to 10.02, the bunny 11.30 to 11.24)
+        # listed index's sign is unknown to the compiler, and each load would carry a
+        # fix-up of a negative one (docs/decisions/2026-12-25-code-history.md)
         for n in range(start[band], start[band + 1]):
             r = listed[np.uint64(n)]
             if n + PREFETCH_AHEAD < start[band + 1]:
