@@ -6,11 +6,11 @@ import json
 
 import pytest
 
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="the benchmarks time Mitsuba's llvm variant")
+@needs_llvm
 def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path):
     from comparisons.cli import main
 
@@ -44,7 +44,7 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
     assert len(list(tmp_path.glob("scaling-*.png"))) == 5
 
 
-@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="the benchmarks time Mitsuba's llvm variant")
+@needs_llvm
 def test_one_section_with_its_own_repeats_runs_alone(tmp_path):
     from comparisons.cli import main
 

@@ -10,9 +10,9 @@ import pytest
 
 import scenes
 from comparisons.harness import compare
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 RADIANCE_VERDICTS = ("radiance_rel_p999", "radiance_excess_p999", "shadow_outlier_fraction", "shadow_unexplained_fraction",
                      "shadow_agreeing_rel_p999")

@@ -12,9 +12,9 @@ import pytest
 import scenes
 from comparisons.cache import ReferenceCache
 from comparisons.suite import run_suite, spec_from
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def _scene(folder: Path, name: str, width: int, height: int, replace: tuple[str, str] | None = None) -> Path:

@@ -14,9 +14,9 @@ import scenes
 from comparisons import harness
 from comparisons.harness import ImageReference, compare
 from comparisons.result import Result
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def small(name: str, width=64, height=48):

@@ -17,7 +17,7 @@ import pytest
 
 import scenes
 from comparisons.digests import REFERENCE_SOURCES, RESULT_SOURCES, scene_digest, source_digest
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("scenes", "renderer", "references", "comparisons", "reports", "benchmarks")
@@ -116,7 +116,7 @@ def _suite(project: Path, out: Path, cache: Path, scene_dir: Path, resume: bool)
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+@needs_llvm
 def test_after_a_source_edit_resume_renders_again_and_the_cache_misses(tmp_path):
     project = copy_project(tmp_path / "project")
     scene_dir = tmp_path / "scenes"

@@ -9,11 +9,9 @@ import pytest
 
 import scenes
 from comparisons.sweep import Point, SweepError, SweepResult, parse_vary, pareto_front, sentence, sweep
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 from reports.sweep_report import write_sweep
 
-LLVM = select_variant().variant == "llvm_ad_rgb"
-needs_llvm = pytest.mark.skipif(not LLVM, reason="needs Mitsuba's llvm variant")
 SLIVERS = scenes.library_dir() / "abuffer-slivers.toml"
 SHADOWS = scenes.library_dir() / "shadows-sphere-directional.toml"
 

@@ -13,11 +13,10 @@ from comparisons import harness
 from comparisons.cli import EXIT_ACCURACY, EXIT_BAD_INPUT, main
 from comparisons.result import Metric, Pairing, Result, pairing_verdict, result_verdict
 from comparisons.suite import SuiteError, SuiteResult, count_results, spec_from
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 from reports.markdown import suite_markdown
 from reports.summary import checks
 
-needs_llvm = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
 
 
 def pairing(primary: bool, *metrics: Metric) -> Pairing:

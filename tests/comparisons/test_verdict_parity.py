@@ -22,13 +22,13 @@ from pathlib import Path
 import pytest
 
 import scenes
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = list(scenes.bundled_scenes()) + sorted((scenes.library_dir() / "hard").glob("*.toml"))
 REDUCED_PIXELS = 1024
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def scene_copies(folder: Path, max_pixels: int) -> list[Path]:

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import pytest
 
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 from .resized import resized_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")]
+              needs_llvm]
 
 
 @pytest.fixture(scope="module")

@@ -15,13 +15,13 @@ from pathlib import Path
 
 import pytest
 
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 from .resized import resized_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")]
+              needs_llvm]
 
 # what must differ between an interrupted-then-resumed run and an uninterrupted one
 DIFFERING = {"timings", "warmup", "wall_seconds", "harness_seconds", "harness_stages", "harness_background",

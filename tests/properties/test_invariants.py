@@ -18,13 +18,11 @@ import renderer
 import scenes
 from comparisons import visibility
 from references import embree, mitsuba
-from references.mitsuba import select_variant
+from tests.llvm import LLVM
 
 from .strategies import camera, scene_text
 
 METHODS = ("zbuffer", "scanline", "abuffer")
-LLVM = select_variant().variant == "llvm_ad_rgb"
-needs_llvm = pytest.mark.skipif(not LLVM, reason="needs Mitsuba's llvm variant (scalar is minutes per example)")
 
 
 def _renders(scene, with_mitsuba=True):

@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import render, select_variant
+from references.mitsuba import render
+from tests.llvm import needs_llvm
 
-pytestmark = pytest.mark.skipif(
-    select_variant().variant != "llvm_ad_rgb", reason="the pixel-centre estimator needs Mitsuba's llvm variant"
-)
+pytestmark = needs_llvm
 
 PLANE = """
 name = "lambert"

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import render, select_variant
+from references.mitsuba import render
+from tests.llvm import needs_llvm
 from references.mitsuba.modes import split_spp
 from tests.references.test_mitsuba import BUILTIN_ONLY
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def test_the_direct_integrator_and_the_estimator_agree_within_their_variance():

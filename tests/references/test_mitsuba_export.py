@@ -7,12 +7,13 @@ import pytest
 
 import scenes
 from comparisons.cli import main
-from references.mitsuba import plugins, render, select_variant
+from references.mitsuba import plugins, render
+from tests.llvm import needs_llvm
 from references.mitsuba.export import export_xml
 from tests.references.test_mitsuba import BUILTIN_ONLY
 from tests.references.test_mitsuba_plugins import FLAPS
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 ONE_LIGHT = BUILTIN_ONLY[: BUILTIN_ONLY.index("[[lights]]\ntype = \"point\"\nposition = [-3.0")]
 SMOOTH = ONE_LIGHT.replace('box = { min = [-1.0, 0.0, -1.0], max = [1.0, 1.5, 1.0] }',

@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import render, select_variant
+from references.mitsuba import render
+from tests.llvm import needs_llvm
 
 SCENE_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mitsuba-data" / "tests" / "scenes" / \
     "floating_sphere"
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def read_exr(path: Path) -> np.ndarray:

@@ -12,11 +12,12 @@ import scenes
 from comparisons.harness import compare
 from references import mitsuba
 from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 from references.mitsuba.independence import statement
 from references.mitsuba.modes import _mitsuba
 from references.mitsuba.translate import builtins_differ, translate
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 
 def described(obj) -> str:

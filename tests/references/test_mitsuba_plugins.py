@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import render, select_variant
+from references.mitsuba import render
+from tests.llvm import LLVM, needs_llvm
 from references.mitsuba import plugins
 
-LLVM = select_variant().variant == "llvm_ad_rgb"
 
 
 def _mi(variant):
@@ -118,7 +118,7 @@ flaps = { x = [-1.5, 0.4], y = [-0.3, 1.2] }
 """
 
 
-@pytest.mark.skipif(not LLVM, reason="compares with the llvm variant's renders")
+@needs_llvm
 def test_asymmetric_flaps_light_the_same_pixels_as_the_renderer():
     import renderer
 

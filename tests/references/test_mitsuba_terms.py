@@ -11,9 +11,9 @@ import pytest
 import renderer
 import scenes
 from scenes.frame import term_names
-from references.mitsuba import render, select_variant
+from references.mitsuba import render
+from tests.llvm import LLVM
 
-LLVM = select_variant().variant == "llvm_ad_rgb"
 VARIANTS = ["scalar_rgb"] + (["llvm_ad_rgb"] if LLVM else [])
 
 

@@ -10,6 +10,7 @@ import pytest
 import renderer
 import scenes
 from references.mitsuba import render, select_variant
+from tests.llvm import needs_llvm
 from references.mitsuba.backends import WideBackend
 from references.mitsuba.estimator import Estimator
 from references.mitsuba.camera import camera_rays
@@ -17,7 +18,7 @@ from references.mitsuba.modes import _mitsuba, _stratified
 from references.mitsuba.translate import translate
 from references.mitsuba.wide_estimator import WideEstimator, applies
 
-pytestmark = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+pytestmark = needs_llvm
 
 OPAQUE = [p for p in scenes.bundled_scenes()
           if applies(renderer.render(scenes.load(p), "abuffer").effects["simulated"])]

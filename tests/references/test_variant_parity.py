@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 import scenes
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENES = list(scenes.bundled_scenes()) + sorted((scenes.library_dir() / "hard").glob("*.toml"))
@@ -113,7 +113,6 @@ def check_parity(llvm_dir: Path, scalar_dir: Path) -> list[str]:
     return problems
 
 
-needs_llvm = pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
 
 
 @needs_llvm

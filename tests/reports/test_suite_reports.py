@@ -18,15 +18,13 @@ import scenes
 from comparisons.baseline import compare_to_baseline
 from comparisons.result import Metric, Pairing, Result
 from comparisons.suite import SuiteResult, count_results, read_suite, run_suite, spec_from
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 from reports.html import suite_html
 from reports.junit import suite_junit
 from reports.markdown import suite_markdown
 from reports.summary import counts
 
 ROOT = Path(__file__).resolve().parents[2]
-LLVM = select_variant().variant == "llvm_ad_rgb"
-needs_llvm = pytest.mark.skipif(not LLVM, reason="needs Mitsuba's llvm variant (the scalar one takes minutes)")
 
 
 def small_scene(tmp_path: Path, name: str, width=None, height=None, rename=None, description=None) -> Path:

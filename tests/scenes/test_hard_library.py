@@ -7,7 +7,7 @@ import pytest
 
 import scenes
 from comparisons.suite import run_suite, spec_from
-from references.mitsuba import select_variant
+from tests.llvm import needs_llvm
 
 HARD = scenes.library_dir() / "hard"
 
@@ -28,7 +28,7 @@ def test_the_bundled_library_leaves_the_hard_scenes_to_their_own_suite():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(select_variant().variant != "llvm_ad_rgb", reason="needs Mitsuba's llvm variant")
+@needs_llvm
 def test_the_hard_suite_passes(tmp_path):
     suite = run_suite(spec_from(HARD), tmp_path, jobs=2)
     failures = {r.scene["name"]: r.error or [(p.method, p.reference, [m.name for m in p.failures()])
