@@ -22,10 +22,11 @@ STAMP = "renderer-sources.sha256"
 
 
 def sources_digest(package: Path) -> str:
-    """The digest of every Python source of `package`, by name and content."""
+    """The digest of every Python source of `package` and of its sub-packages, by path
+    and content (a kernel may inline code from any of them)."""
     digest = hashlib.sha256()
-    for path in sorted(package.glob("*.py")):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 

@@ -66,3 +66,10 @@ def test_the_digest_changes_with_any_source_and_only_then(tmp_path):
     assert kernel_cache.sources_digest(tmp_path) == first
     (tmp_path / "b.py").write_text("y = 3\n")
     assert kernel_cache.sources_digest(tmp_path) != first
+    second = kernel_cache.sources_digest(tmp_path)
+    (tmp_path / "fast").mkdir()
+    (tmp_path / "fast" / "lanes.py").write_text("z = 1\n")  # a sub-package's source counts too
+    third = kernel_cache.sources_digest(tmp_path)
+    assert third != second
+    (tmp_path / "fast" / "lanes.py").write_text("z = 2\n")
+    assert kernel_cache.sources_digest(tmp_path) != third
