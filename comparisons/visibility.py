@@ -24,7 +24,8 @@ top, or at subsample offsets relative to the pixel's corner (scenes.sampling); s
 id = (mesh << 32) | triangle, background -1; depth is eye depth, near <= depth <= far
 visible. The geometry of the ties is recomputed here in float64 from the scene, never
 taken from either renderer's output, so a tie is a property of the scene and not of
-what one side happened to report.
+what one side happened to report; the projection is the camera convention's own
+(scenes/camera_rays.py), not the renderer's.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from renderer.camera import to_screen, to_view, view_of
+from scenes.camera_rays import projection_of, to_screen, to_view
 from scenes.sampling import GRIDS, subsample_offsets
 
 CLASSES = ("agree", "edge_tie", "depth_tie", "clip_tie", "reference_crack", "missing", "unexpected", "wrong_surface")
@@ -211,7 +212,7 @@ def _classify_differences(scene, tol, mine, theirs, points, jj, ii, ss, ref3) ->
     """Codes for the differing samples, vectorised over them."""
     n = len(mine)
     code = np.full(n, _UNDECIDED, dtype=np.uint8)
-    view = view_of(scene.camera)
+    view = projection_of(scene.camera)
     surfaces, triangles = _triangles(scene, view, np.concatenate([mine[mine >= 0], theirs[theirs >= 0]]))
     slot_mine = np.where(mine >= 0, np.searchsorted(surfaces, mine), -1)
     slot_theirs = np.where(theirs >= 0, np.searchsorted(surfaces, theirs), -1)

@@ -11,9 +11,13 @@ at the origin), and round them to float32 once: the renderer under test has its 
 projection (renderer/camera.py), and neither imports the other. A ray starts on the
 near plane; its direction is scaled so that the ray parameter t is the eye depth
 measured from the near plane (eye depth = near + t), so the far plane is t = far - near.
+The same convention as a projection (`projection_of`, `to_view`, `to_screen`) is what
+the comparison classifies ties with.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -116,3 +120,51 @@ def surface_points(camera, depth: np.ndarray) -> np.ndarray:
     depth = np.where(np.isfinite(depth), depth, camera.near)
     points = origins[..., 0, :] + (depth - camera.near)[..., None] * directions[..., 0, :]
     return points + np.asarray(camera.eye, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The camera convention as a projection, camera-relative in float64: what the
+    comparison projects a scene's triangles with (comparisons/visibility.py), from
+    this module rather than from the renderer under test."""
+
+    eye: np.ndarray
+    rotation: np.ndarray  # (3, 3) rows u, v, w: view = rotation @ (world - eye)
+    perspective: bool
+    sx: float  # x_ndc = sx * x_view / w_clip, w_clip = eye depth (perspective) or 1
+    sy: float
+    near: float
+    far: float
+    width: int
+    height: int
+
+
+def projection_of(camera) -> Projection:
+    u, v, w = camera_basis(camera)
+    if camera.projection == "perspective":
+        f = 1.0 / np.tan(np.radians(camera.fov_y) / 2.0)
+        sx, sy = f / camera.aspect, f
+    else:
+        half_h = camera.ortho_height / 2.0
+        sx, sy = 1.0 / (half_h * camera.aspect), 1.0 / half_h
+    return Projection(eye=np.asarray(camera.eye, dtype=np.float64), rotation=np.stack([u, v, w]),
+                      perspective=camera.projection == "perspective", sx=float(sx), sy=float(sy),
+                      near=float(camera.near), far=float(camera.far), width=int(camera.width),
+                      height=int(camera.height))
+
+
+def to_view(projection: Projection, world: np.ndarray) -> np.ndarray:
+    """World points (..., 3) in view space: rotation @ (world - eye)."""
+    relative = np.asarray(world, dtype=np.float64) - projection.eye
+    return relative @ projection.rotation.T
+
+
+def to_screen(projection: Projection, view_points: np.ndarray) -> np.ndarray:
+    """View-space points (..., 3) in front of the eye to screen (x, y, eye depth), in
+    pixels, x right and y down; pixel (i, j) has its centre at (i + 0.5, j + 0.5)."""
+    depth = -view_points[..., 2]
+    w_clip = depth if projection.perspective else np.ones_like(depth)
+    x_ndc = projection.sx * view_points[..., 0] / w_clip
+    y_ndc = projection.sy * view_points[..., 1] / w_clip
+    return np.stack([(x_ndc + 1.0) * 0.5 * projection.width, (1.0 - y_ndc) * 0.5 * projection.height, depth],
+                    axis=-1)
