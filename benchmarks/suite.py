@@ -56,7 +56,7 @@ def round_orders(names: list[str], repeats: int, seed: int = 12) -> list[list[st
     In a fixed order the first side always follows the last, and what the last leaves
     behind is charged to it; a rotation (A B C, B C A, ...) keeps every side's
     neighbours. A run just after an idle wait (our process waiting for the llvmpipe
-    peer) is slower on these machines (docs/decisions/2026-12-25-code-history.md)."""
+    peer) is slower on these machines (docs/decisions/code-history.md)."""
     rng = np.random.default_rng(seed)
     return [[names[k] for k in rng.permutation(len(names))] for _ in range(repeats)]
 

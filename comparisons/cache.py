@@ -36,7 +36,7 @@ import numpy as np
 from scenes.errors import BadInput
 from scenes.frame import Frame
 
-from .atomic import write_bytes_atomically
+from .atomic import write_bytes_atomically as _write_atomically
 from .digests import REFERENCE_SOURCES, scene_digest, source_digest
 from .machine import library_versions, plain
 
@@ -66,10 +66,6 @@ def environment(reference: str) -> dict:
 
 class CacheError(BadInput):
     """A folder crossrender will not treat as its cache: bad input (exit 2)."""
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    write_bytes_atomically(path, data)
 
 
 def _meta_digest(meta: dict) -> str:

@@ -2,7 +2,7 @@
 errors that `metrics.radiance_metrics_by_mask` reduces, under several masks at once.
 
 In numpy the same numbers took five whole-image temporaries and a gather per mask and
-array, as much time as CIEDE2000 (docs/decisions/2026-12-25-code-history.md). Here each value is read
+array, as much time as CIEDE2000 (docs/decisions/code-history.md). Here each value is read
 once. Maxima and relative errors are the same to the bit as numpy's (the same IEEE
 operations in the same order per value); sums are taken per row, then over rows, which
 keeps their rounding error within about (3W + H) ulps, near numpy's pairwise sums.

@@ -298,8 +298,8 @@ def _radiance(work, pairing, ours_radiance, ref_radiance, agreeing, tolerances, 
 
 SHADOW_CLASSIFIED_NOTE = ("shadows from shadow maps: the factors are compared with Embree's exact shadow rays per "
                           "pixel and light, classified first, and the unexplained share judged "
-                          "(shadow_unexplained_fraction); the illumination is judged at 1e-4 in the pairing without "
-                          "shadows")
+                          "(shadow_unexplained_fraction), with the radiance where every factor is the exact one "
+                          "(shadow_agreeing_rel_p999); the illumination alone is judged in the pairing without shadows")
 
 
 def _classified_shadows(ctx, pairing, side, tolerances, ref_radiance, agreeing) -> None:

@@ -137,7 +137,7 @@ class EmbreeScene:
         return culled
 
 
-# peak memory a ray (scenes/frame_memory.py): 214 bytes measured at 2048 x 2048, with a margin
+# peak memory a ray, with a margin (scenes/frame_memory.py)
 BYTES_PER_RAY = 256
 
 

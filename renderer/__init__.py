@@ -40,8 +40,8 @@ kernel_cache.drop_stale_kernels(Path(__file__).parent, kernel_cache.cache_direct
 
 __all__ = ["render", "METHODS", "warm_up"]
 
-# peak memory a pixel (scenes/frame_memory.py): measured at 2048 x 2048, 55, 50 and 79
-# bytes, with a margin; each term image is float32 RGB twice (the buffer and the Frame's)
+# peak memory a pixel, with a margin (scenes/frame_memory.py); each term image is
+# float32 RGB twice
 FRAME_BYTES_PER_PIXEL = {"zbuffer": 64, "scanline": 64, "abuffer": 96}
 TERM_BYTES_PER_PIXEL = 24
 SUBSAMPLE_BYTES_PER_PIXEL = 16  # an id and a depth

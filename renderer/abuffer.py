@@ -93,7 +93,7 @@ def fragment_estimate(screen: np.ndarray, width: int, height: int) -> int:
 def _fragment_estimate(screen, width, height):
     # a loop, not numpy: the array version's temporaries cost more than the loop. Edge
     # lengths by sqrt, not math.hypot, whose guard against overflow is not needed here
-    # (an infinite length still leaves the box as the bound; docs/decisions/2026-12-25-code-history.md).
+    # (an infinite length still leaves the box as the bound; docs/decisions/code-history.md).
     total = 0.0
     for r in range(screen.shape[0]):
         x0, y0 = screen[r, 0, 0], screen[r, 0, 1]
@@ -170,7 +170,7 @@ def _subsample_mask(edges, i, j, offsets, full, state_a, state_b, state_c):
     # corners all pass passes everywhere in it): usually one edge of three
     mask = full
     # 4x4 apart: the mask's call is then small enough for LLVM to inline at each site
-    # (docs/decisions/2026-12-25-code-history.md)
+    # (docs/decisions/code-history.md)
     if offsets.shape[0] == 16:
         if state_a == 0:
             mask &= _edge_mask_4x4(edge_a, i, j)
@@ -241,7 +241,7 @@ def pixel_mask(edges, i, j, offsets, full):
     # y separately, in floating point too); where positive at all four, every one
     # passes; otherwise the edge crosses the pixel (state 0), and its subsamples are
     # tested. On vectors, not one corner at a time with an early return
-    # (docs/decisions/2026-12-25-code-history.md).
+    # (docs/decisions/code-history.md).
     tests = corner_tests(edge_a, edge_b, edge_c, i * 1.0, i + 1.0, j * 1.0, j + 1.0)
     below = tests >> np.uint64(16)
     if (((below & np.uint64(0xF)) == np.uint64(0xF)) | ((below & np.uint64(0xF0)) == np.uint64(0xF0))
@@ -312,7 +312,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
     tests, where the pixel corners' states and then every subsample took up to 12 + 3 S.
     They are made for eight pixels of a row at once (subsample_masks.row_whole_pixels),
     which also makes cutting a wide row to the triangle's strip needless
-    (docs/decisions/2026-12-25-code-history.md).
+    (docs/decisions/code-history.md).
     """
     bound[:, :] = np.inf
     if _one_centre_sample(offsets):
@@ -363,7 +363,7 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     The storage is grown here, between passes of the kernel (_fragments_from), not in
     its pixel loop: an array variable that a Numba loop may rebind is reference-counted
     at every pixel
-    (docs/decisions/2026-12-25-code-history.md). Written in Python, it is one kernel fewer to compile.
+    (docs/decisions/code-history.md). Written in Python, it is one kernel fewer to compile.
     """
     head[:, :] = _NOT_FOUND
     length[:, :] = 0

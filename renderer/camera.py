@@ -47,7 +47,7 @@ def kept_view_of(camera) -> View:
     """`view_of(camera)`, the same View object for a camera of the same values as
     one seen before (every field, the arrays by their bytes and type): recomputing it
     was a large share of the render loop's set-up
-    (docs/decisions/2026-12-25-code-history.md). The View's arrays are copies,
+    (docs/decisions/code-history.md). The View's arrays are copies,
     so an edit of the camera's own arrays made in place is a new key rather than a
     changed View; none of the renderer writes into a View."""
     arrays = tuple(np.asarray(a) for a in (camera.eye, camera.target, camera.up))

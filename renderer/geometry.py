@@ -88,7 +88,7 @@ def _geometry_stage_into(view_vertices, triangles, cullable, perspective, sx, sy
     # Through flat views, so that LLVM sees the three coordinates' stride and projects
     # four vertices at once on vectors (the same operations, lane by lane): with the
     # (V, 3) arrays' strides known only at run time it stays scalar
-    # (docs/decisions/2026-12-25-code-history.md).
+    # (docs/decisions/code-history.md).
     points = np.ascontiguousarray(view_vertices).reshape(-1)
     out = projected.reshape(-1)
     for v in range(view_vertices.shape[0]):
@@ -148,7 +148,7 @@ def _clipped_into(view_vertices, t, i0, i1, i2, perspective, sx, sy, width, heig
     (clip weights c, c + 1, ...); returns how many, 0 where nothing is left.
 
     A function of its own, out of the geometry stage's loop: written in the loop, this
-    path left the loop's hot path fewer registers (docs/decisions/2026-12-25-code-history.md)."""
+    path left the loop's hot path fewer registers (docs/decisions/code-history.md)."""
     n = clip_triangle(view_vertices[i0], view_vertices[i1], view_vertices[i2], near, far,
                       polygon, weights, clip_scratch, clip_scratch_weights)
     if n == 0:

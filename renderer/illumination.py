@@ -53,7 +53,7 @@ def pack_materials(materials) -> np.ndarray:
 # The model works on batches of points, its arrays passed once per batch: a call that
 # passes an array costs Numba an atomic reference-count pair per array, a large share
 # of the pass when paid per point
-# (docs/decisions/2026-12-25-code-history.md). The per-point arithmetic is written once,
+# (docs/decisions/code-history.md). The per-point arithmetic is written once,
 # inside each batch loop, and every method shades through these functions, so where two
 # methods pick the same surface at the same point their radiance is identical to the bit.
 # A normalisation is one division and three multiplications, not three divisions: the
@@ -203,7 +203,7 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
 # computed from zeros and never stored.
 CHUNK = 128
 # The rows packed: padding each so that no two lie a multiple of 4 KiB apart (4K
-# aliasing) measured alike (docs/decisions/2026-12-25-code-history.md).
+# aliasing) measured alike (docs/decisions/code-history.md).
 ROW_STRIDE = CHUNK
 (_PX, _PY, _PZ, _NX, _NY, _NZ, _VX, _VY, _VZ, _LX, _LY, _LZ, _SCALE, _SR, _SG, _SB, _NDL, _ON, _POWER, _BASE,
  _RED, _GREEN, _BLUE, _ROWS) = range(24)
@@ -271,7 +271,7 @@ def _illuminate_one_material(count, which, points, normals, owner, m, perspectiv
     and the loops ran to the count, LLVM vectorised a loop only after checking at run
     time that the rows it wrote overlapped none of the others, and gave up beyond 8 such
     checks. Now a point light's vector, distance and attenuation are one loop, and the
-    buffer, 24 KiB, stays in L1 (docs/decisions/2026-12-25-code-history.md)."""
+    buffer, 24 KiB, stays in L1 (docs/decisions/code-history.md)."""
     b = np.empty(_ROWS * ROW_STRIDE)
     whole_batch = which.shape[0] == 0
     ka_r, ka_g, ka_b = materials[m, KA] * ambient[0], materials[m, KA + 1] * ambient[1], materials[m, KA + 2] * ambient[2]
@@ -490,7 +490,7 @@ def illuminate_batch(count, points, normals, owner, material, perspective, ortho
                                      do_attenuation, do_spot, do_shadows, out)
             return
         # With shadows the light vectors and shadow factors come filled, and copying them
-        # into the rows costs what the rows save (docs/decisions/2026-12-25-code-history.md).
+        # into the rows costs what the rows save (docs/decisions/code-history.md).
         if m0 < 0 and not do_shadows:
             which, bounds = _material_groups(count, owner, material, materials, do_specular)
             rest = owner.copy()

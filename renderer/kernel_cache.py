@@ -6,7 +6,7 @@ against nothing that function calls from other files. A kernel in zbuffer.py inl
 intrinsics of span_depth_test.py and narrow_depth_test.py, and the scalar helpers of
 raster.py; after an edit of one of those alone, Numba loaded the old kernel from the
 cache and ran the old code
-(docs/decisions/2026-12-25-code-history.md). A researcher who changes an algorithm and
+(docs/decisions/code-history.md). A researcher who changes an algorithm and
 measures it would measure the old one. So the cache directory holds a digest of every
 source of the package beside the kernels, and where it differs, the kernels there are
 deleted before any is loaded: the next calls compile afresh and fill the cache again.

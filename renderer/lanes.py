@@ -87,7 +87,7 @@ def opaque(builder, value):
 
     LLVM's instruction selection turns store(select(mask, new, load(p)), p) into a
     masked store, vmaskmovpd on AVX2, slower there than a blend and a full store
-    (docs/decisions/2026-12-25-code-history.md).
+    (docs/decisions/code-history.md).
     Vectors wider than a register (256 bits with AVX, 128 without) are split in halves."""
     if not _X86:
         return value

@@ -3,7 +3,7 @@
 A scene of several meshes had its soup built by some twelve numpy operations a mesh
 (the vertices' offset, the constants of each triangle, the ids, the polygons' count),
 each of a few triangles on a small scene, more than its geometry stage
-(docs/decisions/2026-12-25-code-history.md). Here each
+(docs/decisions/code-history.md). Here each
 mesh is one kernel call, with the same values: camera_space's own arithmetic, and the
 integer columns as numpy wrote them.
 """

@@ -13,7 +13,7 @@ for the sign of a zero, see lanes.folded_edge_values) and raster.covers for the 
 test, zbuffer.plane_q's row term then column term, zbuffer.depth_key's float64 key, and
 the strict `key < stored` (NaN never passes). So the buffers and counters are the
 scalar path's to the bit; the kernel tests hold them to the textbook loop
-(docs/decisions/2026-12-25-code-history.md).
+(docs/decisions/code-history.md).
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def _pair_depth_test(row_width: int):
                 """raster.covers of every lane of value, for one edge's top_left (a
                 scalar): value >= 0 where top_left, else value > 0. Ordered, so a NaN lane
                 fails. LLVM makes it a branch on the flag, which costs less than both
-                comparisons, an and and an or on every lane (docs/decisions/2026-12-25-code-history.md)."""
+                comparisons, an and and an or on every lane (docs/decisions/code-history.md)."""
                 zero = constant([0.0] * row_width)
                 return builder.select(top_left, builder.fcmp_ordered(">=", value, zero),
                                       builder.fcmp_ordered(">", value, zero))
@@ -68,7 +68,7 @@ def _pair_depth_test(row_width: int):
             # of column terms, the same in every pair of rows of the triangle (LLVM
             # takes them out of the loop), raster.edge_value with the sign folded into
             # the slopes (lanes.folded_edge_values), rather than one vector for both rows
-            # with each lane computing both terms (docs/decisions/2026-12-25-code-history.md).
+            # with each lane computing both terms (docs/decisions/code-history.md).
             column = list(range(row_width))
             # pixel centres: (i_lo + u) + 0.5 of row j + 0.5, then of row j + 1.5
             px = builder.fadd(splat(builder.sitofp(i_lo, f64)), constant([u + 0.5 for u in column]))
@@ -105,7 +105,7 @@ def _pair_depth_test(row_width: int):
                 # Row 0 is always read and written, what no lane takes written back as it
                 # was read: a branch on whether any lane lies inside is mispredicted at
                 # the triangles' top and bottom rows
-                # (docs/decisions/2026-12-25-code-history.md). Row 1 is touched only where
+                # (docs/decisions/code-history.md). Row 1 is touched only where
                 # `second`: past the last pair it may lie past the buffer.
                 touch = ir.Constant(i1, 1) if row == 0 else second
                 with builder.if_then(touch):
@@ -138,7 +138,7 @@ def pair_row_width(box):
     """The fewest lanes a row, of 2, 4 and 8, that hold a box `box` <= 8 pixels wide.
     Fewer lanes for a smaller box: most of the 1M height field's boxes are 1 or 2
     pixels wide, and 8 lanes a row spend most of their work outside them
-    (docs/decisions/2026-12-25-code-history.md)."""
+    (docs/decisions/code-history.md)."""
     return 2 if box <= 2 else (4 if box <= 4 else 8)
 
 

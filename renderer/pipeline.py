@@ -72,7 +72,7 @@ def triangle_soup(scene, view: View, reuse: str | None = None) -> TriangleSoup:
     Where there is one mesh, its triangles, normals and polygons are used as they are,
     and its per-triangle constants are kept ones, written again only when they change.
     Several meshes are written in one kernel call each (mesh_into_soup.py;
-    docs/decisions/2026-12-25-code-history.md)."""
+    docs/decisions/code-history.md)."""
     meshes = scene.meshes
     vertex_count = sum(len(mesh.vertices) for mesh in meshes)
     count = sum(len(mesh.triangles) for mesh in meshes)
@@ -164,7 +164,7 @@ def _depth_buffer_workspace(height: int, width: int, count: int, threads: int) -
     The depth buffer is a band's rows for each thread, not the frame's: nothing reads
     the keys once a band is drawn (the shading takes its depth from the surfaces), and
     a band's buffer, drawn into again by the next band, stays in cache where the
-    frame's went out to memory every frame and was read back (docs/decisions/2026-12-25-code-history.md)."""
+    frame's went out to memory every frame and was read back (docs/decisions/code-history.md)."""
     band_rows = min(height, 1 << zbuffer.BAND_SHIFT)
     return (scratch.reused("depth buffer bands", (threads * band_rows, width)),
             scratch.reused("winner", (height, width), np.int32),
@@ -302,7 +302,7 @@ def depth_buffer_on_threads(threads, depth, winner, band_range, listed, screen, 
 
     The renderer draws this way on one thread as well, so `depth_buffer_into` is never
     compiled for a render: as a kernel that calls `draw_bands`, it had LLVM optimise the
-    whole drawing loop again (docs/decisions/2026-12-25-code-history.md)."""
+    whole drawing loop again (docs/decisions/code-history.md)."""
     degenerate, start, listed, farthest = zbuffer.depth_buffer_setup(band_range, listed, screen, width, height,
                                                                      band_shift)
 

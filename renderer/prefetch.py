@@ -6,7 +6,7 @@ corners, depth values, depth plane and pixel bounds: four arrays) in the order i
 lists them. Where a mesh's triangles are not in screen order, as the bunny's are not,
 consecutive entries lie far apart in those arrays, and the first load of each record
 missed the cache
-(docs/decisions/2026-12-25-code-history.md). The hardware prefetcher cannot guess such addresses; the loop
+(docs/decisions/code-history.md). The hardware prefetcher cannot guess such addresses; the loop
 knows them from its list.
 
 A prefetch changes no value and cannot fault (x86 drops one to a bad address), so it

@@ -257,7 +257,7 @@ def _edge_row(edge, py, column_lo, column_hi):
     The columns are whole numbers held as doubles (column_lo, column_hi: the box's
     i_lo, i_hi), the same values as `_edge_run`'s integers: AVX2 converts between
     doubles and int64 one lane at a time, and this loop would make four such
-    conversions an edge a row (docs/decisions/2026-12-25-code-history.md). A NaN guess takes
+    conversions an edge a row (docs/decisions/code-history.md). A NaN guess takes
     column_lo, as the integer's clamp took i_lo.
     """
     ox, oy, dx, dy, sign, top_left, kind = edge
@@ -283,7 +283,7 @@ def band_spans(xa, ya, xb, yb, xc, yc, j0, n, i_lo, i_hi, lo_out, hi_out, unsett
     """`row_span` for the n rows from j0 (n <= len(lo_out)), into lo_out / hi_out.
 
     The same spans to the bit, found for all the rows at once
-    (docs/decisions/2026-12-25-code-history.md). Returns how many rows needed
+    (docs/decisions/code-history.md). Returns how many rows needed
     `row_span` itself (where a guess was off, as at a vertex on a pixel centre).
     The columns go out through int32, which AVX2 converts on vectors (a frame is far
     narrower than 2**31 pixels).

@@ -129,7 +129,7 @@ def recycled(name: str, shape, dtype=np.float64) -> np.ndarray:
     place (none above KEEP_BYTES).
 
     Frames' images had been the only large arrays still allocated fresh every frame,
-    each a page fault per page touched (docs/decisions/2026-12-25-code-history.md).
+    each a page fault per page touched (docs/decisions/code-history.md).
 
     An address taken from the array's memory (ctypes, a C extension that keeps a raw
     pointer) is no reference: such a caller must keep the array too."""

@@ -108,7 +108,7 @@ def surface_samples(surfaces, buffers, count, raster, sx, sy):
     _, normal_out, depth_out, source_out, _, bary, position, _, _, _, _ = buffers
     # Unsigned indices: Numba fixes up a negative signed index at every gather, a compare
     # and an add each, where these are known to be in range (raster triangles are the
-    # geometry stage's, vertices the loader's checked ones; docs/decisions/2026-12-25-code-history.md).
+    # geometry stage's, vertices the loader's checked ones; docs/decisions/code-history.md).
     for k in range(count):
         r = np.uint64(raster[k])
         px, py = sx[k], sy[k]
@@ -326,7 +326,7 @@ def shade_pixels(winner, surfaces, surface_id, background, radiance, depth, norm
 
     Plain Python, not a kernel: a kernel that calls another links in everything below it
     and has LLVM optimise it all again, a cost of the cold compile for no code of its own
-    (docs/decisions/2026-12-25-code-history.md).
+    (docs/decisions/code-history.md).
     """
     return shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal_image, ids, alpha,
                       terms_image, 0, 1)

@@ -6,7 +6,7 @@ whole.
 made only where the test failed, a masked load (vpmaskmovd); both are slow on AVX2
 machines, as lanes.opaque found for the narrow pair test. Here a step tests SPAN_LANES
 pixels at once, reads both buffers' lanes whole and stores select(take, new, old) whole
-through lanes.opaque, so no masked instruction is made (docs/decisions/2026-12-25-code-history.md).
+through lanes.opaque, so no masked instruction is made (docs/decisions/code-history.md).
 
 Every lane is computed with `_fill_span`'s operations in its order: the pixel centre
 (lo + 0.5) + u, q_row + qx * it, `zbuffer.depth_key`'s float64 key (rounded to float32
@@ -37,7 +37,7 @@ def _step(context, builder, sig, buffers, rows, r, window, lo, q_row, qx, perspe
     and back. `u`: the lanes' offsets from lo, where the caller carries them; `counts`:
     where the caller keeps each lane's writes (int32 lanes), added to there instead of
     returned. Carried so, both spare each whole step a broadcast and a popcount
-    (docs/decisions/2026-12-25-code-history.md)."""
+    (docs/decisions/code-history.md)."""
     i32, i64, f64 = ir.IntType(32), ir.IntType(64), ir.DoubleType()
     lanes_count = SPAN_LANES
 

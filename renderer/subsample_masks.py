@@ -12,7 +12,7 @@ scalar loop's to the bit (tests/renderer/test_abuffer.py holds every grid to it)
 Written as LLVM IR because Numba's scalar code does not vectorise it: compiled from
 Python, a 4x4 mask was sixteen chains of compare, set and merge, some 200 instructions;
 as vectors it is one subtraction, multiplication and comparison per register of lanes
-and a move of the comparison's bits (docs/decisions/2026-12-25-code-history.md).
+and a move of the comparison's bits (docs/decisions/code-history.md).
 
 Before any mask, the A-buffer's passes ask each pixel's corners which edges it lies
 wholly inside or outside of. row_corner_states and row_whole_pixels ask it of a row's

@@ -59,21 +59,21 @@ DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DE
 _FIXED24_MAX = float(2**24 - 1)
 # Rows per band, as a shift (a shift, not a run-time division, gives a row's band).
 # 64 rows: a band's depth buffer stays in the core's L2 beside the band's winners,
-# and fewer bands set up fewer triangles twice (figures: docs/decisions/2026-12-25-code-history.md).
+# and fewer bands set up fewer triangles twice (figures: docs/decisions/code-history.md).
 BAND_SHIFT = 6
 # Columns per depth-bound chunk: the nearest-possible key of a span's piece is tested
 # against the farthest key stored in its chunk of a row before any pixel is; a wider
 # chunk rejects less, a narrower one spends more on its keys and bound
-# (docs/decisions/2026-12-25-code-history.md).
+# (docs/decisions/code-history.md).
 HIZ_COLUMNS = 64
 _farthest_key_of_chunk = farthest_in_chunk(HIZ_COLUMNS)
 # Triangles whose bounding box is narrower than this many pixels test all of a box row
 # at once (_narrow_row_span): a band's span set-up costs more than a small box
-# (docs/decisions/2026-12-25-code-history.md).
+# (docs/decisions/code-history.md).
 NARROW = 16
 # How many listed triangles ahead the drawing loop prefetches the records of (a band's
 # list skips through the arrays wherever a mesh is not in screen order;
-# docs/decisions/2026-12-25-code-history.md).
+# docs/decisions/code-history.md).
 PREFETCH_AHEAD = 6
 
 
@@ -134,7 +134,7 @@ def _fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, nea
     negative-index fix-up), a select in place of the branch, and the pixel centre as
     (lo + 0.5) plus the lane's offset converted from int32, the same double as
     (lo + u) + 0.5: AVX2 converts int32 lanes to doubles on vectors but int64 ones only
-    one at a time (docs/decisions/2026-12-25-code-history.md).
+    one at a time (docs/decisions/code-history.md).
     """
     depth_row = depth[depth_j, lo:hi]
     winner_row = winner[j, lo:hi]
@@ -203,7 +203,7 @@ def _bound_written_chunks(farthest, j, c_lo, c_hi, lo, hi, q_row, qx, perspectiv
     run's key there, so at most the larger of the keys at its two borders (the key is
     monotone along the row): its bound, if below the old one, with no pixel read. A
     chunk tested in part gets NaN, to be computed again when asked, so that a written
-    chunk is not read back (docs/decisions/2026-12-25-code-history.md)."""
+    chunk is not read back (docs/decisions/code-history.md)."""
     for c in range(c_lo, c_hi):
         a = c * HIZ_COLUMNS
         b = a + HIZ_COLUMNS
@@ -242,7 +242,7 @@ def _fill_span_bounded(depth, winner, farthest, j, depth_j, r, lo, hi, q_row, qx
     key_span = min(key_next, depth_key(q_row + qx * ((hi - 1) + 0.5), perspective, near, far, mode))
     behind_all = True
     # no branch, so the loop runs on vectors; unsigned, so its loads carry no fix-up of
-    # a negative index (docs/decisions/2026-12-25-code-history.md)
+    # a negative index (docs/decisions/code-history.md)
     bounds_row = farthest[j]
     for c in range(lo // HIZ_COLUMNS, (hi - 1) // HIZ_COLUMNS + 1):
         behind_all &= key_span >= bounds_row[np.uint64(c)]
@@ -298,7 +298,7 @@ def _narrow_row_span(edges, i_lo, count, py):
     vectors; they form one run, since along a row each edge's test passes on a prefix
     or a suffix of the pixels. Testing them one by one and stopping at the first edge
     that fails mispredicts its branches at every entry and exit of the triangle
-    (docs/decisions/2026-12-25-code-history.md).
+    (docs/decisions/code-history.md).
     """
     lo = NARROW
     hi = 0
@@ -319,7 +319,7 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
     vector loop of NARROW // 2. Returns (lo, hi) of the first row, then of the second.
 
     Most narrow boxes are that narrow, and a 16-pixel test of each row spent half its
-    lanes outside them (docs/decisions/2026-12-25-code-history.md)."""
+    lanes outside them (docs/decisions/code-history.md)."""
     half = NARROW // 2
     py1 = py + 1.0
     lo0 = lo1 = half
@@ -366,7 +366,7 @@ def depth_buffer(screen, q, width, height, perspective, near, far, mode, band_sh
     fragments whose test a chunk's depth bound decided without reading their pixels).
     The buffer is float64 in every mode: it holds every mode's keys exactly, and a
     second buffer type would cost a second compilation of this function
-    (docs/decisions/2026-12-25-code-history.md).
+    (docs/decisions/code-history.md).
     """
     depth = np.empty((height, width))
     winner = np.empty((height, width), dtype=np.int32)  # half the span loop's traffic of int64
@@ -400,7 +400,7 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
 
     Only the screen positions are read here: `draw_bands` finds each triangle's depth
     plane and pixel bounds itself, from the record it reads anyway, rather than read
-    back what the set-up would store (docs/decisions/2026-12-25-code-history.md)."""
+    back what the set-up would store (docs/decisions/code-history.md)."""
     count = screen.shape[0]
     bands = ((height - 1) >> band_shift) + 1
     start = np.zeros(bands + 2, dtype=np.int64)
@@ -432,7 +432,7 @@ def depth_buffer_setup(band_range, kept, screen, width, height, band_shift):
     listed = kept[: start[bands]] if start[bands] <= kept.shape[0] else np.empty(start[bands], dtype=np.int64)
     # Consecutive triangles mostly fall in one band; the place in that band's list is
     # kept in a register until a triangle lists elsewhere, rather than read from and
-    # written back to `fill` for every triangle (docs/decisions/2026-12-25-code-history.md).
+    # written back to `fill` for every triangle (docs/decisions/code-history.md).
     run_band, at = 0, fill[0]
     for r in range(count):
         first, last = band_range[r, 0], band_range[r, 1]
@@ -475,7 +475,7 @@ def draw_bands_float64(depth, winner, farthest, start, listed, screen, q, width,
     its loop, and its narrow triangles that cannot go on vectors are drawn by a call
     (_draw_narrow_rows) rather than by code in the loop, which keeps more of the loop's
     values in registers. The other keys keep the one loop with that code in it, where
-    the call cost float32 more (docs/decisions/2026-12-25-code-history.md)."""
+    the call cost float32 more (docs/decisions/code-history.md)."""
     return _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height, perspective, near, far,
                        DEPTH_FLOAT64, band_shift, first, step, True)
 
@@ -505,7 +505,7 @@ def _draw_bands(depth, winner, farthest, start, listed, screen, q, width, height
                 winner[j, i] = -1
         # unsigned indices into the list, and in oriented_triangle into the records: a
         # listed index's sign is unknown to the compiler, and each load would carry a
-        # fix-up of a negative one (docs/decisions/2026-12-25-code-history.md)
+        # fix-up of a negative one (docs/decisions/code-history.md)
         for n in range(start[band], start[band + 1]):
             r = listed[np.uint64(n)]
             if n + PREFETCH_AHEAD < start[band + 1]:

@@ -22,10 +22,6 @@ with warnings.catch_warnings():
     import colour
 
 
-def _atomic(path: Path, write) -> Path:
-    return write_atomically(path, write)
-
-
 def write_exr(path, radiance: np.ndarray) -> Path:
     """Linear RGB, float32, ZIP-compressed."""
     import OpenEXR
@@ -44,7 +40,7 @@ def write_exr(path, radiance: np.ndarray) -> Path:
             except RuntimeError as err:
                 raise _as_os_error(err) from None
 
-    return _atomic(path, write)
+    return write_atomically(path, write)
 
 
 def _as_os_error(err: RuntimeError) -> Exception:
@@ -80,7 +76,7 @@ def write_png(path, rgb8: np.ndarray) -> Path:
     image = Image.fromarray(np.ascontiguousarray(rgb8))
     # zlib level 1: half the default's time; files 1.05x to 1.9x larger (measured on
     # bundled scenes at 512x512), at most about 100 KB
-    return _atomic(path, lambda tmp: image.save(tmp, format="PNG", compress_level=1))
+    return write_atomically(path, lambda tmp: image.save(tmp, format="PNG", compress_level=1))
 
 
 def id_colours(ids: np.ndarray) -> np.ndarray:

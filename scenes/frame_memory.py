@@ -4,7 +4,8 @@ end in the OOM killer, not in a message.
 
 Each renderer and reference states its own bytes a pixel (its frame, the buffers it
 keeps while it renders, and per subsample where it traces subsamples), measured as the
-peak resident memory of a 2048 x 2048 render with a margin; the limit is
+peak resident memory of a 2048 x 2048 render with a margin (the figures are in the
+reliability decision record under docs/decisions/); the limit is
 `[render] frame_memory` GiB, else the environment variable CROSSRENDER_FRAME_MEMORY,
 else DEFAULT_FRAME_MEMORY_GIB. Past it the render is refused as bad input naming
 camera.width and camera.height.

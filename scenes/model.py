@@ -23,7 +23,7 @@ RGB = np.ndarray  # shape (3,), float64
 def cross(a, b) -> np.ndarray:
     """a x b of two 3-vectors, in float64: np.cross's products and differences in its
     order, so the same bits, without its general axis handling, which dominated
-    Camera.basis, run every frame (docs/decisions/2026-12-25-code-history.md)."""
+    Camera.basis, run every frame (docs/decisions/code-history.md)."""
     a0, a1, a2 = np.asarray(a, dtype=np.float64).tolist()
     b0, b1, b2 = np.asarray(b, dtype=np.float64).tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])

@@ -25,8 +25,8 @@ __all__ = ["MitsubaUnsupported", "VariantChoice", "render", "select_variant", "s
 MODES = ("center", "area", "subsample")
 
 
-# peak memory a ray (scenes/frame_memory.py): 204 bytes measured at 2048 x 2048, with a
-# margin; each term image is float32 RGB twice
+# peak memory a ray, with a margin (scenes/frame_memory.py);
+# each term image is float32 RGB twice
 BYTES_PER_RAY = 256
 TERM_BYTES_PER_PIXEL = 24
 

@@ -1,6 +1,6 @@
 """A render compiles no kernel that only calls other kernels: Numba links a callee into
 its caller and LLVM optimises the lot again, so such a wrapper costs a compile of
-everything below it (docs/benchmarks.md, 2026-12-23)."""
+everything below it (docs/benchmarks.md)."""
 
 import os
 import subprocess
