@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from reports.images import _atomic, depth_grey, id_colours, read_exr, slug, srgb8, write_exr, write_png
+from comparisons.atomic import write_atomically
+from reports.images import depth_grey, id_colours, read_exr, slug, srgb8, write_exr, write_png
 
 
 def test_exr_round_trip_is_lossless_float32(tmp_path):
@@ -47,7 +48,7 @@ def test_failed_write_keeps_the_old_file_and_cleans_up(tmp_path):
         raise OSError("disk full")
 
     with pytest.raises(OSError):
-        _atomic(path, crash)
+        write_atomically(path, crash)
     np.testing.assert_array_equal(read_exr(path), good)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.exr"]
 
