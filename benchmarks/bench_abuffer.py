@@ -18,13 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import renderer  # noqa: E402
-from bench_scanline import triangle_soup_scene  # noqa: E402
-from bench_zbuffer import workload as terrain  # noqa: E402
-from scenes.model import Mesh  # noqa: E402
+from crossrender import renderer
+from bench_scanline import triangle_soup_scene
+from bench_zbuffer import workload as terrain
+from crossrender.scenes.model import Mesh
 
 
 def partly_transparent_terrain(size: int, fraction: float = 0.3, seed: int = 3):

@@ -26,10 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import scenes  # noqa: E402
-from comparisons.harness import compare  # noqa: E402
+from crossrender import scenes
+from crossrender.comparisons.harness import compare
 
 POLICIES = ("auto", "primary")
 

@@ -18,12 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import renderer  # noqa: E402
-from bench_zbuffer import workload  # noqa: E402
-from references import embree  # noqa: E402
+from crossrender import renderer
+from bench_zbuffer import workload
+from crossrender.references import embree
 
 
 def main() -> None:

@@ -18,13 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import renderer  # noqa: E402
-import scenes  # noqa: E402
-from bench_zbuffer import workload as terrain  # noqa: E402
-from scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings  # noqa: E402
+from crossrender import renderer
+from crossrender import scenes
+from bench_zbuffer import workload as terrain
+from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
 
 
 def triangle_soup_scene(count: int, size: int, extent: float, seed: int = 7) -> Scene:

@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import renderer  # noqa: E402
-import scenes  # noqa: E402
-from renderer.camera import pixel_rays, view_of  # noqa: E402
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.renderer.camera import pixel_rays, view_of
 
 SCENE = """
 name = "shadow-resolution"

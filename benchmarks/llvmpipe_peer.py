@@ -36,7 +36,7 @@ import numpy as np
 
 
 def export_workload(scene, path) -> None:
-    from renderer.camera import view_of
+    from crossrender.renderer.camera import view_of
 
     view = view_of(scene.camera)
     n, f = view.near, view.far
@@ -62,7 +62,7 @@ def export_shading(scene, frame, path) -> None:
     """The G-buffer of `frame` (a depth-buffer Frame of `scene`) and the scene's lights
     and material, for `shade`. One material and point lights only: the benchmark's
     illumination workload; anything else raises ValueError."""
-    from renderer.camera import pixel_rays, view_of
+    from crossrender.renderer.camera import pixel_rays, view_of
 
     if len(scene.materials) != 1 or any(light.type != "point" for light in scene.lights):
         raise ValueError("the llvmpipe shading peer takes one material and point lights")

@@ -137,7 +137,7 @@ def plots(report: dict, out: Path) -> list[Path]:
 
 
 def write(report: dict, out: Path) -> dict:
-    from reports.json_result import write_text_atomic
+    from crossrender.reports.json_result import write_text_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     written = {"json": write_text_atomic(out / "bench.json", json.dumps(report, indent=2, default=float)),

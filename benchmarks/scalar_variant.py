@@ -19,7 +19,7 @@ import time
 
 def main(path: str) -> int:
     os.environ["CROSSRENDER_MITSUBA_VARIANT"] = "scalar_rgb"
-    from references import mitsuba
+    from crossrender.references import mitsuba
 
     with open(path, "rb") as handle:
         scene, effects = pickle.load(handle)

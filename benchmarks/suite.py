@@ -106,7 +106,7 @@ def with_threads(name: str, run: Callable[[], float | None]) -> dict[str, Callab
 
 
 def _agreement(scene, ids_a, ids_b, depth_a, depth_b, sample_offsets=None) -> float:
-    from comparisons import visibility
+    from crossrender.comparisons import visibility
 
     return visibility.classify(scene, ids_a, ids_b, depth_a, depth_b,
                                sample_offsets=sample_offsets).agreement_up_to_ties
@@ -116,8 +116,8 @@ def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict, ob
     """Before timing: our three methods (the A-buffer at one sample) against Embree, ids
     equal up to ties everywhere, and Mitsuba's ids against the depth buffer's on 99.9%
     (float32 rays). Returns ({side: verified}, our frames, Embree's frame)."""
-    import renderer
-    from references import embree
+    from crossrender import renderer
+    from crossrender.references import embree
 
     ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
             for m in ("zbuffer", "scanline", "abuffer")}
@@ -132,7 +132,7 @@ def radiance_check(frame, ref, effects) -> tuple[float | None, float | None, boo
     """(rel_p999, shadow outlier fraction, verified) of `frame`'s radiance against
     Mitsuba's `ref` where the ids agree: within 1e-4 at the 99.9th percentile, or with
     shadows (maps against exact rays) at most 1% of pixels off by more than 1%."""
-    from comparisons import metrics
+    from crossrender.comparisons import metrics
 
     agree = (frame.ids == ref.ids) & (frame.ids >= 0)
     rel = metrics.radiance_metrics(frame.radiance, ref.radiance, mask=agree, with_flip=False)["rel_p999"]
@@ -151,11 +151,11 @@ class _Mitsuba:
         import drjit as dr
         import mitsuba as mi
 
-        from references.mitsuba.backends import WideBackend
-        from references.mitsuba.camera import camera_rays
-        from references.mitsuba.modes import pixel_centres
-        from references.mitsuba.translate import translate
-        from references.mitsuba.variant import LLVM_VARIANT, select_variant
+        from crossrender.references.mitsuba.backends import WideBackend
+        from crossrender.references.mitsuba.camera import camera_rays
+        from crossrender.references.mitsuba.modes import pixel_centres
+        from crossrender.references.mitsuba.translate import translate
+        from crossrender.references.mitsuba.variant import LLVM_VARIANT, select_variant
 
         choice = select_variant()
         self.available = choice.variant == LLVM_VARIANT
@@ -193,8 +193,8 @@ def _visibility_seconds(frame) -> float:
 
 
 def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
-    import renderer
-    from references import embree
+    from crossrender import renderer
+    from crossrender.references import embree
 
     result = {"workload": scene.name, "triangles": scene.triangle_count,
               "size": f"{scene.camera.width}x{scene.camera.height}"}
@@ -224,7 +224,7 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
     if scene.name.startswith("terrain") and scene.triangle_count < 200_000:
         # the issue's A-buffer target: 4x4 subsamples in at most 10x the depth buffer's time;
         # its ids are those at the subsample nearest the centre, which Embree traces alone
-        from scenes.sampling import centre_subsample, subsample_offsets
+        from crossrender.scenes.sampling import centre_subsample, subsample_offsets
 
         sixteen = renderer.render(scene, "abuffer", samples=16)
         centre = embree.render(scene, samples=16, centre_only=True)
@@ -242,8 +242,8 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
 
 
 def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
-    import renderer
-    from references import mitsuba
+    from crossrender import renderer
+    from crossrender.references import mitsuba
 
     frame = renderer.render(scene, "zbuffer")
     effects = set(frame.effects["simulated"])
@@ -296,7 +296,7 @@ def scalar_variant_time(scene, effects, pixels: int = SCALAR_PIXELS) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "scene.pickle"
         path.write_bytes(pickle.dumps((small, sorted(effects))))
-        run = subprocess.run([sys.executable, "-m", "benchmarks.scalar_variant", str(path)], capture_output=True,
+        run = subprocess.run([sys.executable, "-m", "crossrender.benchmarks.scalar_variant", str(path)], capture_output=True,
                              text=True, timeout=1800, cwd=Path(__file__).resolve().parents[1])
     if run.returncode != 0:
         return {"skipped": (run.stderr.strip().splitlines() or ["no output"])[-1][:300]}
@@ -311,7 +311,7 @@ def _threaded_render_side(scene, frame, label: str, checks: dict | None = None) 
     and its shading pass; the set-up and the geometry stage stay on one), as a side
     named so; none on one core. Its image must be `frame`'s to the bit, or the side is left
     out, and the check says so where `checks` is given."""
-    import renderer
+    from crossrender import renderer
 
     cores = os.cpu_count() or 1
     if cores < 2:
@@ -325,8 +325,8 @@ def _threaded_render_side(scene, frame, label: str, checks: dict | None = None) 
 
 
 def bench_shadows(scene, repeats: int) -> dict:
-    import renderer
-    from references import embree, mitsuba
+    from crossrender import renderer
+    from crossrender.references import embree, mitsuba
 
     frame = renderer.render(scene, "zbuffer")
     hit = frame.ids >= 0
@@ -352,7 +352,7 @@ def bench_shadows(scene, repeats: int) -> dict:
                             lambda: mitsuba.render(scene, effects=effects).timings["total"])}
     threaded_check: dict = {}
     sides.update(_threaded_render_side(scene, frame, "zbuffer with shadow maps", threaded_check))
-    from comparisons.sweep import shadow_errors
+    from crossrender.comparisons.sweep import shadow_errors
 
     unshadowed = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
     errors = shadow_errors(scene, renderer.render(scene, terms=True).terms,
@@ -368,9 +368,9 @@ def bench_shadows(scene, repeats: int) -> dict:
 def bench_antialiasing(scene, repeats: int, spps=(4, 16, 64)) -> dict:
     """The A-buffer at 4x8 against Mitsuba's area mode at the smallest spp whose error
     against a high-spp render is no larger than the A-buffer's."""
-    import renderer
-    from comparisons import metrics
-    from references import mitsuba
+    from crossrender import renderer
+    from crossrender.comparisons import metrics
+    from crossrender.references import mitsuba
 
     truth = mitsuba.render(scene, mode="area", spp=4 * max(spps) * 4, seed=7)
     ours = renderer.render(scene, "abuffer", samples=32)
@@ -401,7 +401,7 @@ class _Peer:
             env.pop("LP_NUM_THREADS", None)
         self.timeout = timeout
         self.errors = tempfile.TemporaryFile(mode="w+")  # Mesa's warnings; read when the peer fails
-        self.process = subprocess.Popen([sys.executable, "-m", "benchmarks.llvmpipe_peer", "serve"],
+        self.process = subprocess.Popen([sys.executable, "-m", "crossrender.benchmarks.llvmpipe_peer", "serve"],
                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.errors,
                                         text=True, env=env, cwd=Path(__file__).resolve().parents[1])
 
@@ -540,8 +540,8 @@ def fit_exponent(x, y) -> float | None:
 def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dict]:
     """The scaling curves' visibility sides: our three methods and both references, one
     thread each (our kernels are serial), and what `verify_visibility` found of them."""
-    import renderer
-    from references import embree
+    from crossrender import renderer
+    from crossrender.references import embree
 
     mitsuba = _Mitsuba(scene)
     verified, _, _ = verify_visibility(scene, mitsuba)
@@ -557,8 +557,8 @@ def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dic
 def _lit_sides(scene, methods: dict[str, dict]) -> tuple[dict[str, Callable[[], float | None]], dict]:
     """Whole renders of `methods` ({side: render settings}) beside Mitsuba's estimator on
     one thread, simulating what the first method does, each verified by its radiance."""
-    import renderer
-    from references import mitsuba
+    from crossrender import renderer
+    from crossrender.references import mitsuba
 
     frames = {side: renderer.render(scene, **settings) for side, settings in methods.items()}
     effects = set(next(iter(frames.values())).effects["simulated"])
@@ -613,7 +613,7 @@ def scaling(quick: bool, repeats: int) -> dict:
 
 
 def machine() -> dict:
-    from comparisons.harness import provenance
+    from crossrender.comparisons.harness import provenance
 
     info = provenance()
     return {"cpu": info["cpu"], "cpus": info["cpus"], "platform": platform.platform(),
@@ -626,7 +626,7 @@ def first_call_costs(cold: bool = True) -> dict:
     fresh subprocess."""
     import tempfile
 
-    code = ("import time; s=time.perf_counter(); import renderer, scenes; "
+    code = ("import time; s=time.perf_counter(); from crossrender import renderer, scenes; "
             "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); renderer.warm_up(); "
             "print(time.perf_counter()-s)")
     root = Path(__file__).resolve().parents[1]
@@ -641,7 +641,7 @@ def first_call_costs(cold: bool = True) -> dict:
             run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root,
                                  timeout=900)
             out[label] = float(run.stdout.strip().splitlines()[-1]) if run.returncode == 0 else None
-    code = ("import time, scenes; from references import mitsuba; "
+    code = ("import time; from crossrender import scenes; from crossrender.references import mitsuba; "
             "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); s=time.perf_counter(); "
             "mitsuba.render(scene); a=time.perf_counter()-s; s=time.perf_counter(); mitsuba.render(scene); "
             "print(a, time.perf_counter()-s)")

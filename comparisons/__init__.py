@@ -2,7 +2,7 @@
 
 `compare(scene, methods=..., references=...) -> Result` (harness.py); visibility
 classes (visibility.py); radiance metrics (metrics.py); tolerances and verdicts
-(tolerances.py); the Result and its JSON form (result.py); the command line (cli.py).
+(tolerances.py); the Result and its JSON form (result.py).
 """
 
 from __future__ import annotations

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from scenes.errors import BadInput
-from scenes.frame import Frame
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.frame import Frame
 
 from .atomic import write_bytes_atomically as _write_atomically
 from .digests import REFERENCE_SOURCES, scene_digest, source_digest
@@ -54,7 +54,7 @@ def environment(reference: str) -> dict:
     env = {"crossrender": versions["crossrender"], "code": source_digest(REFERENCE_SOURCES), "arch": platform.machine(),
            "numpy": versions["numpy"]}
     if reference == "mitsuba":
-        from references.mitsuba import select_variant
+        from crossrender.references.mitsuba import select_variant
 
         choice = select_variant()
         env.update(mitsuba=versions["mitsuba"], drjit=versions["drjit"], variant=choice.variant,

@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from scenes.errors import BadInput
+from crossrender.scenes.errors import BadInput
 
 from .atomic import write_bytes_atomically
 
@@ -92,7 +92,7 @@ def run_on_dask(pending, settings: dict, spec, address: str, jobs: int, say):
     """Yield (index, Result) as the jobs finish, fail, or pass the suite's timeout."""
     from distributed import Client, LocalCluster, wait
 
-    from reports.json_result import write_result
+    from crossrender.reports.json_result import write_result
 
     from .result import Result
     from .suite import _error_result

@@ -31,12 +31,12 @@ from typing import Callable
 
 import numpy as np
 
-import renderer
-from references import embree, mitsuba
+from crossrender import renderer
+from crossrender.references import embree, mitsuba
 
-from references.mitsuba.translate import builtins_differ
-from scenes.errors import BadInput
-from scenes.sampling import subsample_offsets
+from crossrender.references.mitsuba.translate import builtins_differ
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.sampling import subsample_offsets
 
 from . import metrics, terms, visibility
 from .independence import image_terms, pairing_statement
@@ -824,7 +824,7 @@ class _Images:
                 future.result()
 
     def _png(self, name: str, rgb8: Callable[[], np.ndarray]) -> dict[str, str]:
-        from reports.images import slug, write_png
+        from crossrender.reports.images import slug, write_png
 
         path = self.out_dir / f"{slug(name)}.png"
         self._later(lambda: write_png(path, rgb8()))
@@ -833,7 +833,7 @@ class _Images:
     def frame(self, frame, name: str) -> None:
         if self.out_dir is None:
             return
-        from reports.images import frame_image_names, id_colours, slug, write_frame_images
+        from crossrender.reports.images import frame_image_names, id_colours, slug, write_frame_images
 
         with self.work.stage("images"):
             if frame.radiance is not None:
@@ -847,7 +847,7 @@ class _Images:
         """A reference given as an image: its EXR and PNG, like a Frame's."""
         if self.out_dir is None:
             return
-        from reports.images import slug, srgb8, write_exr, write_png
+        from crossrender.reports.images import slug, srgb8, write_exr, write_png
 
         with self.work.stage("images"):
             stem = slug(name)
@@ -870,7 +870,7 @@ class _Images:
         are bit-identical to an earlier one's points at that one's files."""
         if self.out_dir is None:
             return {}
-        from reports.images import heatmap
+        from crossrender.reports.images import heatmap
 
         kinds = ("abs error", "rel error", "flip")
         with self.work.stage("images"):

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack
+from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack
 
 CLASSES = ("terminator", "coplanar_occluder", "texel_boundary", "unexplained")
 DISAGREE = 0.5
@@ -76,8 +76,8 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
     """The shadow comparison of `frame` (a method's pixel-centre Frame): per light and in
     all, the lit pairs, the disagreements by class, and the two fractions; "exact_pixels",
     the (H, W) map of covered pixels whose every factor is the exact one."""
-    from references import embree
-    from scenes.camera_rays import surface_points
+    from crossrender.references import embree
+    from crossrender.scenes.camera_rays import surface_points
 
     hit = frame.ids >= 0
     points = surface_points(scene.camera, frame.depth)
@@ -130,7 +130,7 @@ def classify_shadows(scene, frame, shadowed_terms: dict, unshadowed_terms: dict,
 
 def _classes(scene, light, described, tracer, points, normals, shading, exact, transparency) -> dict:
     """The class counts of the disagreeing pairs (module docstring)."""
-    from references import embree
+    from crossrender.references import embree
 
     if light.type == "directional":
         to_light = np.broadcast_to(-np.asarray(light.direction, dtype=np.float64), points.shape)

@@ -36,9 +36,9 @@ STUDIES = {
 
 
 def run_study(name: str, out, repeats: int = 3, jobs: int = 1, progress: Callable[[str], None] | None = None):
-    import scenes
-    from reports.json_result import write_text_atomic
-    from reports.sweep_report import sweep_html, sweep_markdown, write_sweep
+    from crossrender import scenes
+    from crossrender.reports.json_result import write_text_atomic
+    from crossrender.reports.sweep_report import sweep_html, sweep_markdown, write_sweep
 
     from .sweep import sweep
 

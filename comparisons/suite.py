@@ -42,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from scenes.errors import BadInput
+from crossrender.scenes.errors import BadInput
 
 from .atomic import write_text_atomically
 from .digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
@@ -79,7 +79,7 @@ class SuiteSpec:
 def spec_from(source: str | os.PathLike | None, **overrides) -> SuiteSpec:
     """The suite a folder (every *.toml and *.xml in it, sorted), a suite file, or None
     (the bundled library) describes; `overrides` (non-None) replace its settings."""
-    import scenes
+    from crossrender import scenes
 
     if source is None:
         spec = SuiteSpec("bundled library", list(scenes.bundled_scenes()))
@@ -137,7 +137,7 @@ def _read_suite_file(path: Path) -> SuiteSpec:
 
 
 def _validate(spec: SuiteSpec, where: str) -> None:
-    import renderer
+    from crossrender import renderer
 
     # a suite that compares nothing would judge nothing: never a pass
     for key in ("methods", "references"):
@@ -169,7 +169,7 @@ def suite_key(scene, spec: SuiteSpec) -> str:
 
 
 def _slug(path: Path, taken: set[str]) -> str:
-    from reports.images import slug
+    from crossrender.reports.images import slug
 
     base = slug(path.stem)
     name, k = base, 2
@@ -182,7 +182,7 @@ def _slug(path: Path, taken: set[str]) -> str:
 def compare_scene(scene_path, settings: dict, key: str, out: Path, cache: str | None = None) -> Result:
     """One scene's comparison as a suite runs it, wherever it runs: a Python exception in
     a renderer or reference is that scene's error, with its last line and place."""
-    import scenes
+    from crossrender import scenes
 
     from .harness import compare
 
@@ -213,7 +213,7 @@ def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: st
             parent: int | None = None) -> None:
     """In the worker process: compare one scene, write its Result atomically; exit
     as soon as the suite's process is gone (killed, even by SIGKILL)."""
-    from reports.json_result import write_result
+    from crossrender.reports.json_result import write_result
 
     if parent is not None:
         _die_with_parent(parent)
@@ -387,7 +387,7 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
     workers); results land in OUT/scenes/<slug>/result.json as they finish.
     `progress(scene, status)` is called when a scene starts ("running"), is resumed,
     passes, fails or errs."""
-    import scenes
+    from crossrender import scenes
 
     out = Path(out)
     (out / "scenes").mkdir(parents=True, exist_ok=True)
@@ -405,7 +405,7 @@ def run_suite(spec: SuiteSpec, out, *, jobs: int = 1, resume: bool = False,
             scene = scenes.load(path)
         except scenes.SceneError as err:
             results[index] = _error_result(path, None, "bad input", str(err), None, 0.0)
-            from reports.json_result import write_result
+            from crossrender.reports.json_result import write_result
 
             write_or_stop(lambda: write_result(results[index], scene_dir / "result.json"), scene_dir)
             say(path.stem, "error")
@@ -500,7 +500,7 @@ def _run_local(pending, running, results, context, settings, spec, jobs, say) ->
                 result = _collect(process.exitcode, path, scene, scene_dir, key, elapsed)
             (scene_dir / ".running").unlink(missing_ok=True)
             if result.verdict == "error":
-                from reports.json_result import write_result
+                from crossrender.reports.json_result import write_result
 
                 write_or_stop(lambda: write_result(result, scene_dir / "result.json"), scene_dir)
             results[index] = result
@@ -534,7 +534,7 @@ def _collect(exitcode: int, path: Path, scene, scene_dir: Path, key: str, elapse
 
 
 def write_suite(suite: SuiteResult, path) -> Path:
-    from reports.json_result import write_text_atomic
+    from crossrender.reports.json_result import write_text_atomic
 
     return write_text_atomic(path, suite.to_json())
 

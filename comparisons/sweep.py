@@ -42,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from scenes.errors import BadInput
+from crossrender.scenes.errors import BadInput
 
 REFERENCES = ("mitsuba", "embree")
 REFERENCE_KEYS = {"mitsuba": ("spp", "mode"), "embree": ("samples",)}
@@ -135,8 +135,8 @@ def _split(settings: dict, against: str) -> tuple[dict, dict]:
 
 
 def _load(path: str, overrides: dict, text: str | None = None, base_dir=None):
-    import scenes
-    from scenes.loader import loads
+    from crossrender import scenes
+    from crossrender.scenes.loader import loads
 
     text = Path(path).read_text(encoding="utf-8") if text is None else text
     try:
@@ -152,7 +152,7 @@ def _antialiased(scene) -> bool:
 
 def _render_point(job: dict) -> dict:
     """In a worker (or in process): the point's renders, timed after a warm-up."""
-    import renderer
+    from crossrender import renderer
 
     if "files" in job:  # on a Dask worker: the scene and its mesh files travel as content
         from .dask_executor import job_folder
@@ -163,7 +163,7 @@ def _render_point(job: dict) -> dict:
     else:
         scene = _load(job["path"], job["overrides"])
     if job["subject"] == "reference":
-        from references import mitsuba
+        from crossrender.references import mitsuba
 
         def render():
             return mitsuba.render(scene, mode="area", spp=job["reference"]["spp"], seed=1)
@@ -196,7 +196,7 @@ def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_f
     pixels gives k, scattered acne 1). None where no pixel is lit by a shadowing light."""
     from scipy.ndimage import distance_transform_edt
 
-    from references import embree
+    from crossrender.references import embree
 
     from .shadows import geometric_normals
 
@@ -268,7 +268,7 @@ def _metrics(scene, against: str, frame, reference, terms) -> dict:
 def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None = None, repeats: int = 3,
           jobs: int = 1, metric: str | None = None, reference_spp: int | None = None,
           progress: Callable[[str], None] | None = None, dask: str | None = None) -> SweepResult:
-    from references import embree, mitsuba
+    from crossrender.references import embree, mitsuba
 
     from .machine import cpu_name
 
@@ -395,7 +395,7 @@ def _analytic_spheres(path: str, base, vary: dict, fixed_scene: dict) -> dict:
     """{mesh index: (centre, radius)} for every sphere whose subdivisions the sweep varies."""
     import tomllib
 
-    from scenes.loader import set_dotted
+    from crossrender.scenes.loader import set_dotted
 
     suffix = ".sphere.subdivisions"
     wanted = [k[len("meshes."):-len(suffix)] for k in vary if k.startswith("meshes.") and k.endswith(suffix)]

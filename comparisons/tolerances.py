@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scenes.errors import BadInput
-from scenes.tolerances import METRIC_NAMES, TOLERANCE_REFERENCES
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.tolerances import METRIC_NAMES, TOLERANCE_REFERENCES
 
 
 @dataclass(frozen=True)

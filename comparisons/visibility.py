@@ -34,8 +34,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from scenes.camera_rays import projection_of, to_screen, to_view
-from scenes.sampling import GRIDS, subsample_offsets
+from crossrender.scenes.camera_rays import projection_of, to_screen, to_view
+from crossrender.scenes.sampling import GRIDS, subsample_offsets
 
 CLASSES = ("agree", "edge_tie", "depth_tie", "clip_tie", "reference_crack", "missing", "unexpected", "wrong_surface")
 AGREE, EDGE_TIE, DEPTH_TIE, CLIP_TIE, REFERENCE_CRACK, MISSING, UNEXPECTED, WRONG_SURFACE = range(len(CLASSES))

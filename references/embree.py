@@ -37,11 +37,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
-from scenes.frame import Frame
-from scenes.frame_memory import check_frame_memory
-from scenes.shadow_rays import counts_as_occluder, plane_slack, toward
-from scenes.sampling import centre_subsample
+from crossrender.scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
+from crossrender.scenes.frame import Frame
+from crossrender.scenes.frame_memory import check_frame_memory
+from crossrender.scenes.shadow_rays import counts_as_occluder, plane_slack, toward
+from crossrender.scenes.sampling import centre_subsample
 
 _MISS = -1
 

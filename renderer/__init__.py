@@ -24,9 +24,9 @@ import os
 import time
 from pathlib import Path
 
-from scenes.errors import BadInput
-from scenes.frame import Frame
-from scenes.frame_memory import check_frame_memory
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.frame import Frame
+from crossrender.scenes.frame_memory import check_frame_memory
 
 from . import kernel_cache, zbuffer
 from .camera import view_of

@@ -49,10 +49,10 @@ import numpy as np
 from numba import njit
 from numba.cpython.unsafe.numbers import trailing_zeros
 
-from scenes.errors import BadInput
-from scenes.frame_memory import memory_setting
-from scenes.frame import Frame
-from scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.frame_memory import memory_setting
+from crossrender.scenes.frame import Frame
+from crossrender.scenes.sampling import GRIDS, centre_subsample, subsample_offsets  # noqa: F401 - re-exported
 
 from . import scratch
 from .illumination import KT

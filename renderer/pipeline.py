@@ -20,8 +20,8 @@ from functools import partial
 import numba
 import numpy as np
 
-from scenes.errors import BadInput
-from scenes.frame import Frame, term_names as frame_term_names
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.frame import Frame, term_names as frame_term_names
 
 from . import geometry, scanline, scratch, zbuffer
 from .camera import View, camera_space, kept_view_of

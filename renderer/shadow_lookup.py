@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS
+from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS
 
 from .shadows import (
     BIAS, CORNER, COPLANAR_REL, EDGE_1, EDGE_2, FILTER, LONGEST, NEARNESS, NORMAL_OFFSET, OFFSET, ORIGIN,

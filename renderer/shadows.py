@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from scenes.errors import BadInput
-from scenes.frame_memory import memory_setting
+from crossrender.scenes.errors import BadInput
+from crossrender.scenes.frame_memory import memory_setting
 
 from . import geometry, scratch
 from .camera import camera_space

@@ -25,7 +25,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
-from scenes.sampling import GRIDS
+from crossrender.scenes.sampling import GRIDS
 
 from .lanes import covers, edge_values, folded_column_terms, folded_edge_values, splat
 

@@ -94,7 +94,7 @@ def _pairing_view(pairing, base: Path, exposure: float) -> dict:
 
 
 def _scene_view(result, base: Path, index: int, exposure: float) -> dict:
-    from comparisons.visibility import LEGEND
+    from crossrender.comparisons.visibility import LEGEND
 
     worst = worst_metric(result)
     return {
@@ -114,7 +114,7 @@ def suite_html(suite, scene_dirs: list[Path], exposure: float = 0.0) -> str:
     import jinja2
 
     environment = jinja2.Environment(
-        loader=jinja2.PackageLoader("reports", "templates"), autoescape=jinja2.select_autoescape(["html", "j2"]),
+        loader=jinja2.PackageLoader("crossrender.reports", "templates"), autoescape=jinja2.select_autoescape(["html", "j2"]),
         undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
     environment.filters["num"] = format_value
     order = sorted_by_verdict(suite.results)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.atomic import write_atomically
+from crossrender.comparisons.atomic import write_atomically
 
 with warnings.catch_warnings():
     # colour warns about optional back ends it does not need for sRGB encoding

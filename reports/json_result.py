@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from comparisons.atomic import write_text_atomically
+from crossrender.comparisons.atomic import write_text_atomically
 
 
 def write_result(result, path) -> Path:
@@ -17,6 +17,6 @@ def write_text_atomic(path, text: str) -> Path:
 
 
 def read_result(path):
-    from comparisons.result import Result
+    from crossrender.comparisons.result import Result
 
     return Result.from_json(Path(path).read_text(encoding="utf-8"))

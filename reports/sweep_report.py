@@ -8,7 +8,7 @@ import csv
 import io
 from pathlib import Path
 
-from comparisons.atomic import write_bytes_atomically
+from crossrender.comparisons.atomic import write_bytes_atomically
 
 from .json_result import write_text_atomic
 
@@ -39,7 +39,7 @@ def pareto_figure(result):
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    from comparisons.sweep import label, pareto_front
+    from crossrender.comparisons.sweep import label, pareto_front
 
     metric = result.metric
     points = [p for p in result.points if p.seconds and p.metrics.get(metric) is not None]
@@ -78,7 +78,7 @@ def _figure_bytes(result, fmt: str) -> bytes:
 
 
 def sweep_markdown(result, heading: str | None = None) -> str:
-    from comparisons.sweep import label, pareto_front, sentence
+    from crossrender.comparisons.sweep import label, pareto_front, sentence
 
     front = set(pareto_front(result.points, result.metric))
     metrics = _columns(result)
@@ -101,7 +101,7 @@ def sweep_markdown(result, heading: str | None = None) -> str:
 def sweep_html(results: list, headings: list[str] | None = None, title: str = "crossrender sweep") -> str:
     import jinja2
 
-    from comparisons.sweep import label, pareto_front, sentence
+    from crossrender.comparisons.sweep import label, pareto_front, sentence
 
     sections = []
     for k, result in enumerate(results):
@@ -113,7 +113,7 @@ def sweep_html(results: list, headings: list[str] | None = None, title: str = "c
             "plot": "data:image/svg+xml;base64," + base64.b64encode(svg).decode("ascii"),
             "rows": [{"label": label(p.settings), "point": p, "front": i in front} for i, p in enumerate(result.points)],
         })
-    environment = jinja2.Environment(loader=jinja2.PackageLoader("reports", "templates"),
+    environment = jinja2.Environment(loader=jinja2.PackageLoader("crossrender.reports", "templates"),
                                      autoescape=jinja2.select_autoescape(["html", "j2"]),
                                      undefined=jinja2.StrictUndefined)
     return environment.get_template("sweep.html.j2").render(title=title, sections=sections)

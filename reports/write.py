@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from scenes.errors import BadInput
+from crossrender.scenes.errors import BadInput
 
 from .html import suite_html
 from .json_result import write_text_atomic

@@ -75,8 +75,8 @@ def cases() -> list[tuple[str, Path, dict]]:
 
 
 def render_case(path: Path, kwargs: dict):
-    import renderer
-    import scenes
+    from crossrender import renderer
+    from crossrender import scenes
 
     kwargs = dict(kwargs)
     scene = scenes.load(path)

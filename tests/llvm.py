@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from references.mitsuba import select_variant
+from crossrender.references.mitsuba import select_variant
 
 LLVM = select_variant().variant == "llvm_ad_rgb"
 needs_llvm = pytest.mark.skipif(not LLVM, reason="needs Mitsuba's llvm variant")

@@ -12,7 +12,7 @@ from tests.llvm import needs_llvm
 @pytest.mark.slow
 @needs_llvm
 def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["bench", "--quick", "--out", str(tmp_path)]) == 0
     report = json.loads((tmp_path / "bench.json").read_text())
@@ -46,7 +46,7 @@ def test_the_quick_benchmark_runs_and_verifies_every_pair_before_timing(tmp_path
 
 @needs_llvm
 def test_one_section_with_its_own_repeats_runs_alone(tmp_path):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["bench", "--quick", "--section", "shadows", "--repeats", "2", "--out", str(tmp_path)]) == 0
     report = json.loads((tmp_path / "bench.json").read_text())
@@ -61,7 +61,7 @@ def test_one_section_with_its_own_repeats_runs_alone(tmp_path):
 @pytest.mark.parametrize("arguments, message", [(["--section", "speed"], "'speed' is not a section"),
                                                 (["--repeats", "0"], "--repeats must be at least 1")])
 def test_a_bad_section_or_repeat_count_is_refused_before_anything_runs(tmp_path, capsys, arguments, message):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["bench", "--quick", *arguments, "--out", str(tmp_path / "out")]) == 2
     assert message in capsys.readouterr().err
@@ -69,7 +69,7 @@ def test_a_bad_section_or_repeat_count_is_refused_before_anything_runs(tmp_path,
 
 
 def test_each_round_runs_every_side_once_and_no_side_always_follows_the_same_one():
-    from benchmarks.suite import interleaved, round_orders
+    from crossrender.benchmarks.suite import interleaved, round_orders
 
     names = ["zbuffer", "scanline", "embree", "mitsuba", "llvmpipe 1", "llvmpipe default"]
     orders = round_orders(names, 9)
@@ -95,7 +95,7 @@ def test_the_visibility_targets_of_about_100k_triangles_apply_to_those_workloads
     """The issue sets 15 ms, 0.1x Embree and 0.5x Mitsuba for visibility on ~100k
     triangles at 1024x1024, and 0.5x llvmpipe on each workload: a 1M-triangle workload
     gets the llvmpipe row alone, and a slow one of ~100k is reported as not met."""
-    from benchmarks.suite import targets
+    from crossrender.benchmarks.suite import targets
 
     def entry(name, triangles, ours, embree, mitsuba, llvmpipe):
         return {"workload": name, "triangles": triangles, "size": "1024x1024",

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import llvmpipe_peer, suite
+from crossrender.benchmarks import llvmpipe_peer, suite
 
 
 def _answers(*requests: str) -> list[dict]:
@@ -37,8 +37,8 @@ def _egl_or_skip():
 
 def test_both_peers_draw_what_the_depth_buffer_sees_and_time_one_draw_per_request(tmp_path):
     _egl_or_skip()
-    import renderer
-    from benchmarks.workloads import bundled
+    from crossrender import renderer
+    from crossrender.benchmarks.workloads import bundled
 
     scene = bundled("cornell-box", 64)
     frame = renderer.render(scene)

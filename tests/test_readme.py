@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import scenes
+from crossrender import scenes
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -36,7 +36,7 @@ def test_readme_example_scene_is_valid_and_uses_a_bundled_scene_name():
 
 
 def test_every_cli_command_is_documented():
-    from comparisons.cli import app
+    from crossrender.cli.commands import app
 
     for command in app.registered_commands:
         name = command.name or command.callback.__name__

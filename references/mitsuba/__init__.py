@@ -15,7 +15,7 @@
 
 from __future__ import annotations
 
-from scenes.frame_memory import check_frame_memory
+from crossrender.scenes.frame_memory import check_frame_memory
 
 from .translate import MitsubaUnsupported
 from .variant import VariantChoice, select_variant
@@ -62,7 +62,7 @@ def render(scene, mode: str = "center", spp: int | None = None, effects=None, se
     wanted = set(scene.effects().enabled) if effects is None else set(effects)
     wanted.discard("antialiasing")  # the area mode averages the pixel whatever the scene asks
     if mode == "subsample":
-        from scenes.sampling import GRIDS
+        from crossrender.scenes.sampling import GRIDS
 
         samples = scene.render.resolved_samples if samples is None else int(samples)
         if samples not in GRIDS:

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.camera_rays import CLIP_MARGIN, camera_basis, clip_slack, rays_through, screen_points  # noqa: F401
+from crossrender.scenes.camera_rays import CLIP_MARGIN, camera_basis, clip_slack, rays_through, screen_points  # noqa: F401
 
 from .backends import Rays
 

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenes.camera_rays import clip_slack
-from scenes.shadow_rays import counts_as_occluder, plane_slack, toward
+from crossrender.scenes.camera_rays import clip_slack
+from crossrender.scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 
 from .backends import Hits, Rays, continue_past
 

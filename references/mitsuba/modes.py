@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from scenes.frame import Frame, FrameError, term_names
+from crossrender.scenes.frame import Frame, FrameError, term_names
 
 from .backends import ScalarBackend, WideBackend
 from . import independence, wide_estimator

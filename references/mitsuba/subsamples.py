@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.sampling import centre_subsample, subsample_offsets
+from crossrender.scenes.sampling import centre_subsample, subsample_offsets
 
 from .camera import camera_rays
 from .estimator import Layers

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenes.errors import BadInput
+from crossrender.scenes.errors import BadInput
 
 from . import plugins
 

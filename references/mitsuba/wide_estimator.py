@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.camera_rays import CLIP_ULPS, FLOAT32_ULP
-from scenes.shadow_rays import SHADOW_ULPS
+from crossrender.scenes.camera_rays import CLIP_ULPS, FLOAT32_ULP
+from crossrender.scenes.shadow_rays import SHADOW_ULPS
 
 from .backends import _flat, _soa, bsdf_contexts
 from .camera import camera_rays

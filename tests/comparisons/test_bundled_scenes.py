@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from comparisons.harness import compare
+from crossrender import scenes
+from crossrender.comparisons.harness import compare
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm

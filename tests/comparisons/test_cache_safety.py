@@ -10,12 +10,12 @@ import os
 import numpy as np
 import pytest
 
-import scenes
-from comparisons import atomic
-from comparisons import cache as cache_module
-from comparisons.cache import MARKER, CacheError, ReferenceCache
-from comparisons.cli import main
-from scenes.frame import Frame
+from crossrender import scenes
+from crossrender.comparisons import atomic
+from crossrender.comparisons import cache as cache_module
+from crossrender.comparisons.cache import MARKER, CacheError, ReferenceCache
+from crossrender.cli.commands import main
+from crossrender.scenes.frame import Frame
 
 KEY = "ab" + "0" * 62
 
@@ -176,7 +176,7 @@ def test_a_failed_write_is_reported_and_leaves_no_temporary_file(tmp_path, monke
 
 
 def test_a_comparison_goes_on_when_its_cache_cannot_be_written(tmp_path, monkeypatch):
-    from comparisons.harness import compare
+    from crossrender.comparisons.harness import compare
 
     def refuse(path, data):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -208,8 +208,8 @@ def test_compare_refuses_a_cache_folder_that_is_not_one(tmp_path, capsys):
 
 
 def test_results_and_reports_follow_the_umask(tmp_path):
-    from reports.images import write_png
-    from reports.json_result import write_text_atomic
+    from crossrender.reports.images import write_png
+    from crossrender.reports.json_result import write_text_atomic
 
     previous = os.umask(0o027)
     try:

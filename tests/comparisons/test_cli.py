@@ -10,15 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from comparisons.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from reports.images import read_exr
+from crossrender import scenes
+from crossrender.cli.commands import EXIT_BAD_INPUT, EXIT_OK, main
+from crossrender.reports.images import read_exr
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
-    from renderer import _warm  # the warm-up line shows only for kernels not yet warm in this process
+    from crossrender.renderer import _warm  # the warm-up line shows only for kernels not yet warm in this process
 
     path = scenes.library_dir() / "backface-polyhedron.toml"
     cold = ("zbuffer", scenes.load(path).render.shading, False, 1) not in _warm
@@ -121,7 +121,7 @@ def test_console_script_exit_code_reaches_the_shell(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nunknown_key = 1\n[camera]\neye = [0, 0, 5]\ntarget = [0, 0, 0]\n')
     result = subprocess.run(
-        [sys.executable, "-m", "comparisons.cli", "render", str(bad)],
+        [sys.executable, "-m", "crossrender.cli", "render", str(bad)],
         capture_output=True, text=True, cwd=tmp_path, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
     )
     assert result.returncode == EXIT_BAD_INPUT, result.stderr
@@ -130,7 +130,7 @@ def test_console_script_exit_code_reaches_the_shell(tmp_path):
 
 
 def test_a_crash_in_a_renderer_is_exit_code_3_with_one_line(tmp_path, capsys, monkeypatch):
-    import renderer
+    from crossrender import renderer
 
     def explode(*args, **kwargs):
         raise RuntimeError("kernel fell over")
@@ -157,8 +157,8 @@ def _raising(error):
                          ids=["value-error", "type-error", "not-implemented"])
 @pytest.mark.parametrize("command", ["render", "compare"])
 def test_a_renderer_bug_is_a_crash_not_bad_input(tmp_path, capsys, monkeypatch, error, command):
-    import renderer
-    from scenes.frame import FrameError
+    from crossrender import renderer
+    from crossrender.scenes.frame import FrameError
 
     monkeypatch.setattr(renderer, "render", _raising(error))
     args = ["render", "backface-polyhedron", "-o", str(tmp_path / "o")] if command == "render" else \
@@ -174,15 +174,15 @@ def test_a_renderer_bug_is_a_crash_not_bad_input(tmp_path, capsys, monkeypatch, 
 
 
 def test_bad_input_is_one_base_class():
-    from comparisons.cache import CacheError
-    from comparisons.suite import SuiteError
-    from comparisons.sweep import SweepError
-    from references.mitsuba.translate import MitsubaUnsupported
-    from renderer.abuffer import FragmentMemoryError
-    from renderer.shadows import ShadowMemoryError
-    from reports.write import ReportPathError
-    from scenes import BadInput, SceneError
-    from scenes.frame import FrameError
+    from crossrender.comparisons.cache import CacheError
+    from crossrender.comparisons.suite import SuiteError
+    from crossrender.comparisons.sweep import SweepError
+    from crossrender.references.mitsuba.translate import MitsubaUnsupported
+    from crossrender.renderer.abuffer import FragmentMemoryError
+    from crossrender.renderer.shadows import ShadowMemoryError
+    from crossrender.reports.write import ReportPathError
+    from crossrender.scenes import BadInput, SceneError
+    from crossrender.scenes.frame import FrameError
 
     for error in (SceneError, SuiteError, SweepError, CacheError, FragmentMemoryError, ShadowMemoryError,
                   MitsubaUnsupported, ReportPathError):

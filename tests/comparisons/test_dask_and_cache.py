@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from comparisons.cache import ReferenceCache
-from comparisons.suite import run_suite, spec_from
+from crossrender import scenes
+from crossrender.comparisons.cache import ReferenceCache
+from crossrender.comparisons.suite import run_suite, spec_from
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -111,7 +111,7 @@ def test_a_warm_cache_renders_no_reference_and_a_changed_material_only_its_own(t
 @pytest.mark.slow
 def test_a_sweep_on_dask_gives_the_same_errors_as_in_process():
     pytest.importorskip("distributed")
-    from comparisons.sweep import sweep
+    from crossrender.comparisons.sweep import sweep
 
     path = scenes.library_dir() / "abuffer-slivers.toml"
     here = sweep(path, {"render.samples": [1, 16]}, "mitsuba", fixed={"render.method": "abuffer"}, repeats=1,
@@ -172,7 +172,7 @@ intensity = 1.0
 
 
 def test_dask_jobs_carry_includes_and_mesh_files_and_refuse_files_outside(tmp_path):
-    from comparisons.dask_executor import JobInputError, job_folder, job_inputs
+    from crossrender.comparisons.dask_executor import JobInputError, job_folder, job_inputs
 
     xml = _mitsuba_scene(tmp_path / "xml")
     files = job_inputs(xml, scenes.load(xml))

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import renderer
-import scenes
-from comparisons import harness
-from comparisons.harness import ImageReference, compare
-from comparisons.result import Result
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.comparisons import harness
+from crossrender.comparisons.harness import ImageReference, compare
+from crossrender.comparisons.result import Result
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -126,7 +126,7 @@ def test_scene_tolerances_override_the_defaults_and_unknown_names_are_refused():
 
 
 def test_the_radiance_where_shadows_agree_follows_the_pixel_centre_tolerance():
-    from comparisons.tolerances import resolve
+    from crossrender.comparisons.tolerances import resolve
 
     assert resolve(None, "mitsuba")["shadow_agreeing_rel_p999"].value == resolve(None, "mitsuba")[
         "radiance_rel_p999"].value
@@ -208,7 +208,7 @@ def test_the_abuffer_with_8x8_per_sample_shading_passes_mitsubas_test_on_its_own
     xml = FLOATING / "test_directional_direct.xml"
     if not xml.exists():
         pytest.skip(f"shared test data not present: {xml}")
-    from reports.images import read_exr
+    from crossrender.reports.images import read_exr
 
     reference = ImageReference(read_exr(FLOATING / "refs" / "test_directional_ref_rgb.exr"),
                                read_exr(FLOATING / "refs" / "test_directional_ref_rgb_var.exr"), name="mitsuba-ref")
@@ -223,7 +223,7 @@ def test_the_abuffer_with_8x8_per_sample_shading_passes_mitsubas_test_on_its_own
 
 
 def test_the_compare_command_prints_the_table_writes_the_result_and_exits_by_verdict(tmp_path, capsys):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     out = tmp_path / "c"
     assert main(["compare", "spheres-kd", "--methods", "zbuffer", "--out", str(out)]) == 0
@@ -241,7 +241,7 @@ def test_the_compare_command_prints_the_table_writes_the_result_and_exits_by_ver
 
 
 def test_compare_takes_dotted_scene_settings(tmp_path, capsys):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     out = tmp_path / "wide"
     assert main(["compare", "spheres-kd", "--methods", "zbuffer", "--against", "embree", "--set", "camera.width=40",
@@ -258,7 +258,7 @@ def test_compare_takes_dotted_scene_settings(tmp_path, capsys):
 
 
 def test_inspect_prints_every_renderer_for_one_pixel(capsys):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["inspect", "coloured-lights", "--pixel", "160,150"]) == 0
     text = capsys.readouterr().out
@@ -311,11 +311,11 @@ def test_images_are_written_beside_the_renders_and_a_failed_write_fails_the_comp
     assert files and all((tmp_path / "ok" / file).stat().st_size > 0 for file in files)
     assert not list((tmp_path / "ok").glob(".*"))  # no temporary file left behind
 
-    import reports.images
+    from crossrender.reports import images
 
     def full_disk(path, rgb8):
         raise OSError(28, "No space left on device", str(path))
 
-    monkeypatch.setattr(reports.images, "write_png", full_disk)
+    monkeypatch.setattr(images, "write_png", full_disk)
     with pytest.raises(OSError, match="No space left"):
         compare(scene, methods=("zbuffer",), references=("embree",), out=tmp_path / "full")

@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-import renderer
-import scenes
-from comparisons.shadows import CLASSES, classify_shadows
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.comparisons.shadows import CLASSES, classify_shadows
 
 CAMERA = """
 name = "shadow-classes"

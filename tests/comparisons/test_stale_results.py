@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import crossrender
 
-import scenes
-from comparisons.digests import REFERENCE_SOURCES, RESULT_SOURCES, scene_digest, source_digest
+from crossrender import scenes
+from crossrender.comparisons.digests import REFERENCE_SOURCES, RESULT_SOURCES, scene_digest, source_digest
 from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("scenes", "renderer", "references", "comparisons", "reports", "benchmarks")
+PACKAGES = ("crossrender", *crossrender.PARTS)
 
 
 def copy_project(target: Path) -> Path:
@@ -107,7 +108,7 @@ def test_the_digest_of_a_mitsuba_scene_follows_its_includes(tmp_path):
 
 
 def _suite(project: Path, out: Path, cache: Path, scene_dir: Path, resume: bool) -> dict:
-    command = [sys.executable, "-m", "comparisons.cli", "suite", str(scene_dir), "--out", str(out), "--methods",
+    command = [sys.executable, "-m", "crossrender.cli", "suite", str(scene_dir), "--out", str(out), "--methods",
                "zbuffer", "--against", "embree,mitsuba", "--cache", str(cache)] + (["--resume"] if resume else [])
     environment = {**os.environ, "PYTHONPATH": str(project)}
     run = subprocess.run(command, cwd=project, env=environment, capture_output=True, text=True, timeout=600)

@@ -7,10 +7,10 @@ import json
 
 import pytest
 
-import scenes
-from comparisons.sweep import Point, SweepError, SweepResult, parse_vary, pareto_front, sentence, sweep
+from crossrender import scenes
+from crossrender.comparisons.sweep import Point, SweepError, SweepResult, parse_vary, pareto_front, sentence, sweep
 from tests.llvm import needs_llvm
-from reports.sweep_report import write_sweep
+from crossrender.reports.sweep_report import write_sweep
 
 SLIVERS = scenes.library_dir() / "abuffer-slivers.toml"
 SHADOWS = scenes.library_dir() / "shadows-sphere-directional.toml"
@@ -32,7 +32,7 @@ def test_the_abuffer_error_against_the_area_mode_falls_over_the_square_masks(tmp
     # mean) is well below the 8x8 mask's error
     import numpy as np
 
-    from references import mitsuba
+    from crossrender.references import mitsuba
 
     reference = mitsuba.render(scenes.load(SLIVERS), mode="area", spp=4096, seed=0)
     assert np.sqrt(reference.variance.astype(np.float64).mean()) < 0.25 * errors[-1]
@@ -93,7 +93,7 @@ def test_the_pareto_front_keeps_the_non_dominated_points_in_time_order():
 
 
 def test_the_cli_refuses_an_unknown_study_and_a_bad_key(tmp_path):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["sweep", "--study", "nothing"]) == 2
     assert main(["sweep", "abuffer-slivers", "--vary", "render.nothing=1,2", "--against", "embree",
@@ -105,7 +105,7 @@ def test_the_cli_refuses_an_unknown_study_and_a_bad_key(tmp_path):
 @needs_llvm
 @pytest.mark.slow
 def test_the_accuracy_cost_study_writes_one_report_with_a_sentence_per_knob(tmp_path):
-    from comparisons.study import STUDIES, run_study
+    from crossrender.comparisons.study import STUDIES, run_study
 
     results = run_study("accuracy-cost", tmp_path, repeats=1)
     assert len(results) == len(STUDIES["accuracy-cost"])
@@ -132,7 +132,7 @@ def test_sphere_tessellation_is_measured_against_mitsubas_analytic_sphere():
 
 
 def test_dotted_names_reach_array_elements_whose_names_hold_dots():
-    from scenes.loader import set_dotted
+    from crossrender.scenes.loader import set_dotted
 
     data = {"meshes": [{"name": "a.b", "sphere": {"subdivisions": 1}}, {"name": "a", "sphere": {}}]}
     set_dotted(data, "meshes.a.b.sphere.subdivisions", 4)

@@ -8,14 +8,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from comparisons import harness
-from comparisons.cli import EXIT_ACCURACY, EXIT_BAD_INPUT, main
-from comparisons.result import Metric, Pairing, Result, pairing_verdict, result_verdict
-from comparisons.suite import SuiteError, SuiteResult, count_results, spec_from
+from crossrender import scenes
+from crossrender.comparisons import harness
+from crossrender.cli.commands import EXIT_ACCURACY, EXIT_BAD_INPUT, main
+from crossrender.comparisons.result import Metric, Pairing, Result, pairing_verdict, result_verdict
+from crossrender.comparisons.suite import SuiteError, SuiteResult, count_results, spec_from
 from tests.llvm import needs_llvm
-from reports.markdown import suite_markdown
-from reports.summary import checks
+from crossrender.reports.markdown import suite_markdown
+from crossrender.reports.summary import checks
 
 
 

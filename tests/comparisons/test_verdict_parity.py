@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-import scenes
+from crossrender import scenes
 from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -59,7 +59,7 @@ def run_suite(folder: Path, out: Path, variant: str, spp: int | None) -> dict:
     suite_file = folder.parent / f"suite-{variant}.toml"
     suite_file.write_text(f'name = "parity"\nscenes = ["{folder.name}/*.toml"]\n'
                           + (f"mitsuba_spp = {spp}\n" if spp else ""))
-    run = subprocess.run([sys.executable, "-m", "comparisons.cli", "suite", str(suite_file), "--out", str(out),
+    run = subprocess.run([sys.executable, "-m", "crossrender.cli", "suite", str(suite_file), "--out", str(out),
                           "--jobs", "2", "--timeout", "7200"], cwd=ROOT, env=environment, capture_output=True,
                          text=True, timeout=4 * 3600)
     assert run.returncode in (0, 1), run.stdout[-3000:] + run.stderr[-3000:]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import scenes
+from crossrender import scenes
 
 
 def resized_scene(folder: Path, name: str, width: int, height: int) -> Path:

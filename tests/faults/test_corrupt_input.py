@@ -11,10 +11,10 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import scenes
-from comparisons.cache import ReferenceCache
-from scenes import SceneError
-from scenes.frame import Frame
+from crossrender import scenes
+from crossrender.comparisons.cache import ReferenceCache
+from crossrender.scenes import SceneError
+from crossrender.scenes.frame import Frame
 
 BOUND_SECONDS = 10.0
 SCENE = """name = "corrupt"

@@ -39,7 +39,7 @@ def scene_folder(tmp_path_factory):
 
 
 def _suite_args(folder: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "comparisons.cli", "suite", str(folder), "--out", str(out), "--jobs", "1",
+    return [sys.executable, "-m", "crossrender.cli", "suite", str(folder), "--out", str(out), "--jobs", "1",
             "--methods", "zbuffer", "--against", "embree"]
 
 
@@ -104,8 +104,8 @@ def test_a_full_tmpfs_stops_the_suite(scene_folder, tmp_path):
 @pytest.mark.parametrize("error", [errno.EROFS, errno.ENOSPC], ids=["read-only", "full"])
 def test_an_unwritable_report_stops_the_suite_and_keeps_the_results(scene_folder, tmp_path, monkeypatch, capsys,
                                                                       error):
-    from comparisons import atomic
-    from comparisons.cli import main
+    from crossrender.comparisons import atomic
+    from crossrender.cli.commands import main
 
     real = atomic.write_atomically
 

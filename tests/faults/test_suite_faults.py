@@ -38,7 +38,7 @@ def scene_folder(tmp_path_factory):
 
 
 def _start(folder: Path, out: Path, *extra) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "comparisons.cli", "suite", str(folder), "--out", str(out),
+    return subprocess.Popen([sys.executable, "-m", "crossrender.cli", "suite", str(folder), "--out", str(out),
                              "--jobs", "2", "--methods", "zbuffer,abuffer", "--against", "embree", *extra], cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -175,7 +175,7 @@ def test_a_resume_refuses_while_another_run_renders_the_same_scene(scene_folder,
     process = _start(scene_folder, out)
     try:
         _wait_for_marker(out, "warn-studio")
-        second = subprocess.run([sys.executable, "-m", "comparisons.cli", "suite", str(scene_folder), "--out",
+        second = subprocess.run([sys.executable, "-m", "crossrender.cli", "suite", str(scene_folder), "--out",
                                  str(out), "--resume", "--methods", "zbuffer,abuffer", "--against", "embree"],
                                 cwd=ROOT,
                                 env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,

@@ -14,10 +14,10 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-import renderer
-import scenes
-from comparisons import visibility
-from references import embree, mitsuba
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.comparisons import visibility
+from crossrender.references import embree, mitsuba
 from tests.llvm import LLVM
 
 from .strategies import camera, scene_text
@@ -39,7 +39,7 @@ def _classify(scene, name, a, b):
     offsets = None
     samples = int(a.counters.get("samples", 1) or 1) if name == "abuffer" else 1
     if samples > 1:
-        from scenes.sampling import centre_subsample, subsample_offsets
+        from crossrender.scenes.sampling import centre_subsample, subsample_offsets
 
         offsets = subsample_offsets(samples)[centre_subsample(samples)][None, :]
     return visibility.classify(scene, a.ids, b.ids, a.depth, b.depth, sample_offsets=offsets)
@@ -205,7 +205,7 @@ def closed_mesh_scene(draw):
 def test_a_closed_mesh_from_outside_has_no_hole_and_no_pixel_covered_twice(text):
     scene = scenes.loads(text)
     assume(np.linalg.norm(scene.camera.eye) > 2.0 * np.abs(scene.meshes[0].vertices).max() + 0.2)
-    from scenes.sampling import centre_subsample, subsample_offsets
+    from crossrender.scenes.sampling import centre_subsample, subsample_offsets
 
     reference = embree.render(scene)
     for method, samples in (("zbuffer", 1), ("scanline", 1), ("abuffer", 1), ("abuffer", 16)):

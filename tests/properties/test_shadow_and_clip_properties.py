@@ -13,13 +13,13 @@ import dataclasses
 import pytest
 from hypothesis import given
 
-import renderer
-import scenes
-from comparisons import visibility
-from comparisons.shadows import classify_shadows
-from comparisons.tolerances import DEFAULTS
-from references import embree, mitsuba
-from scenes.sampling import subsample_offsets
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.comparisons import visibility
+from crossrender.comparisons.shadows import classify_shadows
+from crossrender.comparisons.tolerances import DEFAULTS
+from crossrender.references import embree, mitsuba
+from crossrender.scenes.sampling import subsample_offsets
 
 from .strategies import clip_plane_scene, coplanar_receivers_scene, occluder_near_light_scene
 from .test_invariants import LLVM, _classify

@@ -16,8 +16,8 @@ import dataclasses
 
 import numpy as np
 
-from references import embree
-from scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack, toward
+from crossrender.references import embree
+from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack, toward
 
 TIE_REL = 1e-6
 AXES = np.vstack([np.eye(3), -np.eye(3)])

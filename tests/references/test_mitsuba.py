@@ -8,8 +8,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from references.mitsuba import render
+from crossrender import scenes
+from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -98,7 +98,7 @@ def test_the_estimator_equals_mitsubas_direct_integrator_summed_per_light():
     import drjit as dr
     import mitsuba as mi
 
-    from references.mitsuba.translate import translate
+    from crossrender.references.mitsuba.translate import translate
 
     scene = scenes.loads(BUILTIN_ONLY)
     ours = render(scene, effects={"diffuse", "attenuation", "shadows"})
@@ -124,7 +124,7 @@ def test_the_estimator_equals_mitsubas_direct_integrator_summed_per_light():
 
 @pytest.mark.parametrize("path", scenes.bundled_scenes(), ids=lambda p: p.stem)
 def test_the_renderer_and_mitsuba_agree_on_radiance_without_shadows(path):
-    import renderer
+    from crossrender import renderer
 
     scene = scenes.load(path)
     scene = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))
@@ -143,7 +143,7 @@ def test_the_renderer_and_mitsuba_agree_on_radiance_without_shadows(path):
 
 @pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane"])
 def test_transparent_layers_agree_with_the_one_sample_abuffer(name):
-    import renderer
+    from crossrender import renderer
 
     scene = scenes.load(scenes.library_dir() / f"{name}.toml")
     scene = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=False))

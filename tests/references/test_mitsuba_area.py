@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import scenes
-from references.mitsuba import render
+from crossrender import scenes
+from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
-from references.mitsuba.modes import split_spp
+from crossrender.references.mitsuba.modes import split_spp
 from tests.references.test_mitsuba import BUILTIN_ONLY
 
 pytestmark = needs_llvm
@@ -94,7 +94,7 @@ intensity = 20.0
 
 
 def test_an_orthographic_camera_sees_what_the_renderer_sees():
-    import renderer
+    from crossrender import renderer
 
     # shadow maps and shadow rays differ at shadow edges: that is the harness's business
     scene = scenes.loads(ORTHO + "\n[ambient]\nintensity = 1.0\n[effects]\nshadows = false\n")

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import scenes
-from comparisons.cli import main
-from references.mitsuba import plugins, render
+from crossrender import scenes
+from crossrender.cli.commands import main
+from crossrender.references.mitsuba import plugins, render
 from tests.llvm import needs_llvm
-from references.mitsuba.export import export_xml
+from crossrender.references.mitsuba.export import export_xml
 from tests.references.test_mitsuba import BUILTIN_ONLY
 from tests.references.test_mitsuba_plugins import FLAPS
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from references.mitsuba import render
+from crossrender import scenes
+from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
 
 SCENE_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mitsuba-data" / "tests" / "scenes" / \
@@ -28,7 +28,7 @@ def read_exr(path: Path) -> np.ndarray:
 
 def mitsuba_criterion(mean, ref, var, spp):
     """Mitsuba's render-test criterion (comparisons.metrics.z_test, after Mitsuba's own test suite)."""
-    from comparisons.metrics import z_test
+    from crossrender.comparisons.metrics import z_test
 
     test = z_test(mean, ref, var, spp)
     return test["passed"], test["fraction_passing"]

@@ -8,14 +8,14 @@ import re
 import numpy as np
 import pytest
 
-import scenes
-from comparisons.harness import compare
-from references import mitsuba
-from references.mitsuba import select_variant
+from crossrender import scenes
+from crossrender.comparisons.harness import compare
+from crossrender.references import mitsuba
+from crossrender.references.mitsuba import select_variant
 from tests.llvm import needs_llvm
-from references.mitsuba.independence import statement
-from references.mitsuba.modes import _mitsuba
-from references.mitsuba.translate import builtins_differ, translate
+from crossrender.references.mitsuba.independence import statement
+from crossrender.references.mitsuba.modes import _mitsuba
+from crossrender.references.mitsuba.translate import builtins_differ, translate
 
 pytestmark = needs_llvm
 

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from references.mitsuba import render
+from crossrender import scenes
+from crossrender.references.mitsuba import render
 from tests.llvm import LLVM, needs_llvm
-from references.mitsuba import plugins
+from crossrender.references.mitsuba import plugins
 
 
 
@@ -120,7 +120,7 @@ flaps = { x = [-1.5, 0.4], y = [-0.3, 1.2] }
 
 @needs_llvm
 def test_asymmetric_flaps_light_the_same_pixels_as_the_renderer():
-    import renderer
+    from crossrender import renderer
 
     scene = scenes.loads(FLAPS)
     ours = renderer.render(scene, "zbuffer")

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-import renderer
-import scenes
-from scenes.frame import term_names
-from references.mitsuba import render
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.scenes.frame import term_names
+from crossrender.references.mitsuba import render
 from tests.llvm import LLVM
 
 VARIANTS = ["scalar_rgb"] + (["llvm_ad_rgb"] if LLVM else [])

@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from references.mitsuba import variant
+from crossrender.references.mitsuba import variant
 
 
 @pytest.mark.parametrize(
@@ -79,7 +79,7 @@ def test_os_release_ids_read_id_and_id_like(tmp_path):
 
 
 def test_doctor_exits_2_without_the_fast_variant_and_says_how_to_get_it(monkeypatch, capsys):
-    from comparisons.cli import EXIT_BAD_INPUT, main
+    from crossrender.cli.commands import EXIT_BAD_INPUT, main
 
     monkeypatch.setattr(variant, "_CHOICE", variant.VariantChoice(variant.SCALAR_VARIANT, None, "no working libLLVM >= 16"))
     assert main(["doctor"]) == EXIT_BAD_INPUT

@@ -12,10 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import scenes
-from comparisons.shadows import geometric_normals
-from references import embree, mitsuba
-from scenes.camera_rays import surface_points
+from crossrender import scenes
+from crossrender.comparisons.shadows import geometric_normals
+from crossrender.references import embree, mitsuba
+from crossrender.scenes.camera_rays import surface_points
 
 from .shadow_ties import shadow_ties
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
+from crossrender import scenes
 from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -43,9 +43,9 @@ MAX_TIED_FRACTION = 1e-2
 def shadow_tie_pixels(scene, ids, depth, candidates) -> np.ndarray:
     """Which of the `candidates` pixels (a mask) are shadow ties for some light, on the
     camera the worker rendered (the scene's, reduced to the images' size)."""
-    from comparisons.shadows import geometric_normals
-    from references import embree
-    from scenes.camera_rays import surface_points
+    from crossrender.comparisons.shadows import geometric_normals
+    from crossrender.references import embree
+    from crossrender.scenes.camera_rays import surface_points
 
     from .shadow_ties import shadow_ties
 

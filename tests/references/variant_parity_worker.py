@@ -32,8 +32,8 @@ def reduced(scene, max_pixels: int):
 
 
 def main(argv: list[str]) -> int:
-    import scenes
-    from references import mitsuba
+    from crossrender import scenes
+    from crossrender.references import mitsuba
 
     out, max_pixels, paths = Path(argv[0]), int(argv[1]), argv[2:]
     out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-import scenes
+from crossrender import scenes
 
 
 def ortho_camera(width=8, height=8, ortho_height=8.0, eye=(0.0, 0.0, 5.0), near=0.1, far=100.0) -> str:

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from numba import njit
 
-import renderer
-import scenes
-from renderer import abuffer, geometry
-from renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
-from renderer.camera import view_of
-from renderer.pipeline import triangle_soup
-from renderer.raster import covers, edge_value, triangle_edges
-from renderer.scanline import polygon_table
-from renderer.subsample_masks import (
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.renderer import abuffer, geometry
+from crossrender.renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
+from crossrender.renderer.camera import view_of
+from crossrender.renderer.pipeline import triangle_soup
+from crossrender.renderer.raster import covers, edge_value, triangle_edges
+from crossrender.renderer.scanline import polygon_table
+from crossrender.renderer.subsample_masks import (
     STATE_ROW_PIXELS,
     WHOLE_ROW_PIXELS,
     corner_tests,
@@ -56,7 +56,7 @@ def raster_of(scene):
         view.width, view.height, view.near, view.far,
     )
     plane, bounds, vertices, _ = polygon_table(screen, q, view.width, view.height)
-    from renderer.abuffer import _cover_bounds
+    from crossrender.renderer.abuffer import _cover_bounds
 
     return vertices, _cover_bounds(vertices, plane, view.width, view.height), view
 
@@ -255,7 +255,7 @@ def test_sample_rate_shading_antialiases_highlights_that_fragment_rate_does_not(
     per_sample = renderer.render(scene, shading_rate="sample")
     assert np.abs(per_fragment.radiance - per_sample.radiance).max() > 1e-3
     # per-sample shading is the average of the model over the pixel's 16 subsamples
-    from renderer.abuffer import subsample_offsets as offsets
+    from crossrender.renderer.abuffer import subsample_offsets as offsets
 
     j, i = 3, 4
     values = []
@@ -276,7 +276,7 @@ def test_the_memory_budget_refuses_before_rendering(make_scene, tmp_path, capsys
         renderer.render(scenes.loads(small))
     path = tmp_path / "small.toml"
     path.write_text(small)
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     assert main(["render", str(path), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
@@ -312,14 +312,14 @@ def test_the_fragment_estimate_bounds_the_fragments_made(samples):
 
 
 def _overlapping(count=120, size=96):
-    from benchmarks.workloads import overlapping_triangles
+    from crossrender.benchmarks.workloads import overlapping_triangles
 
     return overlapping_triangles(count, size)
 
 
 @pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane", "overlapping"])
 def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name, monkeypatch):
-    import renderer.abuffer as abuffer
+    import crossrender.renderer.abuffer as abuffer
 
     scene = _overlapping() if name == "overlapping" else scenes.load(scenes.library_dir() / f"{name}.toml")
     kept = renderer.render(scene, "abuffer", samples=1)

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-import renderer
-import scenes
+from crossrender import renderer
+from crossrender import scenes
 
 
 def small(name, width=64, height=48, **render):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import renderer
-from renderer import geometry
-from renderer.camera import pixel_rays, view_of
-from renderer.pipeline import triangle_soup
-from renderer.raster import coverage_count
+from crossrender import renderer
+from crossrender.renderer import geometry
+from crossrender.renderer.camera import pixel_rays, view_of
+from crossrender.renderer.pipeline import triangle_soup
+from crossrender.renderer.raster import coverage_count
 
 from .conftest import ortho_camera, toml_array
 
@@ -290,7 +290,7 @@ def test_surface_ids_encode_mesh_and_triangle(make_scene):
 
 
 def test_triangles_wholly_outside_near_or_far_are_clipped_away_as_the_clipper_would():
-    from renderer.clipping import clip_triangle
+    from crossrender.renderer.clipping import clip_triangle
 
     near, far = 1.0, 10.0
     # eye depth is -z: in front of near, beyond far, straddling near, inside, touching near

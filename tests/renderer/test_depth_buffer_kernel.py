@@ -20,13 +20,13 @@ import numpy as np
 import pytest
 from numba import njit
 
-from renderer import zbuffer
-from renderer.narrow_depth_test import pair_row_width
-from renderer.raster import (
+from crossrender.renderer import zbuffer
+from crossrender.renderer.narrow_depth_test import pair_row_width
+from crossrender.renderer.raster import (
     _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside,
     triangle_edges,
 )
-from renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
+from crossrender.renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
 
 
 @njit(cache=False, error_model="numpy")
@@ -63,7 +63,7 @@ def drawn_into_bands(screen, q, width, height, perspective, near, far, mode, ban
     """The pipeline's way: each of `threads` threads draws its bands into a depth buffer
     of one band's rows (pipeline.depth_buffer_on_threads). Returns (those buffers,
     winner, fragments, writes, degenerate, bounded)."""
-    from renderer.pipeline import depth_buffer_on_threads
+    from crossrender.renderer.pipeline import depth_buffer_on_threads
 
     rows = min(height, 1 << band_shift)
     depth = np.full((threads * rows, width), np.nan)  # whatever it held
@@ -333,8 +333,8 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, 
     """The pipeline hands the geometry stage and the depth buffer the same working
     arrays frame after frame (same thread): a frame rendered after another scene equals
     itself rendered first, and no frame's arrays change when the next is drawn."""
-    import renderer
-    import scenes
+    from crossrender import renderer
+    from crossrender import scenes
 
     cornell = scenes.load(scenes.library_dir() / "cornell-box.toml")
     other = scenes.load(scenes.library_dir() / "spheres-kd.toml")
@@ -356,7 +356,7 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, 
 _GUARDED_BUFFERS = r'''
 import ctypes, mmap, sys
 import numpy as np
-from renderer import zbuffer
+from crossrender.renderer import zbuffer
 
 libc = ctypes.CDLL(None, use_errno=True)
 libc.mprotect.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from renderer import zbuffer
-from renderer.farthest_in_chunk import farthest_in_chunk
+from crossrender.renderer import zbuffer
+from crossrender.renderer.farthest_in_chunk import farthest_in_chunk
 
 _of_chunk = farthest_in_chunk(zbuffer.HIZ_COLUMNS)
 

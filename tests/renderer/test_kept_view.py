@@ -5,9 +5,9 @@ import dataclasses
 
 import numpy as np
 
-import renderer
-import scenes
-from renderer.camera import kept_view_of, view_of
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.renderer.camera import kept_view_of, view_of
 
 
 def _same_view(a, b):

@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from renderer import kernel_cache, zbuffer
+from crossrender.renderer import kernel_cache, zbuffer
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 _PACKAGE = {
     "__init__.py": (
         "from pathlib import Path\n"
-        "from renderer.kernel_cache import cache_directory, drop_stale_kernels\n"
+        "from crossrender.renderer.kernel_cache import cache_directory, drop_stale_kernels\n"
         "from .outer import outer\n"
         "dropped = drop_stale_kernels(Path(__file__).parent, cache_directory(outer))\n"
     ),

@@ -7,7 +7,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from renderer import lanes
+from crossrender.renderer import lanes
 
 
 def _through_opaque(lanes_count, dtype):

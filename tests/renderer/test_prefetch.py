@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from renderer.prefetch import prefetch_row
+from crossrender.renderer.prefetch import prefetch_row
 
 
 @njit(cache=False)

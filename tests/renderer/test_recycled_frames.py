@@ -9,9 +9,9 @@ import os
 import numpy as np
 import pytest
 
-import renderer
-import scenes
-from renderer import scratch
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.renderer import scratch
 
 IMAGES = ("ids", "depth", "radiance", "normal", "alpha")
 

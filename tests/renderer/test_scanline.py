@@ -7,14 +7,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import renderer
-import scenes
-from renderer import geometry
-from renderer.camera import view_of
-from renderer.pipeline import triangle_soup
-from renderer.raster import coverage_count
-from renderer.scanline import TIE_TOLERANCE
-from scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.renderer import geometry
+from crossrender.renderer.camera import view_of
+from crossrender.renderer.pipeline import triangle_soup
+from crossrender.renderer.raster import coverage_count
+from crossrender.renderer.scanline import TIE_TOLERANCE
+from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
 
 
 def compare(scene, **settings):

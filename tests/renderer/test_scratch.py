@@ -7,10 +7,10 @@ import threading
 import numpy as np
 import pytest
 
-import scenes
-from renderer import scratch
-from renderer.camera import to_view, view_of
-from renderer.pipeline import triangle_soup
+from crossrender import scenes
+from crossrender.renderer import scratch
+from crossrender.renderer.camera import to_view, view_of
+from crossrender.renderer.pipeline import triangle_soup
 
 
 @pytest.fixture(autouse=True)
@@ -133,7 +133,7 @@ def _crossing_scene():
 @pytest.mark.parametrize("scene", [scenes.load(scenes.library_dir() / "cornell-box.toml"), _crossing_scene()],
                          ids=["inside", "crossing near"])
 def test_the_depth_range_spares_the_crossing_count_only_where_nothing_crosses(scene, monkeypatch):
-    from renderer import geometry
+    from crossrender.renderer import geometry
 
     view = view_of(scene.camera)
     soup = triangle_soup(scene, view)
@@ -154,7 +154,7 @@ def test_the_depth_range_spares_the_crossing_count_only_where_nothing_crosses(sc
 
 
 def test_a_nan_vertex_makes_the_depth_range_nan():
-    from renderer.camera import camera_space
+    from crossrender.renderer.camera import camera_space
 
     points = np.array([[0.0, 0.0, 1.0], [np.nan, 0.0, 0.0], [0.0, 0.0, -2.0]])
     out = np.empty_like(points), np.empty_like(points)
@@ -164,7 +164,7 @@ def test_a_nan_vertex_makes_the_depth_range_nan():
 
 
 def test_a_wrong_depth_range_is_refused_not_written_past_the_buffers():
-    from renderer import geometry
+    from crossrender.renderer import geometry
 
     scene = _crossing_scene()
     view = view_of(scene.camera)
@@ -189,7 +189,7 @@ def test_a_buffer_far_larger_than_asked_is_made_again_at_the_asked_size(monkeypa
 def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
     """The shadow maps' depths are kept arrays: every texel must be written again, so a
     frame drawn after the kept maps were spoilt equals the first."""
-    import renderer
+    from crossrender import renderer
 
     scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
     first = renderer.render(scene, "zbuffer")
@@ -206,8 +206,8 @@ def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
 
 @pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no pool of threads")
 def test_release_also_drops_what_the_pools_threads_keep():
-    import renderer
-    from renderer.threads import on_every_thread
+    from crossrender import renderer
+    from crossrender.renderer.threads import on_every_thread
 
     scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
     renderer.render(scene, threads=2)  # its shadow maps' faces rendered on the pool's threads

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import renderer
+from crossrender import renderer
 
 from .conftest import ortho_camera, toml_array
 

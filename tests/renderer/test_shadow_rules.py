@@ -10,12 +10,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-import renderer
-import scenes
-from comparisons.shadows import classify_shadows
-from renderer.shadow_lookup import BETWEEN, segment_meets
-from renderer.shadows import candidate_rows
-from scenes.shadow_rays import counts_as_occluder
+from crossrender import renderer
+from crossrender import scenes
+from crossrender.comparisons.shadows import classify_shadows
+from crossrender.renderer.shadow_lookup import BETWEEN, segment_meets
+from crossrender.renderer.shadows import candidate_rows
+from crossrender.scenes.shadow_rays import counts_as_occluder
 
 from .test_shadows import TOP_CAMERA, sphere_over_plane
 
@@ -153,7 +153,7 @@ def test_a_light_within_the_float32_slack_of_the_receivers_plane_is_counted_unde
 def test_an_open_height_field_does_not_shadow_itself_through_its_neighbours_planes():
     # one surface per texel, finer than the map: a neighbouring facet's plane carried to
     # the receiver lies above a curved surface, and must not shadow it
-    from benchmarks.workloads import terrain
+    from crossrender.benchmarks.workloads import terrain
 
     scene = terrain(128, 112)
     scene = dataclasses.replace(scene, effect_switches=dataclasses.replace(scene.effect_switches, shadows=True))

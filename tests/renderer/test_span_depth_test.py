@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from renderer import zbuffer
-from renderer.span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float32
+from crossrender.renderer import zbuffer
+from crossrender.renderer.span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float32
 
 
 @njit(cache=False, error_model="numpy")

@@ -12,10 +12,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-import scenes
-from renderer.camera import view_of
-from renderer.pipeline import triangle_soup
-from scenes.model import Mesh
+from crossrender import scenes
+from crossrender.renderer.camera import view_of
+from crossrender.renderer.pipeline import triangle_soup
+from crossrender.scenes.model import Mesh
 
 
 def soup_by_numpy(scene, view) -> dict:

@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 _CHECK = """
 import numba, renderer, scenes
-from renderer import shading, zbuffer
+from crossrender.renderer import shading, zbuffer
 scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
 for threads in (1, 2):
     renderer.render(scene, "zbuffer", threads=threads)

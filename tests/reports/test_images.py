@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from comparisons.atomic import write_atomically
-from reports.images import depth_grey, id_colours, read_exr, slug, srgb8, write_exr, write_png
+from crossrender.comparisons.atomic import write_atomically
+from crossrender.reports.images import depth_grey, id_colours, read_exr, slug, srgb8, write_exr, write_png
 
 
 def test_exr_round_trip_is_lossless_float32(tmp_path):

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from comparisons.cli import main
-from comparisons.result import Metric, Pairing, Result
-from comparisons.suite import SuiteResult, count_results
+from crossrender.cli.commands import main
+from crossrender.comparisons.result import Metric, Pairing, Result
+from crossrender.comparisons.suite import SuiteResult, count_results
 
 SECRET = b"\x89PNG secret bytes that must not reach the report"
 

@@ -14,15 +14,15 @@ from pathlib import Path
 
 import pytest
 
-import scenes
-from comparisons.baseline import compare_to_baseline
-from comparisons.result import Metric, Pairing, Result
-from comparisons.suite import SuiteResult, count_results, read_suite, run_suite, spec_from
+from crossrender import scenes
+from crossrender.comparisons.baseline import compare_to_baseline
+from crossrender.comparisons.result import Metric, Pairing, Result
+from crossrender.comparisons.suite import SuiteResult, count_results, read_suite, run_suite, spec_from
 from tests.llvm import needs_llvm
-from reports.html import suite_html
-from reports.junit import suite_junit
-from reports.markdown import suite_markdown
-from reports.summary import counts
+from crossrender.reports.html import suite_html
+from crossrender.reports.junit import suite_junit
+from crossrender.reports.markdown import suite_markdown
+from crossrender.reports.summary import counts
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -48,7 +48,7 @@ def small_scene(tmp_path: Path, name: str, width=None, height=None, rename=None,
 
 
 def cli(*args, cwd=None, **kwargs):
-    return subprocess.run([sys.executable, "-m", "comparisons.cli", *args], cwd=cwd or ROOT, capture_output=True,
+    return subprocess.run([sys.executable, "-m", "crossrender.cli", *args], cwd=cwd or ROOT, capture_output=True,
                           text=True, env={**os.environ, "PYTHONPATH": str(ROOT)}, **kwargs)
 
 
@@ -95,7 +95,7 @@ def test_junit_counts_match_the_markdown_summary_and_the_schema_shape(tmp_path):
 
 
 def test_the_reports_say_per_pairing_what_the_reference_computed_and_count_it(tmp_path):
-    from comparisons.independence import pairing_statement
+    from crossrender.comparisons.independence import pairing_statement
 
     result = _result("a")
     terms = [{"term": "visibility", "by": "mitsuba", "classes": ["Scene.ray_intersect"], "how": "Mitsuba's own"},
@@ -175,7 +175,7 @@ def test_a_killed_worker_is_that_scenes_error_and_the_rest_finish(tmp_path):
     small_scene(folder, "spheres-kd")
     victim = small_scene(folder, "warn-studio", 640, 480)  # long enough to be killed mid-run
     out = tmp_path / "out"
-    process = subprocess.Popen([sys.executable, "-m", "comparisons.cli", "suite", str(folder), "--out", str(out),
+    process = subprocess.Popen([sys.executable, "-m", "crossrender.cli", "suite", str(folder), "--out", str(out),
                                 "--jobs", "2", "--methods", "zbuffer,abuffer"], cwd=ROOT,
                                env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from scenes import SceneError, load, loads
+from crossrender.scenes import SceneError, load, loads
 
 FILE = "bad.toml"
 SPHERE = "sphere = { center = [0, 0, 0], radius = 1, subdivisions = 1 }"

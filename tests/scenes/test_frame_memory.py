@@ -8,9 +8,9 @@ import dataclasses
 
 import pytest
 
-import scenes
-from comparisons.cli import main
-from scenes import BadInput, SceneError
+from crossrender import scenes
+from crossrender.cli.commands import main
+from crossrender.scenes import BadInput, SceneError
 
 HUGE = 32768
 
@@ -27,20 +27,20 @@ def test_a_frame_past_the_limit_is_refused_naming_the_camera(who):
     scene = _scene()
     with pytest.raises(SceneError) as info:
         if who == "embree":
-            from references import embree
+            from crossrender.references import embree
             embree.render(scene)
         elif who == "mitsuba":
-            from references import mitsuba
+            from crossrender.references import mitsuba
             mitsuba.render(scene, mode="center")
         else:
-            import renderer
+            from crossrender import renderer
             renderer.render(scene, who)
     message = str(info.value)
     assert message.startswith("huge.toml: camera.width: 32768 x 32768 pixels") and "frame_memory" in message
 
 
 def test_the_limit_is_the_scenes_own_or_the_environments(monkeypatch):
-    import renderer
+    from crossrender import renderer
 
     small = _scene(256, 256, "")
     tight = dataclasses.replace(small, render=dataclasses.replace(small.render, frame_memory=1e-4))

@@ -13,8 +13,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import scenes
-from scenes import SceneError
+from crossrender import scenes
+from crossrender.scenes import SceneError
 
 TEMPLATE = {
     "name": "fuzz",
@@ -194,7 +194,7 @@ def test_truncated_mesh_files_are_a_scene_error(tmp_path_factory, cut, kind):
 
 
 def test_a_bad_scene_given_to_the_cli_writes_nothing(tmp_path):
-    from comparisons.cli import main
+    from crossrender.cli.commands import main
 
     data = _copy(TEMPLATE)
     data["camera"]["width"] = float("nan")

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenes import SceneError
-from scenes import geometry as g
-from scenes.tolerances import GEOMETRY
+from crossrender.scenes import SceneError
+from crossrender.scenes import geometry as g
+from crossrender.scenes.tolerances import GEOMETRY
 
 
 def face_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -400,7 +400,7 @@ _COMPONENT = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_inf
 def test_cross_is_numpys_cross_to_the_bit(a, b):
     # Camera.basis and Light.frame use it in place of np.cross, and every renderer and
     # reference builds its view from that basis: the same bits keep them all as before
-    from scenes.model import cross
+    from crossrender.scenes.model import cross
 
     assert np.array_equal(cross(a, b), np.cross(np.array(a), np.array(b)))
     assert cross([0, 1, 0], [1.0, 0.0, 0.0]).tolist() == [0.0, 0.0, -1.0]

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-import scenes
-from comparisons.suite import run_suite, spec_from
+from crossrender import scenes
+from crossrender.comparisons.suite import run_suite, spec_from
 from tests.llvm import needs_llvm
 
 HARD = scenes.library_dir() / "hard"

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scenes
-from scenes import SceneError
-from scenes.mitsuba_xml import MitsubaImportWarning, SPHERE_SUBDIVISIONS, distance_to_triangles, load_mitsuba_xml
+from crossrender import scenes
+from crossrender.scenes import SceneError
+from crossrender.scenes.mitsuba_xml import MitsubaImportWarning, SPHERE_SUBDIVISIONS, distance_to_triangles, load_mitsuba_xml
 
 mitsuba = pytest.importorskip("mitsuba")
 

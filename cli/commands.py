@@ -44,7 +44,7 @@ def _bad_input(message: str) -> None:
 
 def resolve_scene_path(scene: str) -> Path:
     """A path, or the name of a bundled scene (its file stem)."""
-    import scenes
+    from crossrender import scenes
 
     path = Path(scene)
     if path.exists() or path.suffix in (".toml", ".xml"):
@@ -57,13 +57,13 @@ def resolve_scene_path(scene: str) -> Path:
 
 def _load(scene: str, settings: list[str] | None = None):
     """The scene, with `KEY=VALUE` settings (dotted scene names, as a sweep's) applied."""
-    import scenes
+    from crossrender import scenes
 
     path = resolve_scene_path(scene)
     try:
         if not settings:
             return scenes.load(path)
-        from comparisons.sweep import SweepError, parse_vary
+        from crossrender.comparisons.sweep import SweepError, parse_vary
 
         try:
             overrides = {k: v[0] for k, v in parse_vary(settings, "--set", "KEY=VALUE").items()}
@@ -96,11 +96,11 @@ def render(
     ),
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""
-    import renderer
-    from renderer.abuffer import FragmentMemoryError
-    from renderer.shadows import ShadowMemoryError
-    from reports.images import slug, write_frame_images
-    from scenes.errors import BadInput
+    from crossrender import renderer
+    from crossrender.renderer.abuffer import FragmentMemoryError
+    from crossrender.renderer.shadows import ShadowMemoryError
+    from crossrender.reports.images import slug, write_frame_images
+    from crossrender.scenes.errors import BadInput
 
     loaded = _load(scene)
     overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
@@ -176,7 +176,7 @@ def _print_summary(scene, frame, written) -> None:
 @app.command("scenes")
 def list_scenes() -> None:
     """List the bundled scenes with what each one exercises."""
-    import scenes
+    from crossrender import scenes
 
     table = Table(show_header=True, header_style="bold", box=None, pad_edge=False)
     table.add_column("name")
@@ -206,7 +206,7 @@ def doctor() -> None:
             say(f"{package} {metadata.version(package)}")
         except metadata.PackageNotFoundError:
             say(f"{package}: not installed")
-    from references.mitsuba.variant import LLVM_VARIANT, install_advice, select_variant
+    from crossrender.references.mitsuba.variant import LLVM_VARIANT, install_advice, select_variant
 
     choice = select_variant()
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
@@ -266,12 +266,12 @@ def compare(
     """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-    import renderer
-    from comparisons.harness import DEFAULT_REFERENCES, FLIP_POLICIES, ImageReference
-    from comparisons.harness import compare as run_compare
-    from reports.images import read_exr, slug
-    from reports.json_result import write_result
-    from scenes.errors import BadInput
+    from crossrender import renderer
+    from crossrender.comparisons.harness import DEFAULT_REFERENCES, FLIP_POLICIES, ImageReference
+    from crossrender.comparisons.harness import compare as run_compare
+    from crossrender.reports.images import read_exr, slug
+    from crossrender.reports.json_result import write_result
+    from crossrender.scenes.errors import BadInput
 
     loaded = _load(scene, settings_given)
     method_list = _csv(methods, renderer.METHODS, "--methods")
@@ -422,10 +422,10 @@ def inspect(
     """Print one pixel as every renderer sees it: id, depth, normal, radiance and our per-term values."""
     import numpy as np
 
-    import renderer
-    from comparisons.harness import DEFAULT_REFERENCES
-    from references import embree
-    from references import mitsuba as mitsuba_reference
+    from crossrender import renderer
+    from crossrender.comparisons.harness import DEFAULT_REFERENCES
+    from crossrender.references import embree
+    from crossrender.references import mitsuba as mitsuba_reference
 
     loaded = _load(scene)
     try:
@@ -495,10 +495,10 @@ def suite(
     """Compare every scene of a suite, each in its own process; write JSON, Markdown, JUnit and HTML reports."""
     import signal
 
-    from comparisons.baseline import compare_to_baseline
-    from comparisons.suite import (OutputUnwritable, SuiteError, SuiteInterrupted, read_suite, run_suite, spec_from,
+    from crossrender.comparisons.baseline import compare_to_baseline
+    from crossrender.comparisons.suite import (OutputUnwritable, SuiteError, SuiteInterrupted, read_suite, run_suite, spec_from,
                                    write_or_stop)
-    from reports.write import write_reports
+    from crossrender.reports.write import write_reports
 
     if jobs < 1:
         _bad_input(f"--jobs: must be at least 1, got {jobs}")
@@ -526,7 +526,7 @@ def suite(
 
     spec.cache = None if cache is None else str(cache.resolve())
     if cache is not None:
-        from comparisons.cache import CacheError, ReferenceCache
+        from crossrender.comparisons.cache import CacheError, ReferenceCache
 
         try:
             ReferenceCache(cache).open_for_use()
@@ -573,9 +573,9 @@ def report(
     """Write the reports again from stored results, without rendering anything."""
     import json
 
-    from comparisons.result import Result
-    from comparisons.suite import SuiteResult, count_results
-    from reports.write import ReportPathError, write_reports
+    from crossrender.comparisons.result import Result
+    from crossrender.comparisons.suite import SuiteResult, count_results
+    from crossrender.reports.write import ReportPathError, write_reports
 
     try:
         data = json.loads(result_file.read_text(encoding="utf-8"))
@@ -612,16 +612,16 @@ def sweep(
     dask: Optional[str] = typer.Option(None, "--dask", help="A Dask scheduler address, or 'local', for the points."),
 ) -> None:
     """Time the renderer over a grid of settings against one reference; write the table, Pareto plot and report."""
-    from comparisons.sweep import SweepError, parse_vary
-    from comparisons.sweep import sweep as run_sweep
-    from reports.sweep_report import sweep_markdown, write_sweep
+    from crossrender.comparisons.sweep import SweepError, parse_vary
+    from crossrender.comparisons.sweep import sweep as run_sweep
+    from crossrender.reports.sweep_report import sweep_markdown, write_sweep
 
     say = lambda text: console.print(text, soft_wrap=True, markup=False)  # noqa: E731
     progress = lambda text: error_console.print(f"  {text}", soft_wrap=True, markup=False)  # noqa: E731
     if repeats < 1 or jobs < 1:
         _bad_input("--repeats and --jobs: must be at least 1")
     if study is not None:
-        from comparisons.study import STUDIES, run_study
+        from crossrender.comparisons.study import STUDIES, run_study
 
         if study not in STUDIES:
             _bad_input(f"--study: unknown {study!r} (known: {', '.join(STUDIES)})")
@@ -647,7 +647,7 @@ def sweep(
                            reference_spp=reference_spp, progress=progress, dask=dask)
     except SweepError as err:
         _bad_input(f"{loaded.path}: {err}")
-    from reports.images import slug
+    from crossrender.reports.images import slug
 
     target = out or Path("out") / slug(loaded.name) / "sweep"
     written = write_sweep(result, target)
@@ -666,7 +666,7 @@ def bench(
     repeats: int = typer.Option(None, "--repeats", "-n", help="Timed runs of each side (default 9; 3 with --quick)."),
 ) -> None:
     """Time every method beside both references on fixed workloads, verified first; write JSON, Markdown, plots."""
-    from benchmarks import suite as bench_suite
+    from crossrender.benchmarks import suite as bench_suite
 
     unknown = sorted(set(section or ()) - set(bench_suite.SECTIONS))
     if unknown:
@@ -689,7 +689,7 @@ app.add_typer(cache_app, name="cache")
 @cache_app.command("info")
 def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
     """How many reference renders the cache holds, and their size."""
-    from comparisons.cache import CacheError, ReferenceCache
+    from crossrender.comparisons.cache import CacheError, ReferenceCache
 
     try:
         info = ReferenceCache(folder).info()
@@ -702,7 +702,7 @@ def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> 
 @cache_app.command("clear")
 def cache_clear(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
     """Remove every cached reference render, and the folder where nothing else is in it."""
-    from comparisons.cache import CacheError, ReferenceCache
+    from crossrender.comparisons.cache import CacheError, ReferenceCache
 
     try:
         removed = ReferenceCache(folder).clear()
@@ -722,8 +722,8 @@ def export_mitsuba(
     spp: int = typer.Option(16, "--spp", help="Samples per pixel of the file's stratified sampler."),
 ) -> None:
     """Write the scene as Mitsuba translates it, so the reference can be reproduced with Mitsuba alone."""
-    from references.mitsuba import MitsubaUnsupported
-    from references.mitsuba.export import export_xml
+    from crossrender.references.mitsuba import MitsubaUnsupported
+    from crossrender.references.mitsuba.export import export_xml
 
     loaded = _load(scene)
     if spp < 1:
