@@ -28,17 +28,26 @@ from crossrender.scenes.errors import BadInput
 from crossrender.scenes.frame import Frame
 from crossrender.scenes.frame_memory import check_frame_memory
 
-from . import kernel_cache, zbuffer
+from . import scanline
 from .camera import view_of
-from .pipeline import METHODS, render_frame, resolve_settings, term_count, triangle_soup
+from .depth_keys import DEPTH_MODES
+from .fast import banded_depth_buffer
+from .pipeline import VISIBILITY as KERNEL_OF
+from .pipeline import render_frame
+from .runtime import kernel_cache
 from .shading import SHADING_MODES
-from .zbuffer import DEPTH_MODES
+from .stages import METHODS, resolve_settings, term_count, triangle_soup
 
 # before any kernel is loaded: a kernel cached before an edit of a file it calls into
 # would run the old code (kernel_cache.py)
-kernel_cache.drop_stale_kernels(Path(__file__).parent, kernel_cache.cache_directory(zbuffer.draw_bands))
+KERNEL_FOLDERS = {"renderer": scanline.scan_lines, "renderer/fast": banded_depth_buffer.draw_bands}  # one kernel of each
+kernel_cache.drop_stale_kernels(Path(__file__).parent, [kernel_cache.cache_directory(k) for k in KERNEL_FOLDERS.values()],
+                                __name__)
 
-__all__ = ["render", "METHODS", "warm_up"]
+__all__ = ["render", "METHODS", "KERNELS", "warm_up"]
+
+# render.kernel: every method's fast kernel, or its textbook one (the seed's loop), with the same images
+KERNELS = ("fast", "textbook")
 
 # peak memory a pixel, with a margin (scenes/frame_memory.py); each term image is
 # float32 RGB twice
@@ -46,13 +55,14 @@ FRAME_BYTES_PER_PIXEL = {"zbuffer": 64, "scanline": 64, "abuffer": 96}
 TERM_BYTES_PER_PIXEL = 24
 SUBSAMPLE_BYTES_PER_PIXEL = 16  # an id and a depth
 
-_warm: set = set()  # (method, shading, terms, 1 or 2 threads) already compiled in this process
+_warm: set = set()  # (method, shading, terms, 1 or 2 threads, kernel) already compiled in this process
 _ALLOWED = {
     "method": ("zbuffer", "scanline", "abuffer"),
     "shading": tuple(SHADING_MODES),
     "specular": ("phong", "blinn"),
     "shading_rate": ("fragment", "sample"),
     "depth": tuple(DEPTH_MODES),
+    "kernel": KERNELS,
 }
 
 
@@ -68,6 +78,8 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
             raise BadInput(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
         raise BadInput(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
+    if (resolved.method, resolved.kernel) not in KERNEL_OF and resolved.method != "abuffer":
+        raise BadInput(f"render setting kernel = {resolved.kernel!r}: the {resolved.method} method has no such kernel")
     if subsample_ids and resolved.method != "abuffer":
         raise BadInput("subsample_ids: only the A-buffer has subsamples")
     threads = int(threads) if resolved.method != "abuffer" else 1
@@ -87,30 +99,31 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample
     they were ready. `settings` None warms every method and mode on one thread;
     threads > 1 also the kernels the threads call (pipeline.depth_buffer_on_threads,
     shade_on_threads, shadows._render_face)."""
-    from .warmup import tiny_scene
+    from .runtime.warmup import tiny_scene
 
     scene = tiny_scene()
     if settings is None:
-        wanted = [(m, sh, t, 1) for m in METHODS for sh in SHADING_MODES
+        wanted = [(m, sh, t, 1, "fast") for m in METHODS for sh in SHADING_MODES
                   for t in ((False, True) if m != "abuffer" else (False,))]
     else:
-        wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2)]
+        wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2, settings.kernel)]
         if subsample_ids:
-            wanted.append(("abuffer", "subsample ids", False, 1))
+            wanted.append(("abuffer", "subsample ids", False, 1, settings.kernel))
     todo = [w for w in wanted if w not in _warm]
     if not todo:
         return None
     start = time.perf_counter_ns()
     if not _warm:  # a scene of one mesh takes its own way into the soup (camera_space alone)
         triangle_soup(dataclasses.replace(scene, meshes=scene.meshes[:1]), view_of(scene.camera))
-    for method, shading, terms, threads in todo:
+    for method, shading, terms, threads, kernel in todo:
         if shading == "subsample ids":  # the A-buffer's front fragment at every subsample
-            render_frame(scene, resolve_settings(scene, method=method), subsample_ids=True)
-            _warm.add((method, shading, terms, threads))
+            render_frame(scene, resolve_settings(scene, method=method, kernel=kernel), subsample_ids=True)
+            _warm.add((method, shading, terms, threads, kernel))
             continue
-        render_frame(scene, resolve_settings(scene, method=method, shading=shading), with_terms=terms,
+        render_frame(scene, resolve_settings(scene, method=method, shading=shading, kernel=kernel), with_terms=terms,
                      threads=threads)
         if method == "abuffer":
-            render_frame(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample"))
-        _warm.add((method, shading, terms, threads))
+            render_frame(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample",
+                                                 kernel=kernel))
+        _warm.add((method, shading, terms, threads, kernel))
     return (time.perf_counter_ns() - start) * 1e-9

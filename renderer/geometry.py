@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import scratch
 from .backface import v_dot_n
 from .clipping import clip_triangle
+from .runtime import scratch
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -22,7 +22,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .lights import ATTENUATION, DIRECTION, DIRECTIONAL, INTENSITY, KIND, POSITION, SPOT, attenuation_factor, warn_factor
+from .lights import (
+    ATTENUATION,
+    DIRECTION,
+    DIRECTIONAL,
+    INTENSITY,
+    KIND,
+    POSITION,
+    SPOT,
+    attenuation_factor,
+    warn_factor,
+)
 
 SPECULAR_PHONG, SPECULAR_BLINN = 0, 1
 
@@ -202,8 +212,8 @@ def toward_viewer(px, py, pz, perspective, ox, oy, oz):
 # apart. The loops run over all CHUNK lanes whatever the count, the lanes past it
 # computed from zeros and never stored.
 CHUNK = 128
-# The rows packed: padding each so that no two lie a multiple of 4 KiB apart (4K
-# aliasing) measured alike (docs/decisions/code-history.md).
+# The rows packed: padding them against 4K aliasing bought nothing
+# (docs/decisions/code-history.md).
 ROW_STRIDE = CHUNK
 (_PX, _PY, _PZ, _NX, _NY, _NZ, _VX, _VY, _VZ, _LX, _LY, _LZ, _SCALE, _SR, _SG, _SB, _NDL, _ON, _POWER, _BASE,
  _RED, _GREEN, _BLUE, _ROWS) = range(24)

@@ -16,7 +16,7 @@ The book's data structures, by name:
   polygon id kept) the plane A x + B y + C z + D = 0 of z = q, the affine depth of
   screen space (1/z_eye under perspective, z_eye under orthographic projection:
   DESIGN.md), stored solved for z as z = z0 + (dz/dx) x + (dz/dy) y
-  (zbuffer.depth_plane, the form every method evaluates), so that along a line z is
+  (depth_keys.depth_plane, the form every method evaluates), so that along a line z is
   affine in x;
 - the **active edge list**: the edges crossing the current scan line, sorted by
   increasing x, x updated incrementally (x += 1/m) from line to line;
@@ -26,7 +26,7 @@ Agreement with the depth buffer, pixel for pixel: the active edge list only *ord
 the crossings. Where a surface's span starts and ends on a line is decided by the
 depth buffer's own predicate (raster.row_span: the edge functions with the top-left
 rule at pixel centres, never an accumulated 1/m), and depths use the same key
-(zbuffer.depth_key) and the same tie rule (the surface drawn first wins).
+(depth_keys.depth_key) and the same tie rule (the surface drawn first wins).
 
 Between consecutive crossings the set of surfaces whose flags are on is constant.
 One surface on: its span is filled with no depth calculation. Several: their depths are
@@ -44,8 +44,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .depth_keys import DEPTH_FLOAT64, depth_key, depth_plane, plane_q
 from .raster import oriented_triangle, pixel_bounds, row_span
-from .zbuffer import DEPTH_FLOAT64, depth_key, depth_plane, plane_q
 
 ENTER, LEAVE = 1, 0
 
@@ -61,7 +61,7 @@ TIE_TOLERANCE = 1e-9
 def polygon_table(screen, q, width, height):
     """Per raster triangle: the plane of z = q in screen space, and its pixel bounds.
 
-    Returns (plane (R, 3): zbuffer.depth_plane's (q0, dq/dx, dq/dy), NaN where
+    Returns (plane (R, 3): depth_keys.depth_plane's (q0, dq/dx, dq/dy), NaN where
     degenerate; bounds (R, 4) i_lo, i_hi, j_lo, j_hi; empty where i_lo > i_hi
     or j_lo > j_hi), oriented screen vertices (R, 3, 2) with positive area (b and c
     swapped where needed, as the depth buffer does), and the count of degenerate ones.

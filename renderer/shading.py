@@ -100,7 +100,7 @@ def surface_samples(surfaces, buffers, count, raster, sx, sy):
     k < count, into `buffers` (sample_buffers): source barycentrics, camera-relative
     position, the normal as used (after the two-sided flip), eye depth, source triangle.
 
-    `surfaces` is the tuple `pipeline.surface_data` builds.
+    `surfaces` is the tuple `stages.surface_data` builds.
     """
     (planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
      vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,

@@ -41,13 +41,30 @@ slope filter the light under every rule.
 from __future__ import annotations
 
 import numpy as np
+from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS
 from numba import njit
 
-from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS
-
 from .shadows import (
-    BIAS, CORNER, COPLANAR_REL, EDGE_1, EDGE_2, FILTER, LONGEST, NEARNESS, NORMAL_OFFSET, OFFSET, ORIGIN,
-    PERSPECTIVE, PLANES, RESOLUTION, RULE, RULES, SCALE_X, SCALE_Y, SLOPE_BIAS, TRANSPARENT_SLOPE,
+    BIAS,
+    COPLANAR_REL,
+    CORNER,
+    EDGE_1,
+    EDGE_2,
+    FILTER,
+    LONGEST,
+    NEARNESS,
+    NORMAL_OFFSET,
+    OFFSET,
+    ORIGIN,
+    PERSPECTIVE,
+    PLANES,
+    RESOLUTION,
+    RULE,
+    RULES,
+    SCALE_X,
+    SCALE_Y,
+    SLOPE_BIAS,
+    TRANSPARENT_SLOPE,
 )
 
 TRIANGLES, MIDPOINT, DEPTH, RECEIVER_PLANE = (RULES[name] for name in ("triangles", "midpoint", "depth",

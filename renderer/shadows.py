@@ -30,20 +30,26 @@ a surface still has a map.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
-
 from crossrender.scenes.errors import BadInput
 from crossrender.scenes.frame_memory import memory_setting
+from numba import njit
 
-from . import geometry, scratch
+from . import geometry
 from .camera import camera_space
-from .raster import oriented_triangle, pixel_bounds, row_span, sample_inside, triangle_edges
-from .threads import run as run_on_threads
-from .zbuffer import NARROW, depth_plane
+from .depth_keys import depth_plane
+from .fast.banded_depth_buffer import NARROW
+from .raster import (
+    oriented_triangle,
+    pixel_bounds,
+    row_span,
+    sample_inside,
+    triangle_edges,
+)
+from .runtime import scratch
+from .runtime.threads import run as run_on_threads
 
 # Columns of the face table: one row per map face.
 ROTATION = 0  # 9: rows u, v, w; face view = R (P - origin), the face looks down -w
@@ -326,7 +332,7 @@ def two_nearest(screen, q, resolution, perspective, first, second, nearest_trian
 
     The depth buffer's own pixels and depth: the per-texel predicate (each row's span
     from raster.row_span for wide triangles, the same texels to the bit) and q from the
-    triangle's plane (zbuffer.depth_plane, evaluated as zbuffer.plane_q is); both depths
+    triangle's plane (depth_keys.depth_plane, evaluated as depth_keys.plane_q is); both depths
     come from the same arithmetic, so a surface is never its own second.
     """
     first[:, :] = np.inf

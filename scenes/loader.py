@@ -41,6 +41,7 @@ from .model import (
     ShadowSettings,
 )
 
+
 def load(path: str | os.PathLike) -> Scene:
     """Load and validate a scene file; mesh files are relative to its folder.
 
@@ -295,6 +296,7 @@ def _build(spec: schema.SceneSpec, base_dir: Path, file: str | None, text: str) 
         samples=r.samples,
         shading_rate=r.shading_rate,
         depth=r.depth,
+        kernel=r.kernel,
         background=_array(r.background),
         fragment_memory=None if r.fragment_memory is None else float(r.fragment_memory),
         frame_memory=None if r.frame_memory is None else float(r.frame_memory),

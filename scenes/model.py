@@ -64,6 +64,7 @@ class RenderSettings:
     samples: int | None = None  # None: 16 for abuffer, else 1
     shading_rate: Literal["fragment", "sample"] = "fragment"
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
+    kernel: Literal["fast", "textbook"] = "fast"  # renderer.KERNELS: the same images either way
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fragment_memory: float | None = None  # A-buffer fragment storage limit, GiB; None: 4 GiB
     frame_memory: float | None = None  # one frame's limit, GiB; None: scenes/frame_memory.py's default

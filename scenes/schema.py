@@ -21,7 +21,14 @@ from datetime import date, datetime, time
 from typing import Annotated, Any, Iterator, Literal, Union
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PlainValidator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from .frame_memory import MAX_MEMORY_GIB
@@ -182,6 +189,7 @@ class RenderSpec(Spec):
     samples: Annotated[int, _member_of(SAMPLE_COUNTS)] | None = None  # None: 16 for abuffer, else 1
     shading_rate: Literal["fragment", "sample"] = "fragment"
     depth: Literal["float64", "float32", "fixed24", "reversed32"] = "float64"
+    kernel: Literal["fast", "textbook"] = "fast"  # the method's fast kernel or its textbook one: the same images
     background: Colour = (0.0, 0.0, 0.0)
     fragment_memory: Annotated[float, Field(gt=0, le=MAX_MEMORY_GIB)] | None = None  # GiB the A-buffer's fragments may use
     frame_memory: Annotated[float, Field(gt=0, le=MAX_MEMORY_GIB)] | None = None  # GiB one frame may use

@@ -48,15 +48,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..depth_keys import (
+    DEPTH_FLOAT32,
+    DEPTH_FLOAT64,
+    depth_key,
+    depth_plane,
+)
+from ..raster import (
+    band_spans,
+    inside_branch_free,
+    oriented,
+    oriented_triangle,
+    pixel_bounds,
+    triangle_edges,
+)
 from .farthest_in_chunk import farthest_in_chunk
 from .narrow_depth_test import narrow_pair_depth_test, pair_row_width
 from .prefetch import prefetch_row
-from .raster import band_spans, inside_branch_free, oriented, oriented_triangle, pixel_bounds, triangle_edges
 from .span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float32
 
-DEPTH_FLOAT64, DEPTH_FLOAT32, DEPTH_FIXED24, DEPTH_REVERSED32 = 0, 1, 2, 3
-DEPTH_MODES = {"float64": DEPTH_FLOAT64, "float32": DEPTH_FLOAT32, "fixed24": DEPTH_FIXED24, "reversed32": DEPTH_REVERSED32}
-_FIXED24_MAX = float(2**24 - 1)
 # Rows per band, as a shift (a shift, not a run-time division, gives a row's band).
 # 64 rows: a band's depth buffer stays in the core's L2 beside the band's winners,
 # and fewer bands set up fewer triangles twice (figures: docs/decisions/code-history.md).
@@ -75,52 +85,6 @@ NARROW = 16
 # list skips through the arrays wherever a mesh is not in screen order;
 # docs/decisions/code-history.md).
 PREFETCH_AHEAD = 6
-
-
-@njit(cache=True, error_model="numpy")
-def depth_key(q, perspective, near, far, mode):
-    """The value the depth buffer stores for affine depth q; smaller always means nearer.
-
-    q is 1/z_eye (perspective) or z_eye (orthographic).
-    """
-    if perspective:
-        d = far / (far - near) * (1.0 - near * q)
-        reversed_d = near / (far - near) * (far * q - 1.0)
-    else:
-        d = (q - near) / (far - near)
-        reversed_d = (far - q) / (far - near)
-    if mode == DEPTH_FLOAT64:
-        return d
-    if mode == DEPTH_FLOAT32:
-        return np.float64(np.float32(d))
-    if mode == DEPTH_FIXED24:
-        return np.floor(min(max(d, 0.0), 1.0) * _FIXED24_MAX + 0.5)
-    # larger means nearer; negated (exactly) so one comparison serves every mode
-    return -np.float64(np.float32(reversed_d))
-
-
-@njit(cache=True, error_model="numpy")
-def depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc):
-    """The plane of affine depth q over the screen, solved for q: (q0, dq/dx, dq/dy).
-
-    The normal (A, B, C) = (Pb - Pa) x (Pc - Pa) with P = (x, y, q), so that
-    q = qa - (A (x - xa) + B (y - ya)) / C. C is twice the signed screen area, non-zero
-    for every triangle that is not degenerate.
-    """
-    ux, uy, uq = xb - xa, yb - ya, qb - qa
-    vx, vy, vq = xc - xa, yc - ya, qc - qa
-    a = uy * vq - uq * vy
-    b = uq * vx - ux * vq
-    c = ux * vy - uy * vx
-    qx = -a / c
-    qy = -b / c
-    return qa - qx * xa - qy * ya, qx, qy
-
-
-@njit(cache=True, error_model="numpy")
-def plane_q(q0, qx, qy, px, py):
-    """q of a depth plane at (px, py); the row part first, so a row can hoist it."""
-    return (q0 + qy * py) + qx * px
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -154,8 +118,8 @@ def _fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, nea
 def _fill_span_by_mode(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     # The default float64 key, and float32 in perspective (the mode the float32
     # depth-test target is set in), go on vectors (span_depth_test.py), with the
-    # projection constant so the loop carries no branch on it (30% faster on the
-    # overlapping triangles, when the vectoriser made the loop). The other quantised
+    # projection constant so the loop carries no branch on it (docs/decisions/code-history.md).
+    # The other quantised
     # modes, for studies of depth precision rather than speed, and frames narrower than
     # a step share one scalar copy.
     if depth.shape[1] >= SPAN_LANES:

@@ -1,8 +1,8 @@
-"""The farthest key stored in a whole chunk of a row (zbuffer.HIZ_COLUMNS pixels), on
+"""The farthest key stored in a whole chunk of a row (banded_depth_buffer.HIZ_COLUMNS pixels), on
 vectors: the bound the depth buffer's chunk test compares a span's keys with, where it
 has to be computed again from the pixels.
 
-`zbuffer._farthest_key` takes it in four scalar chains: LLVM does not reorder a
+`banded_depth_buffer._farthest_key` takes it in four scalar chains: LLVM does not reorder a
 floating-point max, even with fastmath flags, so the loop stayed scalar (`vmaxsd`).
 Here the chunk's lanes are loaded whole and reduced as a tree of `v > m ? v : m`, the
 scalar loop's own comparison. The order does not change the result: the buffer never

@@ -1,4 +1,4 @@
-"""One mesh written into the scene's triangle soup (pipeline.triangle_soup), in one call.
+"""One mesh written into the scene's triangle soup (stages.triangle_soup), in one call.
 
 A scene of several meshes had its soup built by some twelve numpy operations a mesh
 (the vertices' offset, the constants of each triangle, the ids, the polygons' count),
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .camera import camera_space
+from ..camera import camera_space
 
 NO_NORMALS = np.zeros((0, 3))  # a mesh's normals where it has none
 

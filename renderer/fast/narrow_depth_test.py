@@ -3,14 +3,14 @@ pixels wide, inside test, depth key and strict depth test of all its pixels at o
 2, 4 or 8 lanes a row, the fewest that hold the box (`pair_row_width`).
 
 The depth buffer tests most triangles here: 90% of the 99k height field's boxes and 97%
-of the bunny's are at most 8 wide (zbuffer._narrow_row_pair_spans). Through the Python
+of the bunny's are at most 8 wide (banded_depth_buffer._narrow_row_pair_spans). Through the Python
 loops, each row found its run of inside pixels on vectors, then depth-tested the run's
 two or three pixels one at a time, and the per-run cost dominated. Here the lanes are
 tested at once and the buffers read and written as two rows of lanes, through a select
 of old and new (what a lane does not take is written back unchanged). Every value is
 computed with the operations, in the order, of the scalar path: raster.edge_value (but
 for the sign of a zero, see lanes.folded_edge_values) and raster.covers for the inside
-test, zbuffer.plane_q's row term then column term, zbuffer.depth_key's float64 key, and
+test, depth_keys.plane_q's row term then column term, depth_keys.depth_key's float64 key, and
 the strict `key < stored` (NaN never passes). So the buffers and counters are the
 scalar path's to the bit; the kernel tests hold them to the textbook loop
 (docs/decisions/code-history.md).

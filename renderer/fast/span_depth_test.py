@@ -1,7 +1,7 @@
 """The depth buffer's span loop on vectors, every lane of both buffers read and stored
 whole.
 
-`zbuffer._fill_span` had been left to Numba's loop vectoriser. That made its store of
+`banded_depth_buffer._fill_span` had been left to Numba's loop vectoriser. That made its store of
 `key if take else old` a masked store (vmaskmovpd), and its read of the old winner,
 made only where the test failed, a masked load (vpmaskmovd); both are slow on AVX2
 machines, as lanes.opaque found for the narrow pair test. Here a step tests SPAN_LANES
@@ -9,7 +9,7 @@ pixels at once, reads both buffers' lanes whole and stores select(take, new, old
 through lanes.opaque, so no masked instruction is made (docs/decisions/code-history.md).
 
 Every lane is computed with `_fill_span`'s operations in its order: the pixel centre
-(lo + 0.5) + u, q_row + qx * it, `zbuffer.depth_key`'s float64 key (rounded to float32
+(lo + 0.5) + u, q_row + qx * it, `depth_keys.depth_key`'s float64 key (rounded to float32
 and back for DEPTH_FLOAT32), the strict `key < stored` (NaN never passes). So the
 buffers and counts are `_fill_span`'s to the bit.
 """
@@ -123,7 +123,7 @@ def _span_depth_test(float32: bool):
         """Pixels [lo, hi) of row j, all inside raster triangle r, depth tested with the
         key against row depth_j of depth (rows, W) float64 (j itself, or j's row in a
         band's buffer), and written with r into row j of winner (H, W) int32 where
-        nearer: `zbuffer._fill_span`'s outcome and count. Needs 0 <= lo <= hi <=
+        nearer: `banded_depth_buffer._fill_span`'s outcome and count. Needs 0 <= lo <= hi <=
         the buffers' width, and that width at least SPAN_LANES. Steps of SPAN_LANES
         pixels; where the span is not a whole number of them, a last step of the
         SPAN_LANES pixels that end the span or, if they would run past the row, the

@@ -21,11 +21,10 @@ pixels at once, neighbouring pixels sharing their corners' columns.
 
 from __future__ import annotations
 
+from crossrender.scenes.sampling import GRIDS
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
-
-from crossrender.scenes.sampling import GRIDS
 
 from .lanes import covers, edge_values, folded_column_terms, folded_edge_values, splat
 

@@ -2,13 +2,13 @@
 sources has changed since it was filled.
 
 Numba checks a cached kernel against the source file of the function it compiled, and
-against nothing that function calls from other files. A kernel in zbuffer.py inlines the
-intrinsics of span_depth_test.py and narrow_depth_test.py, and the scalar helpers of
-raster.py; after an edit of one of those alone, Numba loaded the old kernel from the
+against nothing that function calls from other files. A kernel in
+fast/banded_depth_buffer.py inlines the intrinsics of fast/span_depth_test.py and the
+scalar helpers of raster.py; after an edit of one of those alone, Numba loaded the old kernel from the
 cache and ran the old code
 (docs/decisions/code-history.md). A researcher who changes an algorithm and
-measures it would measure the old one. So the cache directory holds a digest of every
-source of the package beside the kernels, and where it differs, the kernels there are
+measures it would measure the old one. So each cache directory (one per folder of the
+package) holds a digest of every source of the package beside the kernels, and where it differs, the kernels there are
 deleted before any is loaded: the next calls compile afresh and fill the cache again.
 """
 
@@ -30,14 +30,18 @@ def sources_digest(package: Path) -> str:
     return digest.hexdigest()
 
 
-def drop_stale_kernels(package: Path, cache: Path | None) -> bool:
-    """Delete the cached kernels (Numba's *.nbi and *.nbc files) in `cache` unless its
-    stamp names the digest of `package`'s sources, then write the stamp. Returns
-    whether it deleted them. `cache` None (Numba keeps no cache): nothing to do. A cache
-    that cannot be written is left as it is: Numba cannot write it either."""
-    if cache is None:
-        return False
-    digest = sources_digest(package)
+def drop_stale_kernels(package: Path, caches, import_name: str = "") -> bool:
+    """Delete the cached kernels (Numba's *.nbi and *.nbc files) in each of `caches`
+    (one per folder of the package that holds kernels) unless its stamp names the
+    digest of `package`'s sources, then write the stamp. Returns whether it deleted any.
+    A cache None (Numba keeps none) is skipped; one that cannot be written is left as it
+    is: Numba cannot write it either. `import_name` is the name the package is imported
+    under: a kernel compiled under another name refers to modules by that name."""
+    digest = sources_digest(package) + (f" {import_name}" if import_name else "")
+    return any([_drop_unless_stamped(cache, digest) for cache in caches if cache is not None])
+
+
+def _drop_unless_stamped(cache: Path, digest: str) -> bool:
     stamp = cache / STAMP
     try:
         if stamp.read_text() == digest:

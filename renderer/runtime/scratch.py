@@ -36,8 +36,8 @@ from .threads import on_every_thread
 
 # Larger arrays than this are allocated fresh every time. A 1M-triangle mesh's largest
 # (72 MB of interpolation planes) is kept, and so is a shadowed frame's map of four
-# point lights at 1024^2 (200 MB): fresh, that map made one render in three take 0.8
-# to 2.5 s instead of 0.22 in the benchmark, between Mitsuba's and Embree's runs.
+# point lights at 1024^2 (200 MB), which fresh made renders erratic
+# (docs/decisions/code-history.md).
 KEEP_BYTES = 256 << 20
 # A kept buffer more than this many times what is asked of it is given back and made
 # again at the asked size (buffers of up to SHRINK_FLOOR elements never are): a thread

@@ -1,7 +1,7 @@
 """The pool of threads that `render(..., threads=N)` runs kernels on.
 
 The kernels it runs let go of Python's lock (Numba's `nogil`): the depth buffer's bands
-(`zbuffer.draw_bands`), the shading pass's rows (`shading.shade_rows`) and the shadow
+(`banded_depth_buffer.draw_bands`), the shading pass's rows (`shading.shade_rows`) and the shadow
 maps' faces (`shadows.build_shadow_maps`). Each piece writes only its own part of the
 buffers, so a frame comes out the same on any number of threads. Numba's own parallel
 loops (`prange`) cannot take the shading's tuple of arrays into their body, so the

@@ -6,8 +6,16 @@ Built from the model classes directly (no file), so compiling needs nothing on d
 from __future__ import annotations
 
 import numpy as np
-
-from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
+from crossrender.scenes.model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
 
 
 def tiny_scene() -> Scene:

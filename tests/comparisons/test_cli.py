@@ -9,19 +9,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from crossrender import scenes
 from crossrender.cli.commands import EXIT_BAD_INPUT, EXIT_OK, main
 from crossrender.reports.images import read_exr
+
+from crossrender import scenes
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
-    from crossrender.renderer import _warm  # the warm-up line shows only for kernels not yet warm in this process
+    from crossrender.renderer import (
+        _warm,  # the warm-up line shows only for kernels not yet warm in this process
+    )
 
     path = scenes.library_dir() / "backface-polyhedron.toml"
-    cold = ("zbuffer", scenes.load(path).render.shading, False, 1) not in _warm
+    cold = ("zbuffer", scenes.load(path).render.shading, False, 1, "fast") not in _warm
     code = main(["render", str(path), "-o", str(tmp_path / "out")])
     assert code == EXIT_OK
     printed = capsys.readouterr().out
@@ -157,8 +159,9 @@ def _raising(error):
                          ids=["value-error", "type-error", "not-implemented"])
 @pytest.mark.parametrize("command", ["render", "compare"])
 def test_a_renderer_bug_is_a_crash_not_bad_input(tmp_path, capsys, monkeypatch, error, command):
-    from crossrender import renderer
     from crossrender.scenes.frame import FrameError
+
+    from crossrender import renderer
 
     monkeypatch.setattr(renderer, "render", _raising(error))
     args = ["render", "backface-polyhedron", "-o", str(tmp_path / "o")] if command == "render" else \
@@ -174,13 +177,13 @@ def test_a_renderer_bug_is_a_crash_not_bad_input(tmp_path, capsys, monkeypatch, 
 
 
 def test_bad_input_is_one_base_class():
-    from crossrender.comparisons.cache import CacheError
-    from crossrender.comparisons.suite import SuiteError
     from crossrender.comparisons.sweep import SweepError
     from crossrender.references.mitsuba.translate import MitsubaUnsupported
     from crossrender.renderer.abuffer import FragmentMemoryError
     from crossrender.renderer.shadows import ShadowMemoryError
     from crossrender.reports.write import ReportPathError
+    from crossrender.runs.cache import CacheError
+    from crossrender.runs.suite import SuiteError
     from crossrender.scenes import BadInput, SceneError
     from crossrender.scenes.frame import FrameError
 

@@ -7,23 +7,27 @@ import dataclasses
 
 import numpy as np
 import pytest
-from numba import njit
-
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.renderer import abuffer, geometry
-from crossrender.renderer.abuffer import GRIDS, FragmentMemoryError, coverage_sum, subsample_offsets
+from crossrender.renderer import abuffer, depth_keys, geometry
+from crossrender.renderer.abuffer import (
+    GRIDS,
+    FragmentMemoryError,
+    coverage_sum,
+    subsample_offsets,
+)
 from crossrender.renderer.camera import view_of
-from crossrender.renderer.pipeline import triangle_soup
-from crossrender.renderer.raster import covers, edge_value, triangle_edges
-from crossrender.renderer.scanline import polygon_table
-from crossrender.renderer.subsample_masks import (
+from crossrender.renderer.fast.subsample_masks import (
     STATE_ROW_PIXELS,
     WHOLE_ROW_PIXELS,
     corner_tests,
     row_corner_states,
     row_whole_pixels,
 )
+from crossrender.renderer.raster import covers, edge_value, triangle_edges
+from crossrender.renderer.scanline import polygon_table
+from crossrender.renderer.stages import triangle_soup
+from numba import njit
+
+from crossrender import renderer, scenes
 
 from .conftest import ortho_camera, toml_array
 
@@ -319,7 +323,7 @@ def _overlapping(count=120, size=96):
 
 @pytest.mark.parametrize("name", ["abuffer-panes", "abuffer-layers", "shadows-tinted-pane", "overlapping"])
 def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name, monkeypatch):
-    import crossrender.renderer.abuffer as abuffer
+    import crossrender.renderer.abuffer_frame as abuffer_frame
 
     scene = _overlapping() if name == "overlapping" else scenes.load(scenes.library_dir() / f"{name}.toml")
     kept = renderer.render(scene, "abuffer", samples=1)
@@ -328,7 +332,7 @@ def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name,
         z = renderer.render(scene, "zbuffer")  # opaque: exactly the depth buffer, at depth complexity ~30
         np.testing.assert_array_equal(kept.ids, z.ids)
         np.testing.assert_array_equal(kept.radiance, z.radiance)
-    monkeypatch.setattr(abuffer, "opaque_prepass", lambda vertices, bounds, plane, opaque, offsets, width, height,
+    monkeypatch.setattr(abuffer_frame, "opaque_prepass", lambda vertices, bounds, plane, opaque, offsets, width, height,
                         *rest: np.full((height, width), np.inf))
     every = renderer.render(scene, "abuffer", samples=1)
     assert every.counters["fragments_discarded"] == 0
@@ -516,7 +520,7 @@ def test_the_fragment_pass_stores_a_fragment_exactly_where_a_subsample_is_inside
     heads, lengths = (np.full((view.height, view.width), 5, dtype=np.int64) for _ in range(2))
     room = [np.full(1024, 3, dtype=dtype) for dtype in (np.int64, np.uint64, np.int64)]
     cut = abuffer.build_fragments(vertices, bounds, plane, nowhere_opaque, offsets, view.width, view.height,
-                                  view.perspective, view.near, view.far, abuffer.DEPTH_MODES["float64"], heads,
+                                  view.perspective, view.near, view.far, depth_keys.DEPTH_MODES["float64"], heads,
                                   lengths, *room, 10**8)
     every_length, every_count = _uncut_fragments(vertices, bounds, offsets, view.width, view.height)
     assert cut[5] == every_count > 10_000
@@ -531,7 +535,7 @@ def test_the_fragment_pass_resumed_after_growing_its_storage_stores_the_same_lis
     view, plane, centre_bounds, vertices = _overlapping_polygon_table()
     bounds = centre_bounds if samples == 1 else abuffer._cover_bounds(vertices, plane, view.width, view.height)
     offsets = subsample_offsets(samples)
-    mode = abuffer.DEPTH_MODES["float64"]
+    mode = depth_keys.DEPTH_MODES["float64"]
     # opaque where the first triangles cover, so that some fragments are discarded
     bound = abuffer.opaque_prepass(vertices[:20], bounds[:20], plane[:20], np.ones(20, dtype=bool), offsets,
                                    view.width, view.height, view.perspective, view.near, view.far, mode,

@@ -7,8 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from crossrender import renderer
-from crossrender import scenes
+from crossrender import renderer, scenes
 
 
 def small(name, width=64, height=48, **render):

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
 from crossrender.renderer import geometry
 from crossrender.renderer.camera import pixel_rays, view_of
-from crossrender.renderer.pipeline import triangle_soup
 from crossrender.renderer.raster import coverage_count
+from crossrender.renderer.stages import triangle_soup
+
+from crossrender import renderer
 
 from .conftest import ortho_camera, toml_array
 

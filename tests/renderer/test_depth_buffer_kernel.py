@@ -1,6 +1,7 @@
 """The banded, vectorised depth buffer against the textbook loop it replaces.
 
-The oracle is the depth buffer as the seed describes it: every triangle in drawing
+The oracle is the depth buffer as the seed describes it (renderer/depth_buffer.py,
+`render.kernel = "textbook"`): every triangle in drawing
 order, every pixel of its bounding box tested with the shared predicate, the key
 compared strictly. The fast kernel must give the same buffers, winners and counters to
 the bit, in every depth mode, on workloads built to hit its special paths: narrow and
@@ -18,45 +19,23 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from crossrender.renderer.depth_buffer import depth_buffer as textbook_depth_buffer
+from crossrender.renderer.depth_keys import DEPTH_MODES
+from crossrender.renderer.fast import banded_depth_buffer
+from crossrender.renderer.fast.narrow_depth_test import pair_row_width
+from crossrender.renderer.raster import (
+    _edge_row,
+    _edge_rows_setup,
+    _edge_run,
+    band_spans,
+    oriented_triangle,
+    pixel_bounds,
+    row_span,
+)
 from numba import njit
 
-from crossrender.renderer import zbuffer
-from crossrender.renderer.narrow_depth_test import pair_row_width
-from crossrender.renderer.raster import (
-    _edge_row, _edge_rows_setup, _edge_run, band_spans, oriented_triangle, pixel_bounds, row_span, sample_inside,
-    triangle_edges,
-)
-from crossrender.renderer.zbuffer import DEPTH_MODES, depth_key, depth_plane, plane_q
-
-
-@njit(cache=False, error_model="numpy")
-def textbook_depth_buffer(screen, q, width, height, perspective, near, far, mode):
-    depth = np.full((height, width), np.inf)
-    winner = np.full((height, width), -1, dtype=np.int64)
-    fragments = writes = degenerate = 0
-    for r in range(screen.shape[0]):
-        xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
-        if not area2 > 0.0:
-            degenerate += 1
-            continue
-        q0, qx, qy = depth_plane(xa, ya, xb, yb, xc, yc, qa, qb, qc)
-        i_lo, i_hi, j_lo, j_hi = pixel_bounds(xa, ya, xb, yb, xc, yc, width, height)
-        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
-        for j in range(j_lo, j_hi + 1):
-            for i in range(i_lo, i_hi + 1):
-                if not sample_inside(edges, i + 0.5, j + 0.5)[0]:
-                    continue
-                fragments += 1
-                key = depth_key(plane_q(q0, qx, qy, i + 0.5, j + 0.5), perspective, near, far, mode)
-                if key < depth[j, i]:
-                    depth[j, i] = key
-                    winner[j, i] = r
-                    writes += 1
-    return depth, winner, fragments, writes, degenerate
-
-
 # Bands of 4 and 16 rows as well as the renderer's: small frames then cross band borders.
-BAND_SHIFTS = (2, 4, zbuffer.BAND_SHIFT)
+BAND_SHIFTS = (2, 4, banded_depth_buffer.BAND_SHIFT)
 
 
 def drawn_into_bands(screen, q, width, height, perspective, near, far, mode, band_shift, threads=1):
@@ -82,7 +61,7 @@ def textbook_equals_fast(*args):
     expected = textbook_depth_buffer(*args)
     height = args[3]
     for band_shift in BAND_SHIFTS:
-        got = zbuffer.depth_buffer(*args, band_shift)
+        got = banded_depth_buffer.depth_buffer(*args, band_shift)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
         assert got[2:5] == expected[2:]
@@ -155,8 +134,8 @@ def test_bands_and_spans_are_exercised():
     screen, _ = workload(0, 120, 64, 64, True)
     widths = screen[..., 0].max(axis=1) - screen[..., 0].min(axis=1)
     heights = screen[..., 1].max(axis=1) - screen[..., 1].min(axis=1)
-    assert (widths > zbuffer.NARROW).sum() > 20 and (widths < zbuffer.NARROW // 2 - 1).sum() > 20
-    assert ((widths > zbuffer.NARROW // 2 + 1) & (widths < zbuffer.NARROW - 1)).sum() > 3
+    assert (widths > banded_depth_buffer.NARROW).sum() > 20 and (widths < banded_depth_buffer.NARROW // 2 - 1).sum() > 20
+    assert ((widths > banded_depth_buffer.NARROW // 2 + 1) & (widths < banded_depth_buffer.NARROW - 1)).sum() > 3
     assert (heights > 2 << BAND_SHIFTS[1]).sum() > 10
     # the pair of rows runs on 2, 4 or 8 lanes a row, by the box's width in pixels, and
     # takes the scalar path where those lanes would pass the frame's right edge
@@ -165,7 +144,7 @@ def test_bands_and_spans_are_exercised():
     for r in range(len(screen)):
         i_lo, i_hi, j_lo, j_hi = pixel_bounds(*screen[r].ravel(), 64, 64)
         box = i_hi - i_lo + 1
-        if 1 <= box <= zbuffer.NARROW // 2 and j_lo <= j_hi:
+        if 1 <= box <= banded_depth_buffer.NARROW // 2 and j_lo <= j_hi:
             boxes[pair_row_width(box)] += 1
             at_right_edge += i_lo + pair_row_width(box) > 64
     assert min(boxes.values()) >= 5, boxes
@@ -178,7 +157,7 @@ def test_the_chunk_depth_bound_rejects_only_what_the_test_would(mode, perspectiv
     """Deep stacks of wide triangles, so that most chunk pieces are skipped by their
     bound: the buffers still equal the textbook loop's, ties included (every fifth
     triangle repeats an earlier one exactly, and must lose to it)."""
-    width, height = 3 * zbuffer.HIZ_COLUMNS + 17, 40
+    width, height = 3 * banded_depth_buffer.HIZ_COLUMNS + 17, 40
     rng = np.random.default_rng(7)
     count = 150
     centre = rng.uniform([0, 0], [width, height], (count, 1, 2))
@@ -194,11 +173,11 @@ def test_the_chunk_depth_bound_rejects_only_what_the_test_would(mode, perspectiv
 
 def test_the_chunk_bound_is_the_maximum_of_every_pixel_of_the_chunk():
     rng = np.random.default_rng(11)
-    depth = rng.random((3, 2 * zbuffer.HIZ_COLUMNS + 5))
+    depth = rng.random((3, 2 * banded_depth_buffer.HIZ_COLUMNS + 5))
     for j in range(3):
         for a in range(0, 9):
             for b in range(a + 1, depth.shape[1] + 1, 7):
-                assert zbuffer._farthest_key(depth, j, a, b) == depth[j, a:b].max(), (j, a, b)
+                assert banded_depth_buffer._farthest_key(depth, j, a, b) == depth[j, a:b].max(), (j, a, b)
 
 
 @njit(cache=False)
@@ -283,7 +262,7 @@ def test_each_band_lists_the_triangles_with_a_pixel_centre_in_their_box_there(ba
     screen, q = workload(4, 400, width, height, True)
     screen[20] = [[10.6, 10.6], [11.4, 10.6], [10.6, 11.4]]  # a box between pixel centres
     band_range = np.full((len(screen), 2), 9, dtype=np.int32)
-    degenerate, start, listed, _ = zbuffer.depth_buffer_setup(band_range, np.empty(3, dtype=np.int64), screen, width,
+    degenerate, start, listed, _ = banded_depth_buffer.depth_buffer_setup(band_range, np.empty(3, dtype=np.int64), screen, width,
                                                               height, band_shift)
     bands = ((height - 1) >> band_shift) + 1
     expected = [[] for _ in range(bands)]
@@ -315,13 +294,13 @@ def test_buffers_the_caller_reuses_give_the_same_frame_whatever_they_held():
     width, height = 97, 41
     screen, q = workload(2, 120, width, height, True)
     args = (screen, q, width, height, True, 0.5, 50.0, DEPTH_MODES["float64"], BAND_SHIFTS[1])
-    fresh = zbuffer.depth_buffer(*args)
+    fresh = banded_depth_buffer.depth_buffer(*args)
     for bins in (10 * len(screen), 3):
         depth = np.full((height, width), np.nan)
         winner = np.full((height, width), 7, dtype=np.int32)
         band_range = np.full((len(screen), 2), 5, dtype=np.int32)
         listed = np.full(bins, 1, dtype=np.int64)
-        reused = zbuffer.depth_buffer_into(depth, winner, band_range, listed, *args)
+        reused = banded_depth_buffer.depth_buffer_into(depth, winner, band_range, listed, *args)
         assert reused[0] is depth and reused[1] is winner
         np.testing.assert_array_equal(reused[0], fresh[0])
         np.testing.assert_array_equal(reused[1], fresh[1])
@@ -333,8 +312,7 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, 
     """The pipeline hands the geometry stage and the depth buffer the same working
     arrays frame after frame (same thread): a frame rendered after another scene equals
     itself rendered first, and no frame's arrays change when the next is drawn."""
-    from crossrender import renderer
-    from crossrender import scenes
+    from crossrender import renderer, scenes
 
     cornell = scenes.load(scenes.library_dir() / "cornell-box.toml")
     other = scenes.load(scenes.library_dir() / "spheres-kd.toml")
@@ -356,7 +334,8 @@ def test_a_frame_does_not_see_the_last_frame_through_the_reused_buffers(method, 
 _GUARDED_BUFFERS = r'''
 import ctypes, mmap, sys
 import numpy as np
-from crossrender.renderer import zbuffer
+from crossrender.renderer import depth_keys
+from crossrender.renderer.fast import banded_depth_buffer
 
 libc = ctypes.CDLL(None, use_errno=True)
 libc.mprotect.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
@@ -375,24 +354,24 @@ def guarded(shape, dtype):
 width, height = int(sys.argv[1]), int(sys.argv[2])
 corners = []
 # narrow boxes, and wide ones whose spans' last step is not whole (span_depth_test.py)
-for box in [*range(1, zbuffer.NARROW // 2 + 1), zbuffer.NARROW + 1, zbuffer.NARROW + 5, 41]:
+for box in [*range(1, banded_depth_buffer.NARROW // 2 + 1), banded_depth_buffer.NARROW + 1, banded_depth_buffer.NARROW + 5, 41]:
     for rows in (1, 2, 3):  # boxes ending on the last column, over the last rows
         left, top = width - box, height - rows - 0.25
         corners.append([[left, top], [width + 40.0, top], [left, height + 40.0]])
 screen = np.ascontiguousarray(corners, dtype=np.float64)
 q = np.ascontiguousarray(np.linspace(0.5, 0.9, 3 * len(screen)).reshape(-1, 3))
 count = len(screen)
-args = (screen, q, width, height, True, 0.5, 50.0, zbuffer.DEPTH_FLOAT64, zbuffer.BAND_SHIFT)
-got = zbuffer.depth_buffer_into(guarded((height, width), np.float64), guarded((height, width), np.int32),
+args = (screen, q, width, height, True, 0.5, 50.0, depth_keys.DEPTH_FLOAT64, banded_depth_buffer.BAND_SHIFT)
+got = banded_depth_buffer.depth_buffer_into(guarded((height, width), np.float64), guarded((height, width), np.int32),
                                 np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), *args)
-expected = zbuffer.depth_buffer(*args)
+expected = banded_depth_buffer.depth_buffer(*args)
 same = np.array_equal(got[0], expected[0]) and np.array_equal(got[1], expected[1]) and got[2:] == expected[2:]
 # a band's depth buffer (4 rows) ending at the page, as the pipeline draws
 band_shift = 2
-bands = zbuffer.depth_buffer_setup(np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), screen, width,
+bands = banded_depth_buffer.depth_buffer_setup(np.empty((count, 2), np.int32), np.empty(2 * count, np.int64), screen, width,
                                    height, band_shift)
 winner = guarded((height, width), np.int32)
-counts = zbuffer.draw_bands_float64(guarded((1 << band_shift, width), np.float64), winner, bands[3], bands[1],
+counts = banded_depth_buffer.draw_bands_float64(guarded((1 << band_shift, width), np.float64), winner, bands[3], bands[1],
                                     bands[2], *args[:7], band_shift, 0, 1)
 same = same and np.array_equal(winner, expected[1]) and counts[:2] == expected[2:4]
 print("same" if same else "differ", got[2])

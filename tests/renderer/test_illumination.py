@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from crossrender.renderer.camera import pixel_rays, view_of
 
 from crossrender import renderer
-from crossrender.renderer.camera import pixel_rays, view_of
 
 from .conftest import ortho_camera, toml_array
 
@@ -236,7 +236,14 @@ def test_specular_power_agrees_with_pow(n):
 def _model_inputs(seed, count):
     """Camera-relative points with unit normals, lit by a point light (one of the points
     exactly on it), a directional light and a spot light; the tables and shadow factors."""
-    from crossrender.renderer.illumination import FRESNEL, KA, KD, KS, MATERIAL_COLUMNS, SHININESS
+    from crossrender.renderer.illumination import (
+        FRESNEL,
+        KA,
+        KD,
+        KS,
+        MATERIAL_COLUMNS,
+        SHININESS,
+    )
     from crossrender.renderer.lights import pack_lights
     from crossrender.scenes.model import Light
 
@@ -273,7 +280,13 @@ def test_one_material_batches_on_vectors_are_the_point_by_point_model(shininess,
     be the same to the bit, for both specular models and projections, with and without
     shadows, attenuation and spots, either term alone, and the points that are not lit
     must be left as they were."""
-    from crossrender.renderer.illumination import SPECULAR_BLINN, SPECULAR_PHONG, illuminate_batch, light_vectors, toward_viewer
+    from crossrender.renderer.illumination import (
+        SPECULAR_BLINN,
+        SPECULAR_PHONG,
+        illuminate_batch,
+        light_vectors,
+        toward_viewer,
+    )
 
     count = 301
     points, normals, owner, shadow, materials, ambient, lights, shininess_column, fresnel_column = (
@@ -318,8 +331,19 @@ def test_batches_of_several_materials_go_light_by_light_a_material_at_a_time(lay
     is not whole, the points not lit. Their radiance must be the point-by-point loop's to
     the bit (as there, by asking it for the terms), with the points that are not lit
     left as they were."""
-    from crossrender.renderer.illumination import (FRESNEL, KA, KD, KS, MATERIAL_COLUMNS, MATERIAL_GROUP, SHININESS, SPECULAR_BLINN,
-                                       SPECULAR_PHONG, _material_groups, illuminate_batch)
+    from crossrender.renderer.illumination import (
+        FRESNEL,
+        KA,
+        KD,
+        KS,
+        MATERIAL_COLUMNS,
+        MATERIAL_GROUP,
+        SHININESS,
+        SPECULAR_BLINN,
+        SPECULAR_PHONG,
+        _material_groups,
+        illuminate_batch,
+    )
 
     count = 700
     points, normals, owner, shadow, _, ambient, lights, _, _ = _model_inputs(23, count)

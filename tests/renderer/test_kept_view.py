@@ -4,10 +4,9 @@ holds the same values, and no later edit of the camera's arrays reaches it."""
 import dataclasses
 
 import numpy as np
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.renderer.camera import kept_view_of, view_of
+
+from crossrender import renderer, scenes
 
 
 def _same_view(a, b):

@@ -6,7 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from crossrender.renderer import kernel_cache, zbuffer
+from crossrender.renderer.runtime import kernel_cache
+
+from crossrender import renderer
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -15,9 +17,9 @@ ROOT = Path(__file__).resolve().parents[2]
 _PACKAGE = {
     "__init__.py": (
         "from pathlib import Path\n"
-        "from crossrender.renderer.kernel_cache import cache_directory, drop_stale_kernels\n"
+        "from crossrender.renderer.runtime.kernel_cache import cache_directory, drop_stale_kernels\n"
         "from .outer import outer\n"
-        "dropped = drop_stale_kernels(Path(__file__).parent, cache_directory(outer))\n"
+        "dropped = drop_stale_kernels(Path(__file__).parent, [cache_directory(outer)])\n"
     ),
     "outer.py": (
         "from numba import njit\nfrom .inner import inner\n\n@njit(cache=True)\ndef outer():\n    return inner()\n"
@@ -50,11 +52,20 @@ def test_an_edit_of_a_called_file_reaches_the_cached_kernel(tmp_path):
     assert _run(tmp_path) == (2, False)
 
 
-def test_the_renderer_finds_numbas_cache_and_stamps_it():
-    cache = kernel_cache.cache_directory(zbuffer.draw_bands)
-    assert cache is not None, "Numba's dispatcher no longer shows where its cache is"
-    stamp = cache / kernel_cache.STAMP
-    assert stamp.read_text() == kernel_cache.sources_digest(Path(zbuffer.__file__).parent)
+def test_the_renderer_finds_numbas_cache_and_stamps_it_in_every_kernel_folder():
+    package = Path(renderer.__file__).parent
+    for folder, kernel in renderer.KERNEL_FOLDERS.items():
+        cache = kernel_cache.cache_directory(kernel)
+        assert cache is not None, "Numba's dispatcher no longer shows where its cache is"
+        assert Path(kernel.py_func.__code__.co_filename).parent == package.parent / folder
+        assert (cache / kernel_cache.STAMP).read_text() == f"{kernel_cache.sources_digest(package)} {renderer.__name__}"
+
+
+def test_every_folder_with_cached_kernels_is_stamped():
+    package = Path(renderer.__file__).parent
+    folders = {path.parent.relative_to(package.parent).as_posix() for path in package.rglob("*.py")
+               if "cache=True" in path.read_text()}
+    assert folders == set(renderer.KERNEL_FOLDERS)
 
 
 def test_the_digest_changes_with_any_source_and_only_then(tmp_path):
@@ -73,3 +84,17 @@ def test_the_digest_changes_with_any_source_and_only_then(tmp_path):
     assert third != second
     (tmp_path / "fast" / "lanes.py").write_text("z = 2\n")
     assert kernel_cache.sources_digest(tmp_path) != third
+
+
+def test_kernels_compiled_under_another_import_name_are_dropped(tmp_path):
+    package, cache = tmp_path / "package", tmp_path / "cache"
+    package.mkdir()
+    cache.mkdir()
+    (package / "a.py").write_text("x = 1\n")
+    assert kernel_cache.drop_stale_kernels(package, [cache], "crossrender.renderer")
+    (cache / "a.f-1.py311.nbi").write_text("compiled under crossrender.renderer")
+    assert not kernel_cache.drop_stale_kernels(package, [cache], "crossrender.renderer")
+    assert (cache / "a.f-1.py311.nbi").exists()
+    # the same sources imported as a top-level `renderer`: its kernels name other modules
+    assert kernel_cache.drop_stale_kernels(package, [cache], "renderer")
+    assert not (cache / "a.f-1.py311.nbi").exists()

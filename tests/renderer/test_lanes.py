@@ -3,11 +3,10 @@ pieces, for every vector the depth buffer's narrow pair stores."""
 
 import numpy as np
 import pytest
+from crossrender.renderer.fast import lanes
 from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
-
-from crossrender.renderer import lanes
 
 
 def _through_opaque(lanes_count, dtype):

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
+from crossrender.renderer.fast.prefetch import prefetch_row
 from numba import njit
-
-from crossrender.renderer.prefetch import prefetch_row
 
 
 @njit(cache=False)

@@ -8,10 +8,9 @@ import os
 
 import numpy as np
 import pytest
+from crossrender.renderer.runtime import scratch
 
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.renderer import scratch
+from crossrender import renderer, scenes
 
 IMAGES = ("ids", "depth", "radiance", "normal", "alpha")
 

@@ -4,17 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from crossrender.renderer import geometry
+from crossrender.renderer.camera import view_of
+from crossrender.renderer.raster import coverage_count
+from crossrender.renderer.scanline import TIE_TOLERANCE
+from crossrender.renderer.stages import triangle_soup
+from crossrender.scenes.model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.renderer import geometry
-from crossrender.renderer.camera import view_of
-from crossrender.renderer.pipeline import triangle_soup
-from crossrender.renderer.raster import coverage_count
-from crossrender.renderer.scanline import TIE_TOLERANCE
-from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
+from crossrender import renderer, scenes
 
 
 def compare(scene, **settings):

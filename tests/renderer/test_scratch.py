@@ -6,11 +6,11 @@ import threading
 
 import numpy as np
 import pytest
+from crossrender.renderer.camera import to_view, view_of
+from crossrender.renderer.runtime import scratch
+from crossrender.renderer.stages import triangle_soup
 
 from crossrender import scenes
-from crossrender.renderer import scratch
-from crossrender.renderer.camera import to_view, view_of
-from crossrender.renderer.pipeline import triangle_soup
 
 
 @pytest.fixture(autouse=True)
@@ -206,8 +206,9 @@ def test_a_shadowed_frame_does_not_see_the_last_one_through_its_kept_maps():
 
 @pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no pool of threads")
 def test_release_also_drops_what_the_pools_threads_keep():
+    from crossrender.renderer.runtime.threads import on_every_thread
+
     from crossrender import renderer
-    from crossrender.renderer.threads import on_every_thread
 
     scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
     renderer.render(scene, threads=2)  # its shadow maps' faces rendered on the pool's threads

@@ -9,13 +9,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.comparisons.shadows import classify_shadows
 from crossrender.renderer.shadow_lookup import BETWEEN, segment_meets
 from crossrender.renderer.shadows import candidate_rows
 from crossrender.scenes.shadow_rays import counts_as_occluder
+
+from crossrender import renderer, scenes
 
 from .test_shadows import TOP_CAMERA, sphere_over_plane
 

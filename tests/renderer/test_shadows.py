@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender.renderer.shadows import BYTES_PER_FACE_TEXEL
 from crossrender.renderer.camera import pixel_rays, view_of
 from crossrender.renderer.lights import LIGHT_COLUMNS, pack_lights, warn_factor
+from crossrender.renderer.shadows import BYTES_PER_FACE_TEXEL
 from crossrender.scenes.model import Flaps, Light
+
+from crossrender import renderer
 
 from .conftest import ortho_camera, toml_array
 
@@ -337,9 +337,10 @@ def test_a_point_light_lying_on_a_surface_still_gets_maps(make_scene):
 def test_maps_larger_than_the_memory_limit_are_refused_before_anything_is_allocated(make_scene, monkeypatch, tmp_path):
     import time
 
-    from crossrender import scenes
     from crossrender.cli.commands import main
     from crossrender.renderer.shadows import ShadowMemoryError
+
+    from crossrender import scenes
 
     text = (scenes.library_dir() / "shadows-several-lights.toml").read_text()
     assert "[shadows]\nresolution = 512\n" in text
@@ -364,8 +365,9 @@ def test_maps_larger_than_the_memory_limit_are_refused_before_anything_is_alloca
 @pytest.mark.parametrize("name, transparent", [("shadows-several-lights", False), ("shadows-tinted-pane", True)])
 def test_maps_of_opaque_casters_need_8_bytes_a_texel_and_transparent_ones_16(monkeypatch, name, transparent):
     # opaque casters keep no transparent list heads, so the memory check must not count them
-    from crossrender import scenes
     from crossrender.renderer.shadows import ShadowMemoryError
+
+    from crossrender import scenes
 
     scene = scenes.load(scenes.library_dir() / f"{name}.toml")
     reference = renderer.render(scene)
@@ -384,8 +386,9 @@ def test_maps_of_opaque_casters_need_8_bytes_a_texel_and_transparent_ones_16(mon
 @pytest.mark.skipif((__import__("os").cpu_count() or 1) < 2, reason="one core: no second thread")
 def test_each_thread_rendering_a_face_is_counted_in_the_memory_the_maps_need(monkeypatch):
     # two threads hold two faces' two nearest depths and slope at once (24 bytes a texel each)
-    from crossrender import scenes
     from crossrender.renderer.shadows import ShadowMemoryError
+
+    from crossrender import scenes
 
     scene = scenes.load(scenes.library_dir() / "shadows-several-lights.toml")
     reference = renderer.render(scene)

@@ -1,19 +1,23 @@
-"""renderer.span_depth_test against the loop it replaces, zbuffer._fill_span: the same
+"""renderer.span_depth_test against the loop it replaces, banded_depth_buffer._fill_span: the same
 buffers and write count to the bit, on spans of every length and place in a row, with
 keys that tie, lose, win and are NaN, and nothing outside the span touched; with the
 float64 key in both projections, and the float32 one in perspective."""
 
 import numpy as np
 import pytest
+from crossrender.renderer import depth_keys
+from crossrender.renderer.fast import banded_depth_buffer
+from crossrender.renderer.fast.span_depth_test import (
+    SPAN_LANES,
+    span_depth_test,
+    span_depth_test_float32,
+)
 from numba import njit
-
-from crossrender.renderer import zbuffer
-from crossrender.renderer.span_depth_test import SPAN_LANES, span_depth_test, span_depth_test_float32
 
 
 @njit(cache=False, error_model="numpy")
 def _by_vectors(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    if mode == zbuffer.DEPTH_FLOAT32:
+    if mode == depth_keys.DEPTH_FLOAT32:
         return span_depth_test_float32(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
     if perspective:
         return span_depth_test(depth, winner, j, depth_j, r, lo, hi, q_row, qx, True, near, far)
@@ -22,7 +26,7 @@ def _by_vectors(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, ne
 
 @njit(cache=False, error_model="numpy")
 def _by_scalar_loop(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
-    return zbuffer._fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode)
+    return banded_depth_buffer._fill_span(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode)
 
 
 def _spans(width):
@@ -38,7 +42,7 @@ def _spans(width):
 @pytest.mark.parametrize("width", [SPAN_LANES, SPAN_LANES + 1, 13, 64, 131])
 @pytest.mark.parametrize("j, depth_j", [(1, 1), (1, 2)], ids=["frame-depth", "band-depth"])
 def test_the_span_on_vectors_is_the_scalar_loop_to_the_bit(perspective, mode, width, j, depth_j):
-    mode = zbuffer.DEPTH_MODES[mode]
+    mode = depth_keys.DEPTH_MODES[mode]
     rng = np.random.default_rng(width + perspective + mode)
     near, far = 0.5, 50.0
     height = 3
@@ -46,7 +50,7 @@ def test_the_span_on_vectors_is_the_scalar_loop_to_the_bit(perspective, mode, wi
     q_row = 1.0 if perspective else 10.0
     # the stored keys: about half nearer than the span's, some equal to its key (a tie
     # never writes), some never written (inf)
-    keys = np.array([zbuffer.depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode) for i in range(width)])
+    keys = np.array([depth_keys.depth_key(q_row + qx * (i + 0.5), perspective, near, far, mode) for i in range(width)])
     reached = 0
     for lo, hi in _spans(width):
         for q_shift in (0.0, np.nan):

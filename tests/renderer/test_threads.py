@@ -7,8 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from crossrender import renderer
-from crossrender import scenes
+from crossrender import renderer, scenes
 
 FIELDS = ("ids", "depth", "radiance", "normal", "alpha")
 two_threads = pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: no second thread to shade on")

@@ -1,4 +1,4 @@
-"""The scene's triangle soup (pipeline.triangle_soup) against the list written out by
+"""The scene's triangle soup (stages.triangle_soup) against the list written out by
 numpy as the pipeline defines it: every mesh's vertices made camera-relative and turned
 to view space, its triangles, ids, polygons and per-triangle constants in scene order.
 Held to the bit, for scenes of several meshes (one kernel call a mesh,
@@ -11,11 +11,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+from crossrender.renderer.camera import view_of
+from crossrender.renderer.stages import triangle_soup
+from crossrender.scenes.model import Mesh
 
 from crossrender import scenes
-from crossrender.renderer.camera import view_of
-from crossrender.renderer.pipeline import triangle_soup
-from crossrender.scenes.model import Mesh
 
 
 def soup_by_numpy(scene, view) -> dict:

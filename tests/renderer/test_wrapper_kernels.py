@@ -1,6 +1,6 @@
 """A render compiles no kernel that only calls other kernels: Numba links a callee into
 its caller and LLVM optimises the lot again, so such a wrapper costs a compile of
-everything below it (docs/benchmarks.md)."""
+everything below it (docs/decisions/2026-12-23-first-call-costs.md)."""
 
 import os
 import subprocess
@@ -11,12 +11,13 @@ ROOT = Path(__file__).resolve().parents[2]
 
 _CHECK = """
 import numba, renderer, scenes
-from crossrender.renderer import shading, zbuffer
+from crossrender.renderer import shading
+from crossrender.renderer.fast import banded_depth_buffer
 scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
 for threads in (1, 2):
     renderer.render(scene, "zbuffer", threads=threads)
-print(isinstance(shading.shade_pixels, numba.core.dispatcher.Dispatcher), len(zbuffer.depth_buffer_into.overloads),
-      len(zbuffer.draw_bands_float64.overloads), len(zbuffer.draw_bands.overloads), len(shading.shade_rows.overloads))
+print(isinstance(shading.shade_pixels, numba.core.dispatcher.Dispatcher), len(banded_depth_buffer.depth_buffer_into.overloads),
+      len(banded_depth_buffer.draw_bands_float64.overloads), len(banded_depth_buffer.draw_bands.overloads), len(shading.shade_rows.overloads))
 """
 
 
