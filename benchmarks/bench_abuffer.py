@@ -20,10 +20,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from crossrender import renderer
 from bench_scanline import triangle_soup_scene
 from bench_zbuffer import workload as terrain
 from crossrender.scenes.model import Mesh
+
+from crossrender import renderer
 
 
 def partly_transparent_terrain(size: int, fraction: float = 0.3, seed: int = 3):

@@ -20,15 +20,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import sys
 import tempfile
-from pathlib import Path
 
 import numpy as np
-
+from crossrender.comparisons.harness import compare
+from crossrender.reports.pairing_images import PairingImages
 
 from crossrender import scenes
-from crossrender.comparisons.harness import compare
 
 POLICIES = ("auto", "primary")
 
@@ -54,11 +52,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as out:
         for name in args.scenes:
             scene = resized(name, args.size)
-            compare(scene, methods, out=out)  # warm-up
+            compare(scene, methods, images=PairingImages(out))  # warm-up
             results = {policy: [] for policy in POLICIES}
             for _ in range(args.repeats):
                 for policy in POLICIES:
-                    results[policy].append(compare(scene, methods, out=out, flip=policy))
+                    results[policy].append(compare(scene, methods, images=PairingImages(out), flip=policy))
             for policy in POLICIES:
                 runs = results[policy]
                 wall = np.array([r.wall_seconds for r in runs])

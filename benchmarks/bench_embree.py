@@ -20,9 +20,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from crossrender import renderer
 from bench_zbuffer import workload
 from crossrender.references import embree
+
+from crossrender import renderer
 
 
 def main() -> None:

@@ -26,9 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from crossrender import renderer
 from bench_zbuffer import workload
 from crossrender.references import mitsuba
+
+from crossrender import renderer
 
 
 def measure(scene, effects, repeats, **options):

@@ -20,10 +20,19 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from crossrender import renderer
-from crossrender import scenes
 from bench_zbuffer import workload as terrain
-from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
+from crossrender.scenes.model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
+
+from crossrender import renderer, scenes
 
 
 def triangle_soup_scene(count: int, size: int, extent: float, seed: int = 7) -> Scene:

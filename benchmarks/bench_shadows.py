@@ -13,15 +13,11 @@ resolution timed in turn. One core.
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
-
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.renderer.camera import pixel_rays, view_of
+
+from crossrender import renderer, scenes
 
 SCENE = """
 name = "shadow-resolution"

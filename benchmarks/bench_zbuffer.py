@@ -10,15 +10,21 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
+from crossrender.scenes.model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
 
 from crossrender import renderer
-from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
 
 
 def wavy_grid(n: int) -> Mesh:

@@ -116,8 +116,9 @@ def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict, ob
     """Before timing: our three methods (the A-buffer at one sample) against Embree, ids
     equal up to ties everywhere, and Mitsuba's ids against the depth buffer's on 99.9%
     (float32 rays). Returns ({side: verified}, our frames, Embree's frame)."""
-    from crossrender import renderer
     from crossrender.references import embree
+
+    from crossrender import renderer
 
     ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
             for m in ("zbuffer", "scanline", "abuffer")}
@@ -150,7 +151,6 @@ class _Mitsuba:
     def __init__(self, scene):
         import drjit as dr
         import mitsuba as mi
-
         from crossrender.references.mitsuba.backends import WideBackend
         from crossrender.references.mitsuba.camera import camera_rays
         from crossrender.references.mitsuba.modes import pixel_centres
@@ -193,8 +193,9 @@ def _visibility_seconds(frame) -> float:
 
 
 def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
-    from crossrender import renderer
     from crossrender.references import embree
+
+    from crossrender import renderer
 
     result = {"workload": scene.name, "triangles": scene.triangle_count,
               "size": f"{scene.camera.width}x{scene.camera.height}"}
@@ -242,8 +243,9 @@ def bench_visibility(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> d
 
 
 def bench_illumination(scene, repeats: int, llvmpipe: Llvmpipe | None = None) -> dict:
-    from crossrender import renderer
     from crossrender.references import mitsuba
+
+    from crossrender import renderer
 
     frame = renderer.render(scene, "zbuffer")
     effects = set(frame.effects["simulated"])
@@ -325,8 +327,9 @@ def _threaded_render_side(scene, frame, label: str, checks: dict | None = None) 
 
 
 def bench_shadows(scene, repeats: int) -> dict:
-    from crossrender import renderer
     from crossrender.references import embree, mitsuba
+
+    from crossrender import renderer
 
     frame = renderer.render(scene, "zbuffer")
     hit = frame.ids >= 0
@@ -368,9 +371,10 @@ def bench_shadows(scene, repeats: int) -> dict:
 def bench_antialiasing(scene, repeats: int, spps=(4, 16, 64)) -> dict:
     """The A-buffer at 4x8 against Mitsuba's area mode at the smallest spp whose error
     against a high-spp render is no larger than the A-buffer's."""
-    from crossrender import renderer
     from crossrender.comparisons import metrics
     from crossrender.references import mitsuba
+
+    from crossrender import renderer
 
     truth = mitsuba.render(scene, mode="area", spp=4 * max(spps) * 4, seed=7)
     ours = renderer.render(scene, "abuffer", samples=32)
@@ -540,8 +544,9 @@ def fit_exponent(x, y) -> float | None:
 def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dict]:
     """The scaling curves' visibility sides: our three methods and both references, one
     thread each (our kernels are serial), and what `verify_visibility` found of them."""
-    from crossrender import renderer
     from crossrender.references import embree
+
+    from crossrender import renderer
 
     mitsuba = _Mitsuba(scene)
     verified, _, _ = verify_visibility(scene, mitsuba)
@@ -557,8 +562,9 @@ def _visibility_sides(scene) -> tuple[dict[str, Callable[[], float | None]], dic
 def _lit_sides(scene, methods: dict[str, dict]) -> tuple[dict[str, Callable[[], float | None]], dict]:
     """Whole renders of `methods` ({side: render settings}) beside Mitsuba's estimator on
     one thread, simulating what the first method does, each verified by its radiance."""
-    from crossrender import renderer
     from crossrender.references import mitsuba
+
+    from crossrender import renderer
 
     frames = {side: renderer.render(scene, **settings) for side, settings in methods.items()}
     effects = set(next(iter(frames.values())).effects["simulated"])

@@ -6,9 +6,18 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from crossrender.scenes.model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
 
 from crossrender import scenes
-from crossrender.scenes.model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mitsuba-data" / "common" / "meshes"
 FOUR_LIGHTS = [((4.0, 3.0, 3.0), (2.0, 2.5, 2.0)), ((3.0, 4.0, 3.0), (-2.0, 2.0, 2.0)),

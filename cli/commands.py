@@ -96,11 +96,12 @@ def render(
     ),
 ) -> None:
     """Render one scene with the from-scratch renderer and write its images."""
-    from crossrender import renderer
     from crossrender.renderer.abuffer import FragmentMemoryError
     from crossrender.renderer.shadows import ShadowMemoryError
     from crossrender.reports.images import slug, write_frame_images
     from crossrender.scenes.errors import BadInput
+
+    from crossrender import renderer
 
     loaded = _load(scene)
     overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
@@ -206,7 +207,11 @@ def doctor() -> None:
             say(f"{package} {metadata.version(package)}")
         except metadata.PackageNotFoundError:
             say(f"{package}: not installed")
-    from crossrender.references.mitsuba.variant import LLVM_VARIANT, install_advice, select_variant
+    from crossrender.references.mitsuba.variant import (
+        LLVM_VARIANT,
+        install_advice,
+        select_variant,
+    )
 
     choice = select_variant()
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
@@ -264,14 +269,20 @@ def compare(
         [], "--set", help="KEY=VALUE: a dotted scene setting, e.g. camera.width=512 (repeatable)."),
 ) -> None:
     """Compare the renderer's methods with the references; exit 1 when a metric fails its tolerance."""
-    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-    from crossrender import renderer
-    from crossrender.comparisons.harness import DEFAULT_REFERENCES, FLIP_POLICIES, ImageReference
+    from crossrender.comparisons.harness import (
+        DEFAULT_REFERENCES,
+        FLIP_POLICIES,
+        ImageReference,
+    )
     from crossrender.comparisons.harness import compare as run_compare
     from crossrender.reports.images import read_exr, slug
     from crossrender.reports.json_result import write_result
+    from crossrender.reports.pairing_images import PairingImages
+    from crossrender.runs.cache import ReferenceCache
     from crossrender.scenes.errors import BadInput
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from crossrender import renderer
 
     loaded = _load(scene, settings_given)
     method_list = _csv(methods, renderer.METHODS, "--methods")
@@ -300,8 +311,10 @@ def compare(
                       console=error_console, transient=True) as bar:
             task = bar.add_task("starting", total=steps)
             result = run_compare(loaded, method_list, reference_list, repeats=repeats, mitsuba_spp=mitsuba_spp,
-                                 reference_image=image, out=out_dir, render_settings=settings,
-                                 trace_terms=trace_terms, flip=flip, cache=cache,
+                                 reference_image=image, images=PairingImages(out_dir),
+                                 render_settings=settings,
+                                 trace_terms=trace_terms, flip=flip,
+                                 cache=None if cache is None else ReferenceCache(cache).open_for_use(),
                                  progress=lambda text: bar.update(task, description=text, advance=1))
     except BadInput as err:  # a renderer's or a reference's own ValueError is a crash (exit 3)
         _bad_input(f"{loaded.path}: {err}")
@@ -421,11 +434,11 @@ def inspect(
 ) -> None:
     """Print one pixel as every renderer sees it: id, depth, normal, radiance and our per-term values."""
     import numpy as np
-
-    from crossrender import renderer
     from crossrender.comparisons.harness import DEFAULT_REFERENCES
     from crossrender.references import embree
     from crossrender.references import mitsuba as mitsuba_reference
+
+    from crossrender import renderer
 
     loaded = _load(scene)
     try:
@@ -496,9 +509,16 @@ def suite(
     import signal
 
     from crossrender.comparisons.baseline import compare_to_baseline
-    from crossrender.comparisons.suite import (OutputUnwritable, SuiteError, SuiteInterrupted, read_suite, run_suite, spec_from,
-                                   write_or_stop)
     from crossrender.reports.write import write_reports
+    from crossrender.runs.suite import (
+        OutputUnwritable,
+        SuiteError,
+        SuiteInterrupted,
+        read_suite,
+        run_suite,
+        spec_from,
+        write_or_stop,
+    )
 
     if jobs < 1:
         _bad_input(f"--jobs: must be at least 1, got {jobs}")
@@ -526,7 +546,7 @@ def suite(
 
     spec.cache = None if cache is None else str(cache.resolve())
     if cache is not None:
-        from crossrender.comparisons.cache import CacheError, ReferenceCache
+        from crossrender.runs.cache import CacheError, ReferenceCache
 
         try:
             ReferenceCache(cache).open_for_use()
@@ -574,8 +594,8 @@ def report(
     import json
 
     from crossrender.comparisons.result import Result
-    from crossrender.comparisons.suite import SuiteResult, count_results
     from crossrender.reports.write import ReportPathError, write_reports
+    from crossrender.runs.suite import SuiteResult, count_results
 
     try:
         data = json.loads(result_file.read_text(encoding="utf-8"))
@@ -621,7 +641,7 @@ def sweep(
     if repeats < 1 or jobs < 1:
         _bad_input("--repeats and --jobs: must be at least 1")
     if study is not None:
-        from crossrender.comparisons.study import STUDIES, run_study
+        from crossrender.runs.study import STUDIES, run_study
 
         if study not in STUDIES:
             _bad_input(f"--study: unknown {study!r} (known: {', '.join(STUDIES)})")
@@ -689,7 +709,7 @@ app.add_typer(cache_app, name="cache")
 @cache_app.command("info")
 def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
     """How many reference renders the cache holds, and their size."""
-    from crossrender.comparisons.cache import CacheError, ReferenceCache
+    from crossrender.runs.cache import CacheError, ReferenceCache
 
     try:
         info = ReferenceCache(folder).info()
@@ -702,7 +722,7 @@ def cache_info(folder: Path = typer.Argument(..., help="The cache folder.")) -> 
 @cache_app.command("clear")
 def cache_clear(folder: Path = typer.Argument(..., help="The cache folder.")) -> None:
     """Remove every cached reference render, and the folder where nothing else is in it."""
-    from crossrender.comparisons.cache import CacheError, ReferenceCache
+    from crossrender.runs.cache import CacheError, ReferenceCache
 
     try:
         removed = ReferenceCache(folder).clear()

@@ -26,17 +26,15 @@ import hashlib
 import os
 import platform
 import time
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
-from crossrender import renderer
 from crossrender.references import embree, mitsuba
-
 from crossrender.references.mitsuba.translate import builtins_differ
 from crossrender.scenes.errors import BadInput
 from crossrender.scenes.sampling import subsample_offsets
+
+from crossrender import renderer
 
 from . import metrics, terms, visibility
 from .independence import image_terms, pairing_statement
@@ -50,10 +48,9 @@ DEFAULT_AREA_SPP = 16
 JUDGED_SHADING = ("phong", "faceted")
 TRACE_TERMS = ("on-failure", "always", "never")
 ZTEST_MIN_SAMPLES = 64
-# "auto": FLIP only where a tolerance judges it. HDR-FLIP runs a full LDR-FLIP per
-# exposure (about 0.2 s each at 512x512 on two cores, 3 to 13 exposures on the bundled
-# scenes), more than all the other metrics of a comparison together; with no default
-# tolerance it decides nothing unless a scene asks, so by default it is opt-in.
+# "auto": FLIP only where a tolerance judges it. HDR-FLIP, a full LDR-FLIP per exposure,
+# costs more than every other metric together and decides nothing without a tolerance
+# (docs/decisions/code-history.md).
 FLIP_POLICIES = ("auto", "primary", "all", "off")
 FLIP_SKIPPED = {
     "auto": "FLIP not computed: --flip auto computes it only where a tolerance judges radiance_flip_mean "
@@ -82,8 +79,8 @@ class _Work:
 
     def __init__(self):
         self.seconds = dict.fromkeys(self.STAGES, 0.0)
-        self.radiance = _BitIdentical()
-        self.visibility = _BitIdentical()
+        self.radiance = BitIdentical()
+        self.visibility = BitIdentical()
 
     @contextlib.contextmanager
     def stage(self, name: str):
@@ -114,7 +111,7 @@ def _identical(a, b) -> bool:
     return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(_bits(a), _bits(b)))
 
 
-class _BitIdentical:
+class BitIdentical:
     """Values computed from arrays, found again for arrays identical to the bit.
 
     One comparison holds a handful of entries, so a lookup is a few array comparisons
@@ -375,20 +372,21 @@ def _ztest(work, pairing, ours_radiance, ref_radiance, per_sample_variance, spp,
 
 
 def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, repeats: int = 1,
-            mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, out=None,
+            mitsuba_spp: int = DEFAULT_AREA_SPP, reference_image: ImageReference | None = None, images=None,
             progress: Callable[[str], None] | None = None, render_settings: dict | None = None,
             trace_terms: str = "on-failure", flip: str = "auto", cache=None) -> Result:
     """Render `scene` with each method and each reference, and measure where they agree.
 
-    `out` (a folder) receives the images; `progress` is called with a short description
+    `images` (reports.pairing_images.PairingImages(folder)) receives the images; None
+    writes none: the harness itself writes no file. `progress` is called with a short description
     before each step. `render_settings` are passed to `renderer.render` (e.g. samples,
     shading). `trace_terms` ("on-failure", "always", "never"): when to render the
     per-term images of a pixel-centre pairing with Mitsuba and find the term and light
     its radiance error is in (terms.py). `flip` ("auto", "primary", "all", "off"): which
     pairings get HDR-FLIP, the costliest metric; "auto" those whose tolerances judge
     radiance_flip_mean (none by default), "primary" every pairing except the companions
-    without shadows, whose purpose is the strict relative error. `cache` (a folder or a
-    cache.ReferenceCache) reuses reference renders of identical content (cache.py);
+    without shadows, whose purpose is the strict relative error. `cache` (a
+    runs.cache.ReferenceCache, opened for use) reuses reference renders of identical content (cache.py);
     the Result's settings count its hits and misses. Raises ValueError for bad
     arguments (unknown method or reference, bad tolerances).
     """
@@ -411,13 +409,10 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
     say = progress or (lambda text: None)
     started = time.perf_counter()
     if cache is not None and not hasattr(cache, "get"):
-        from .cache import ReferenceCache
-
-        cache = ReferenceCache(cache).open_for_use()
+        raise BadInput("cache: expected a reference cache opened for use (runs.cache.ReferenceCache(folder).open_for_use())")
     work = _Work()
     runs, pairings, rendered = [], [], {}
-    out_dir = Path(out) if out is not None else None
-    with _Images(out_dir, work) as images:
+    with (images or NoImages()).bind(work) as images:
         all_effects = scene.effects()
 
         def trace(pairing, method, our_scene, ref_scene, effects, agreeing):
@@ -524,7 +519,7 @@ class _Context:
 
     scene: object
     work: _Work
-    images: "_Images"
+    images: "NoImages"
     runs: list
     repeats: int
     flip: str
@@ -771,125 +766,32 @@ def _verdict(pairing: Pairing, ref=None, terms: list | None = None) -> Pairing:
     return pairing
 
 
-class _Images:
-    """The images a comparison writes, if it has a folder.
+class NoImages:
+    """The image sink of a comparison that writes none (`compare(..., images=None)`);
+    reports.pairing_images.PairingImages writes them. The harness itself writes no file."""
 
-    File names are decided at once, so pairings can point at them; the encoding and
-    writing (PNG, EXR, heatmaps: most of the harness's own time, and no input to any
-    verdict) go to one background thread while the comparison renders on. `close()`
-    waits for them and raises the first error; the main thread's share (deciding,
-    then waiting at the end) is the "images" stage, the writer's own time is
-    `background_seconds`.
-    """
+    files: dict = {}
+    background_seconds = 0.0
 
-    def __init__(self, out_dir: Path | None, work: _Work):
-        self.out_dir, self.work = out_dir, work
-        self.written = _BitIdentical()  # error images, by their inputs
-        self.files: dict[str, dict[str, str]] = {}  # renderer name -> {"png", "exr", "ids", "depth"} file names
-        self.background_seconds = 0.0
-        self._pending = []
-        self._pool = None
-        if out_dir is not None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="crossrender-images")
-
-    def _later(self, job: Callable[[], None]) -> None:
-        def timed():
-            clock = time.perf_counter()
-            try:
-                job()
-            finally:
-                self.background_seconds += time.perf_counter() - clock  # this thread's alone
-
-        self._pending.append(self._pool.submit(timed))
-
-    def __enter__(self) -> "_Images":
+    def bind(self, work) -> "NoImages":
         return self
 
-    def __exit__(self, error_type, error, traceback) -> None:
-        # an error of the comparison's own goes on; a write's error is raised only without one
-        self.close(raise_errors=error_type is None)
+    def __enter__(self) -> "NoImages":
+        return self
 
-    def close(self, raise_errors: bool = True) -> None:
-        """Wait for every image (after an error elsewhere too: none is left half-written)
-        and raise the first error a write met."""
-        if self._pool is None:
-            return
-        with self.work.stage("images"):
-            self._pool.shutdown(wait=True)
-        self._pool = None
-        if raise_errors:
-            for future in self._pending:
-                future.result()
-
-    def _png(self, name: str, rgb8: Callable[[], np.ndarray]) -> dict[str, str]:
-        from crossrender.reports.images import slug, write_png
-
-        path = self.out_dir / f"{slug(name)}.png"
-        self._later(lambda: write_png(path, rgb8()))
-        return {name: path.name}
+    def __exit__(self, *exc) -> None:
+        return None
 
     def frame(self, frame, name: str) -> None:
-        if self.out_dir is None:
-            return
-        from crossrender.reports.images import frame_image_names, id_colours, slug, write_frame_images
+        return None
 
-        with self.work.stage("images"):
-            if frame.radiance is not None:
-                stem = slug(name)
-                self.files[name] = frame_image_names(stem)
-                self._later(lambda: write_frame_images(frame, self.out_dir, stem))
-            else:
-                self.files[name] = {"ids": next(iter(self._png(f"{name} ids", lambda: id_colours(frame.ids)).values()))}
-
-    def array(self, radiance: np.ndarray, name: str) -> None:
-        """A reference given as an image: its EXR and PNG, like a Frame's."""
-        if self.out_dir is None:
-            return
-        from crossrender.reports.images import slug, srgb8, write_exr, write_png
-
-        with self.work.stage("images"):
-            stem = slug(name)
-
-            def write():
-                write_exr(self.out_dir / f"{stem}.exr", radiance)
-                write_png(self.out_dir / f"{stem}.png", srgb8(radiance))
-
-            self._later(write)
-            self.files[name] = {"exr": f"{stem}.exr", "png": f"{stem}.png"}
+    def array(self, radiance, name: str) -> None:
+        return None
 
     def classes(self, result, name: str) -> dict[str, str]:
-        if self.out_dir is None:
-            return {}
-        with self.work.stage("images"):
-            return self._png(f"{name} visibility classes", lambda: visibility.class_image(result))
+        return {}
 
-    def errors(self, ours, ref, name: str, flip_map: np.ndarray | None) -> dict[str, str]:
-        """Absolute and relative error heatmaps and the FLIP map; a pairing whose images
-        are bit-identical to an earlier one's points at that one's files."""
-        if self.out_dir is None:
-            return {}
-        from crossrender.reports.images import heatmap
+    def errors(self, ours, ref, name: str, flip_map) -> dict[str, str]:
+        return {}
 
-        kinds = ("abs error", "rel error", "flip")
-        with self.work.stage("images"):
-            arrays = (ours, ref, flip_map)
-            earlier = self.written.get(arrays)
-            if earlier is not None:
-                return {f"{name} {kind}": file for kind, file in zip(kinds, earlier.values())}
 
-            def absolute():
-                return heatmap(np.abs(np.asarray(ours, dtype=np.float64) - ref).max(axis=2))
-
-            def relative():
-                ours64, ref64 = np.asarray(ours, dtype=np.float64), np.asarray(ref, dtype=np.float64)
-                return heatmap(metrics.relative_error(ours64, ref64, metrics.radiance_floor(ref64)).max(axis=2),
-                               log_floor=1e-6)
-
-            written = {}
-            written.update(self._png(f"{name} abs error", absolute))
-            written.update(self._png(f"{name} rel error", relative))
-            if flip_map is not None:
-                written.update(self._png(f"{name} flip", lambda: heatmap(flip_map, vmax=1.0)))
-            return self.written.put(arrays, written)

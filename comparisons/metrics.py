@@ -241,10 +241,9 @@ def _delta_e_2000(ours_rgb: np.ndarray, ref_rgb: np.ndarray) -> np.ndarray:
                       dtype=np.float64)
 
 
-# colour-science computes with a dozen whole-array temporaries: in blocks that stay in
-# cache it runs about 1.3x faster, and numpy releases the GIL inside each operation, so
-# the blocks go to one thread per core (about 1.3x more on two cores). Every operation is
-# elementwise, so the result does not depend on the blocking.
+# colour-science computes with a dozen whole-array temporaries: blocks that stay in cache,
+# one thread per core (numpy releases the GIL), run faster (docs/decisions/code-history.md).
+# Every operation is elementwise, so the result does not depend on the blocking.
 _CIEDE2000_BLOCK = 32768
 _POOL = None  # (the process id it was made in, the pool)
 
@@ -456,8 +455,17 @@ def radiance_metrics_by_mask(ours, ref, masks, eps=None, data_range=None, *, fli
     The per-value errors, CIEDE2000 and FLIP are computed once for all the masks; each
     dict equals what `radiance_metrics` returns for its mask alone.
     """
-    from .error_sums import (COLUMNS, MAX_ABS, MAX_RELATIVE, OUTLIER_PIXELS, SUM_ABS, SUM_RELATIVE_SQUARED,
-                             SUM_SQUARED, VALUES, error_pass)
+    from .error_sums import (
+        COLUMNS,
+        MAX_ABS,
+        MAX_RELATIVE,
+        OUTLIER_PIXELS,
+        SUM_ABS,
+        SUM_RELATIVE_SQUARED,
+        SUM_SQUARED,
+        VALUES,
+        error_pass,
+    )
 
     ours, ref = _float_image(ours, "ours"), _float_image(ref, "ref")
     _same_shape(ours, ref, "ours and ref")

@@ -35,7 +35,6 @@ strict tolerance: the factors alone would pass a method that gets the lighting w
 from __future__ import annotations
 
 import numpy as np
-
 from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack
 
 CLASSES = ("terminator", "coplanar_occluder", "texel_boundary", "unexplained")

@@ -41,7 +41,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
 from crossrender.scenes.errors import BadInput
 
 REFERENCES = ("mitsuba", "embree")
@@ -135,8 +134,9 @@ def _split(settings: dict, against: str) -> tuple[dict, dict]:
 
 
 def _load(path: str, overrides: dict, text: str | None = None, base_dir=None):
-    from crossrender import scenes
     from crossrender.scenes.loader import loads
+
+    from crossrender import scenes
 
     text = Path(path).read_text(encoding="utf-8") if text is None else text
     try:
@@ -155,7 +155,7 @@ def _render_point(job: dict) -> dict:
     from crossrender import renderer
 
     if "files" in job:  # on a Dask worker: the scene and its mesh files travel as content
-        from .dask_executor import job_folder
+        from crossrender.scenes.job_files import job_folder
 
         with job_folder(job["files"]) as folder:
             scene = _load(job["path"], job["overrides"], job["files"][Path(job["path"]).name].decode("utf-8"),
@@ -194,9 +194,8 @@ def shadow_errors(scene, ours_shadowed: dict, ours_unshadowed: dict, reference_f
     boundary, in pixels (`shadow_displacement_p99`: the 99th percentile of each one's
     distance to the nearest lit pixel of the other exact class: a boundary moved by k
     pixels gives k, scattered acne 1). None where no pixel is lit by a shadowing light."""
-    from scipy.ndimage import distance_transform_edt
-
     from crossrender.references import embree
+    from scipy.ndimage import distance_transform_edt
 
     from .shadows import geometric_normals
 
@@ -343,7 +342,7 @@ def sweep(scene_path, vary: dict[str, list], against: str, *, fixed: dict | None
         try:
             # a point's inputs are content: the scene and its mesh files travel, not paths the
             # worker may not have
-            from .dask_executor import JobInputError, job_inputs
+            from crossrender.scenes.job_files import JobInputError, job_inputs
 
             try:
                 files = job_inputs(Path(path), base)

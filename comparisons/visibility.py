@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-
 from crossrender.scenes.camera_rays import projection_of, to_screen, to_view
 from crossrender.scenes.sampling import GRIDS, subsample_offsets
 

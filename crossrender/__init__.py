@@ -28,7 +28,7 @@ if not (Path(__file__).parent / "scenes").is_dir() and (_SOURCE_TREE / "scenes" 
 
 __version__ = "0.1.0"
 
-PARTS = ("scenes", "renderer", "references", "comparisons", "reports", "cli", "benchmarks")
+PARTS = ("files", "scenes", "renderer", "references", "comparisons", "reports", "runs", "cli", "benchmarks")
 _API = {
     "load": ("scenes", "load"),
     "loads": ("scenes", "loads"),

@@ -36,12 +36,17 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-
-from crossrender.scenes.camera_rays import CLIP_MARGIN, camera_basis, camera_rays, clip_slack, surface_points  # noqa: F401
+from crossrender.scenes.camera_rays import (  # noqa: F401
+    CLIP_MARGIN,
+    camera_basis,
+    camera_rays,
+    clip_slack,
+    surface_points,
+)
 from crossrender.scenes.frame import Frame
 from crossrender.scenes.frame_memory import check_frame_memory
-from crossrender.scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 from crossrender.scenes.sampling import centre_subsample
+from crossrender.scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 
 _MISS = -1
 

@@ -16,8 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .summary import counts, format_value, independence_counts, min_agreement, render_seconds, sorted_by_verdict, \
-    worst_metric
+from .summary import (
+    counts,
+    format_value,
+    independence_counts,
+    min_agreement,
+    render_seconds,
+    sorted_by_verdict,
+    worst_metric,
+)
 
 HEATMAPS = (("abs error", "absolute error", "linear", "abs_max"),
             ("rel error", "relative error", "log", "rel_max"),

@@ -13,8 +13,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
-from crossrender.comparisons.atomic import write_atomically
+from crossrender.files.atomic import write_atomically
 
 with warnings.catch_warnings():
     # colour warns about optional back ends it does not need for sRGB encoding
@@ -74,8 +73,7 @@ def write_png(path, rgb8: np.ndarray) -> Path:
     from PIL import Image
 
     image = Image.fromarray(np.ascontiguousarray(rgb8))
-    # zlib level 1: half the default's time; files 1.05x to 1.9x larger (measured on
-    # bundled scenes at 512x512), at most about 100 KB
+    # zlib level 1: a PNG written fast, a little larger (docs/decisions/code-history.md)
     return write_atomically(path, lambda tmp: image.save(tmp, format="PNG", compress_level=1))
 
 

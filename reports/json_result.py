@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from crossrender.comparisons.atomic import write_text_atomically
+from crossrender.files.atomic import write_text_atomically
 
 
 def write_result(result, path) -> Path:

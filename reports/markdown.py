@@ -3,8 +3,17 @@ section per failing scene with the numbers that failed, and the deltas against a
 
 from __future__ import annotations
 
-from .summary import checks, counts, failure_text, format_value, independence_counts, min_agreement, render_seconds, \
-    sorted_by_verdict, worst_metric
+from .summary import (
+    checks,
+    counts,
+    failure_text,
+    format_value,
+    independence_counts,
+    min_agreement,
+    render_seconds,
+    sorted_by_verdict,
+    worst_metric,
+)
 
 
 def _cell(text) -> str:

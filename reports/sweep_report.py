@@ -8,7 +8,7 @@ import csv
 import io
 from pathlib import Path
 
-from crossrender.comparisons.atomic import write_bytes_atomically
+from crossrender.files.atomic import write_bytes_atomically
 
 from .json_result import write_text_atomic
 
@@ -37,9 +37,8 @@ def pareto_figure(result):
     import matplotlib
 
     matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-
     from crossrender.comparisons.sweep import label, pareto_front
+    from matplotlib import pyplot as plt
 
     metric = result.metric
     points = [p for p in result.points if p.seconds and p.metrics.get(metric) is not None]
@@ -100,7 +99,6 @@ def sweep_markdown(result, heading: str | None = None) -> str:
 
 def sweep_html(results: list, headings: list[str] | None = None, title: str = "crossrender sweep") -> str:
     import jinja2
-
     from crossrender.comparisons.sweep import label, pareto_front, sentence
 
     sections = []

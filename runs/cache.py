@@ -32,13 +32,15 @@ import re
 from pathlib import Path
 
 import numpy as np
-
+from crossrender.comparisons.digests import (
+    REFERENCE_SOURCES,
+    scene_digest,
+    source_digest,
+)
+from crossrender.comparisons.machine import library_versions, plain
+from crossrender.files.atomic import write_bytes_atomically as _write_atomically
 from crossrender.scenes.errors import BadInput
 from crossrender.scenes.frame import Frame
-
-from .atomic import write_bytes_atomically as _write_atomically
-from .digests import REFERENCE_SOURCES, scene_digest, source_digest
-from .machine import library_versions, plain
 
 ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
 REQUIRED_ARRAYS = ("ids", "depth")  # Embree frames have no radiance

@@ -36,11 +36,11 @@ STUDIES = {
 
 
 def run_study(name: str, out, repeats: int = 3, jobs: int = 1, progress: Callable[[str], None] | None = None):
-    from crossrender import scenes
+    from crossrender.comparisons.sweep import sweep
     from crossrender.reports.json_result import write_text_atomic
     from crossrender.reports.sweep_report import sweep_html, sweep_markdown, write_sweep
 
-    from .sweep import sweep
+    from crossrender import scenes
 
     if name not in STUDIES:
         raise ValueError(f"--study: unknown {name!r} (known: {', '.join(STUDIES)})")

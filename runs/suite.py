@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import errno
 import glob
 import hashlib
 import json
@@ -36,19 +35,24 @@ import signal
 import sys
 import time
 import tomllib
-import traceback
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
+from crossrender.comparisons.digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
+from crossrender.comparisons.harness import (
+    DEFAULT_AREA_SPP,
+    DEFAULT_METHODS,
+    DEFAULT_REFERENCES,
+    FLIP_POLICIES,
+    provenance,
+)
+from crossrender.comparisons.machine import library_versions
+from crossrender.comparisons.result import Result
+from crossrender.files.atomic import write_text_atomically
 from crossrender.scenes.errors import BadInput
 
-from .atomic import write_text_atomically
-from .digests import RESULT_SOURCES, scene_digest, source_digest  # noqa: F401 - scene_digest re-exported
-from .harness import DEFAULT_AREA_SPP, DEFAULT_METHODS, DEFAULT_REFERENCES, FLIP_POLICIES, provenance
-from .machine import library_versions
-from .result import Result
+from .scene_comparison import OUTPUT_ERRNOS, _error_result, compare_scene  # noqa: F401 - used by the workers
 
 SUITE_SCHEMA_VERSION = 1
 DEFAULT_TIMEOUT = 900.0
@@ -179,36 +183,6 @@ def _slug(path: Path, taken: set[str]) -> str:
     return name
 
 
-def compare_scene(scene_path, settings: dict, key: str, out: Path, cache: str | None = None) -> Result:
-    """One scene's comparison as a suite runs it, wherever it runs: a Python exception in
-    a renderer or reference is that scene's error, with its last line and place."""
-    from crossrender import scenes
-
-    from .harness import compare
-
-    started = time.perf_counter()
-    scene = scenes.load(scene_path)
-    try:
-        result = compare(scene, settings["methods"], settings["references"], repeats=settings["repeats"],
-                         mitsuba_spp=settings["mitsuba_spp"], flip=settings["flip"], out=out, cache=cache)
-    except OSError as err:
-        if err.errno in OUTPUT_ERRNOS:
-            raise  # the output folder is full or read-only: the suite stops (_worker)
-        result = _crash_result(scene_path, scene, err, key, started)
-    except Exception as err:  # noqa: BLE001 - any failure of a renderer is this scene's error
-        result = _crash_result(scene_path, scene, err, key, started)
-    result.settings["suite_key"] = key
-    return result
-
-
-def _crash_result(scene_path, scene, err: BaseException, key: str, started: float) -> Result:
-    last = traceback.format_exception_only(err)[-1].strip()
-    result = _error_result(Path(scene_path), scene, "crash", f"{last} (in {_where(err)})", key,
-                           time.perf_counter() - started)
-    result.settings["traceback"] = "".join(traceback.format_exception(err))
-    return result
-
-
 def _worker(scene_path: str, scene_dir: str, settings: dict, key: str, cache: str | None = None,
             parent: int | None = None) -> None:
     """In the worker process: compare one scene, write its Result atomically; exit
@@ -285,7 +259,6 @@ def _live_marker(marker: Path) -> int | None:
 
 # a worker that cannot write its results exits so; the suite then stops
 EXIT_UNWRITABLE = 75  # sysexits' EX_TEMPFAIL
-OUTPUT_ERRNOS = (errno.ENOSPC, errno.EROFS, errno.EFBIG, errno.EDQUOT, errno.EACCES, errno.EPERM)
 
 
 class OutputUnwritable(Exception):
@@ -313,23 +286,6 @@ class SuiteInterrupted(Exception):
         self.signum = signum
 
 
-def _where(err: BaseException) -> str:
-    frames = traceback.extract_tb(err.__traceback__)
-    return f"{Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else "unknown"
-
-
-def _error_result(scene_path: Path, scene, kind: str, message: str, key: str | None, seconds: float) -> Result:
-    record = {"name": scene.name if scene is not None else scene_path.stem, "path": str(scene_path),
-              "description": scene.description if scene is not None else "",
-              "sha256": None, "triangles": scene.triangle_count if scene is not None else None,
-              "width": scene.camera.width if scene is not None else None,
-              "height": scene.camera.height if scene is not None else None}
-    effects = scene.effects().as_dict() if scene is not None else {}
-    return Result(scene=record, effects=effects, pairings=[], runs=[], provenance={},
-                  settings={"suite_key": key, "error_kind": kind}, verdict="error", error=message,
-                  wall_seconds=seconds)
-
-
 @dataclasses.dataclass
 class SuiteResult:
     name: str
@@ -346,7 +302,7 @@ class SuiteResult:
     schema_version: int = SUITE_SCHEMA_VERSION
 
     def to_json(self) -> str:
-        from .result import _finite
+        from crossrender.comparisons.result import _finite
 
         data = dataclasses.asdict(self)
         data["kind"] = "crossrender-suite"
@@ -360,7 +316,7 @@ class SuiteResult:
         if data.get("schema_version") != SUITE_SCHEMA_VERSION:
             raise ValueError(f"suite schema version {data.get('schema_version')}, "
                              f"this crossrender reads {SUITE_SCHEMA_VERSION}")
-        from .result import _restore
+        from crossrender.comparisons.result import _restore
 
         data.pop("kind")
         results = [Result.from_json(json.dumps(r)) for r in data.pop("results")]

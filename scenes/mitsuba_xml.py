@@ -45,7 +45,16 @@ import numpy as np
 
 from . import geometry
 from .errors import SceneError
-from .model import Camera, EffectSwitches, Light, Material, Mesh, RenderSettings, Scene, ShadowSettings
+from .model import (
+    Camera,
+    EffectSwitches,
+    Light,
+    Material,
+    Mesh,
+    RenderSettings,
+    Scene,
+    ShadowSettings,
+)
 
 VARIANT = "scalar_rgb"
 # The analytic `sphere` becomes an icosphere of 20 * 4^4 = 5120 triangles: its facets

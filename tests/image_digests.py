@@ -75,8 +75,7 @@ def cases() -> list[tuple[str, Path, dict]]:
 
 
 def render_case(path: Path, kwargs: dict):
-    from crossrender import renderer
-    from crossrender import scenes
+    from crossrender import renderer, scenes
 
     kwargs = dict(kwargs)
     scene = scenes.load(path)

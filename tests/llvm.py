@@ -5,7 +5,6 @@ minutes where these take seconds). No skip reason for it is allowlisted
 from __future__ import annotations
 
 import pytest
-
 from crossrender.references.mitsuba import select_variant
 
 LLVM = select_variant().variant == "llvm_ad_rgb"

@@ -8,7 +8,6 @@ import json
 
 import numpy as np
 import pytest
-
 from crossrender.benchmarks import llvmpipe_peer, suite
 
 
@@ -37,8 +36,9 @@ def _egl_or_skip():
 
 def test_both_peers_draw_what_the_depth_buffer_sees_and_time_one_draw_per_request(tmp_path):
     _egl_or_skip()
-    from crossrender import renderer
     from crossrender.benchmarks.workloads import bundled
+
+    from crossrender import renderer
 
     scene = bundled("cornell-box", 64)
     frame = renderer.render(scene)

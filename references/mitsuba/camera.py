@@ -21,8 +21,13 @@ flipped, a half-pixel shift) fails it by a large margin.
 from __future__ import annotations
 
 import numpy as np
-
-from crossrender.scenes.camera_rays import CLIP_MARGIN, camera_basis, clip_slack, rays_through, screen_points  # noqa: F401
+from crossrender.scenes.camera_rays import (  # noqa: F401
+    CLIP_MARGIN,
+    camera_basis,
+    clip_slack,
+    rays_through,
+    screen_points,
+)
 
 from .backends import Rays
 

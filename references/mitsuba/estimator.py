@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from crossrender.scenes.camera_rays import clip_slack
 from crossrender.scenes.shadow_rays import counts_as_occluder, plane_slack, toward
 

@@ -25,11 +25,10 @@ import platform
 import time
 
 import numpy as np
-
 from crossrender.scenes.frame import Frame, FrameError, term_names
 
-from .backends import ScalarBackend, WideBackend
 from . import independence, wide_estimator
+from .backends import ScalarBackend, WideBackend
 from .camera import camera_rays, check_sensor, sensor_grid
 from .estimator import DEPARTURES, Estimator
 from .translate import translate
@@ -37,8 +36,8 @@ from .variant import LLVM_VARIANT, SCALAR_VARIANT, VariantChoice, select_variant
 
 DEFAULT_AREA_SPP = 64
 AREA_REPEATS = 4
-# The estimator is numpy-bound: batches whose temporaries stay near the caches measured
-# 2.3 s against 2.7 s for 1 << 20 (512x512 at 16 spp, spheres-ka-kd); 1 << 15 no better.
+# The estimator is numpy-bound: batches whose temporaries stay near the caches run
+# faster (docs/decisions/code-history.md).
 RAYS_PER_BATCH = 1 << 17
 # The wide estimator keeps a batch in Dr.Jit: larger batches mean fewer kernel launches
 WIDE_RAYS_PER_BATCH = 1 << 20

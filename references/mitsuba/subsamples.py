@@ -44,7 +44,6 @@ percentile allows for, as it does for ill-conditioned pixels.
 from __future__ import annotations
 
 import numpy as np
-
 from crossrender.scenes.sampling import centre_subsample, subsample_offsets
 
 from .camera import camera_rays

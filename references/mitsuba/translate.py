@@ -26,7 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from crossrender.scenes.errors import BadInput
 
 from . import plugins

@@ -26,7 +26,6 @@ differ in the last bits.
 from __future__ import annotations
 
 import numpy as np
-
 from crossrender.scenes.camera_rays import CLIP_ULPS, FLOAT32_ULP
 from crossrender.scenes.shadow_rays import SHADOW_ULPS
 

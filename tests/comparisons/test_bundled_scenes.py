@@ -7,9 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from crossrender.comparisons.harness import compare
 
 from crossrender import scenes
-from crossrender.comparisons.harness import compare
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm

@@ -9,13 +9,13 @@ import os
 
 import numpy as np
 import pytest
+from crossrender.cli.commands import main
+from crossrender.comparisons import atomic
+from crossrender.runs import cache as cache_module
+from crossrender.runs.cache import MARKER, CacheError, ReferenceCache
+from crossrender.scenes.frame import Frame
 
 from crossrender import scenes
-from crossrender.comparisons import atomic
-from crossrender.comparisons import cache as cache_module
-from crossrender.comparisons.cache import MARKER, CacheError, ReferenceCache
-from crossrender.cli.commands import main
-from crossrender.scenes.frame import Frame
 
 KEY = "ab" + "0" * 62
 
@@ -183,7 +183,7 @@ def test_a_comparison_goes_on_when_its_cache_cannot_be_written(tmp_path, monkeyp
 
     monkeypatch.setattr(cache_module, "_write_atomically", refuse)
     scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
-    result = compare(scene, methods=("zbuffer",), references=("embree",), cache=tmp_path / "cache")
+    result = compare(scene, methods=("zbuffer",), references=("embree",), cache=ReferenceCache(tmp_path / "cache").open_for_use())
     assert result.verdict == "pass"
     assert result.settings["cache"]["put_failures"] and result.settings["cache"]["hits"] == 0
 

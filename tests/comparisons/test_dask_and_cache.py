@@ -8,10 +8,10 @@ import time
 from pathlib import Path
 
 import pytest
+from crossrender.runs.cache import ReferenceCache
+from crossrender.runs.suite import run_suite, spec_from
 
 from crossrender import scenes
-from crossrender.comparisons.cache import ReferenceCache
-from crossrender.comparisons.suite import run_suite, spec_from
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -172,7 +172,11 @@ intensity = 1.0
 
 
 def test_dask_jobs_carry_includes_and_mesh_files_and_refuse_files_outside(tmp_path):
-    from crossrender.comparisons.dask_executor import JobInputError, job_folder, job_inputs
+    from crossrender.runs.dask_executor import (
+        JobInputError,
+        job_folder,
+        job_inputs,
+    )
 
     xml = _mitsuba_scene(tmp_path / "xml")
     files = job_inputs(xml, scenes.load(xml))

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.comparisons import harness
 from crossrender.comparisons.harness import ImageReference, compare
 from crossrender.comparisons.result import Result
+from crossrender.reports.pairing_images import PairingImages
+
+from crossrender import renderer, scenes
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -34,7 +34,7 @@ def metric(result, method, reference, name):
 
 
 def test_a_bundled_scene_passes_and_its_result_survives_json(tmp_path):
-    result = compare(small("spheres-kd"), methods=("zbuffer", "scanline"), out=tmp_path)
+    result = compare(small("spheres-kd"), methods=("zbuffer", "scanline"), images=PairingImages(tmp_path))
     assert result.verdict == "pass", [(p.method, p.reference, [m.name for m in p.failures()]) for p in result.pairings]
     assert {(p.method, p.reference, p.reference_mode) for p in result.pairings} == {
         ("zbuffer", "embree", "center"), ("zbuffer", "mitsuba", "center"), ("zbuffer", "mitsuba", "center built-ins"),
@@ -269,7 +269,7 @@ def test_inspect_prints_every_renderer_for_one_pixel(capsys):
 
 def test_flip_policy_and_the_reuse_of_bit_identical_pairings(tmp_path):
     scene = small("shadows-several-lights")
-    result = compare(scene, methods=("zbuffer", "scanline"), references=("mitsuba",), out=tmp_path, flip="primary")
+    result = compare(scene, methods=("zbuffer", "scanline"), references=("mitsuba",), images=PairingImages(tmp_path), flip="primary")
     by_method = {p.method: p for p in result.pairings}
     assert metric(result, "zbuffer", "mitsuba", "radiance_flip_mean").value is not None
     companion = next(m for m in by_method["zbuffer without shadows"].metrics if m.name == "radiance_flip_mean")
@@ -305,7 +305,7 @@ def test_flip_by_default_only_where_a_tolerance_judges_it():
 
 def test_images_are_written_beside_the_renders_and_a_failed_write_fails_the_comparison(tmp_path, monkeypatch):
     scene = small("spheres-kd")
-    result = compare(scene, methods=("zbuffer",), references=("embree",), out=tmp_path / "ok")
+    result = compare(scene, methods=("zbuffer",), references=("embree",), images=PairingImages(tmp_path / "ok"))
     assert result.harness_background["images"] > 0.0
     files = [file for pairing in result.pairings for file in pairing.images.values()]
     assert files and all((tmp_path / "ok" / file).stat().st_size > 0 for file in files)
@@ -318,4 +318,4 @@ def test_images_are_written_beside_the_renders_and_a_failed_write_fails_the_comp
 
     monkeypatch.setattr(images, "write_png", full_disk)
     with pytest.raises(OSError, match="No space left"):
-        compare(scene, methods=("zbuffer",), references=("embree",), out=tmp_path / "full")
+        compare(scene, methods=("zbuffer",), references=("embree",), images=PairingImages(tmp_path / "full"))

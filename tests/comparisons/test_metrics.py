@@ -9,9 +9,8 @@ import math
 import colour
 import numpy as np
 import pytest
-from scipy.stats import norm
-
 from crossrender.comparisons import metrics
+from scipy.stats import norm
 
 # Sharma, Wu, Dalal (2005), Table 1: the 34 CIELAB pairs and their CIEDE2000 differences
 # (kL = kC = kH = 1), as colour-science's own tests carry them. Pair 14 sits exactly on

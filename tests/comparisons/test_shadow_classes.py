@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.comparisons.shadows import CLASSES, classify_shadows
+
+from crossrender import renderer, scenes
 
 CAMERA = """
 name = "shadow-classes"

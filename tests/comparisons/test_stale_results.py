@@ -14,10 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import crossrender
+from crossrender.comparisons.digests import (
+    REFERENCE_SOURCES,
+    RESULT_SOURCES,
+    scene_digest,
+    source_digest,
+)
 
+import crossrender
 from crossrender import scenes
-from crossrender.comparisons.digests import REFERENCE_SOURCES, RESULT_SOURCES, scene_digest, source_digest
 from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -6,11 +6,19 @@ import csv
 import json
 
 import pytest
+from crossrender.comparisons.sweep import (
+    Point,
+    SweepError,
+    SweepResult,
+    pareto_front,
+    parse_vary,
+    sentence,
+    sweep,
+)
+from crossrender.reports.sweep_report import write_sweep
 
 from crossrender import scenes
-from crossrender.comparisons.sweep import Point, SweepError, SweepResult, parse_vary, pareto_front, sentence, sweep
 from tests.llvm import needs_llvm
-from crossrender.reports.sweep_report import write_sweep
 
 SLIVERS = scenes.library_dir() / "abuffer-slivers.toml"
 SHADOWS = scenes.library_dir() / "shadows-sphere-directional.toml"
@@ -31,7 +39,6 @@ def test_the_abuffer_error_against_the_area_mode_falls_over_the_square_masks(tmp
     # the reference's own noise (the RMS of its standard error, from its variance of the
     # mean) is well below the 8x8 mask's error
     import numpy as np
-
     from crossrender.references import mitsuba
 
     reference = mitsuba.render(scenes.load(SLIVERS), mode="area", spp=4096, seed=0)
@@ -105,7 +112,7 @@ def test_the_cli_refuses_an_unknown_study_and_a_bad_key(tmp_path):
 @needs_llvm
 @pytest.mark.slow
 def test_the_accuracy_cost_study_writes_one_report_with_a_sentence_per_knob(tmp_path):
-    from crossrender.comparisons.study import STUDIES, run_study
+    from crossrender.runs.study import STUDIES, run_study
 
     results = run_study("accuracy-cost", tmp_path, repeats=1)
     assert len(results) == len(STUDIES["accuracy-cost"])

@@ -7,16 +7,26 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from crossrender import scenes
-from crossrender.comparisons import harness
 from crossrender.cli.commands import EXIT_ACCURACY, EXIT_BAD_INPUT, main
-from crossrender.comparisons.result import Metric, Pairing, Result, pairing_verdict, result_verdict
-from crossrender.comparisons.suite import SuiteError, SuiteResult, count_results, spec_from
-from tests.llvm import needs_llvm
+from crossrender.comparisons import harness
+from crossrender.comparisons.result import (
+    Metric,
+    Pairing,
+    Result,
+    pairing_verdict,
+    result_verdict,
+)
 from crossrender.reports.markdown import suite_markdown
 from crossrender.reports.summary import checks
+from crossrender.runs.suite import (
+    SuiteError,
+    SuiteResult,
+    count_results,
+    spec_from,
+)
 
+from crossrender import scenes
+from tests.llvm import needs_llvm
 
 
 def pairing(primary: bool, *metrics: Metric) -> Pairing:

@@ -8,12 +8,18 @@ import textwrap
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.comparisons.visibility import CLASSES, LEGEND, VISIBILITY_TOLERANCES, class_image, classify, depth_error
+from crossrender.comparisons.visibility import (
+    CLASSES,
+    LEGEND,
+    VISIBILITY_TOLERANCES,
+    class_image,
+    classify,
+    depth_error,
+)
 from crossrender.references import embree
 from crossrender.scenes.sampling import GRIDS, subsample_offsets
+
+from crossrender import renderer, scenes
 
 CODE = {name: k for k, name in enumerate(CLASSES)}
 MATERIAL = """

@@ -8,13 +8,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from crossrender.runs.cache import ReferenceCache
+from crossrender.scenes import SceneError
+from crossrender.scenes.frame import Frame
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crossrender import scenes
-from crossrender.comparisons.cache import ReferenceCache
-from crossrender.scenes import SceneError
-from crossrender.scenes.frame import Frame
 
 BOUND_SECONDS = 10.0
 SCENE = """name = "corrupt"

@@ -10,14 +10,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pytest
+from crossrender.comparisons import visibility
+from crossrender.references import embree, mitsuba
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.comparisons import visibility
-from crossrender.references import embree, mitsuba
+from crossrender import renderer, scenes
 from tests.llvm import LLVM
 
 from .strategies import camera, scene_text

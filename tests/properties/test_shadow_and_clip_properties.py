@@ -11,17 +11,20 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-from hypothesis import given
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.comparisons import visibility
 from crossrender.comparisons.shadows import classify_shadows
 from crossrender.comparisons.tolerances import DEFAULTS
 from crossrender.references import embree, mitsuba
 from crossrender.scenes.sampling import subsample_offsets
+from hypothesis import given
 
-from .strategies import clip_plane_scene, coplanar_receivers_scene, occluder_near_light_scene
+from crossrender import renderer, scenes
+
+from .strategies import (
+    clip_plane_scene,
+    coplanar_receivers_scene,
+    occluder_near_light_scene,
+)
 from .test_invariants import LLVM, _classify
 
 UNEXPLAINED = DEFAULTS["shadow_unexplained_fraction"].value

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-
 from crossrender.references import embree
 from crossrender.scenes.shadow_rays import FLOAT32_ULP, SHADOW_ULPS, plane_slack, toward
 

@@ -6,10 +6,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.references import embree
+
+from crossrender import renderer, scenes
 
 EDGE_PX = 1e-3
 TIE = 1e-5
@@ -161,11 +160,11 @@ def test_centre_only_traces_the_reported_subsample_alone(samples):
 
 
 def test_subsample_mode_hits_exactly_the_abuffer_subsamples():
-    from crossrender.renderer.abuffer import _edges_of, pixel_mask
-    from crossrender.renderer.scanline import polygon_table
     from crossrender.renderer import geometry
+    from crossrender.renderer.abuffer import _edges_of, pixel_mask
     from crossrender.renderer.camera import view_of
-    from crossrender.renderer.pipeline import triangle_soup
+    from crossrender.renderer.scanline import polygon_table
+    from crossrender.renderer.stages import triangle_soup
     from crossrender.scenes.sampling import subsample_offsets
 
     scene = scenes.load(scenes.library_dir() / "abuffer-slivers.toml")

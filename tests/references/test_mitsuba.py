@@ -7,9 +7,9 @@ import dataclasses
 
 import numpy as np
 import pytest
+from crossrender.references.mitsuba import render
 
 from crossrender import scenes
-from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
@@ -97,7 +97,6 @@ intensity = [5.0, 9.0, 14.0]
 def test_the_estimator_equals_mitsubas_direct_integrator_summed_per_light():
     import drjit as dr
     import mitsuba as mi
-
     from crossrender.references.mitsuba.translate import translate
 
     scene = scenes.loads(BUILTIN_ONLY)

@@ -3,14 +3,13 @@ estimator at the same stratified samples; variance; and orthographic cameras."""
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
+from crossrender.references.mitsuba import render
+from crossrender.references.mitsuba.modes import split_spp
 
 from crossrender import scenes
-from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
-from crossrender.references.mitsuba.modes import split_spp
 from tests.references.test_mitsuba import BUILTIN_ONLY
 
 pytestmark = needs_llvm

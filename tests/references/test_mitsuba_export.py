@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from crossrender import scenes
 from crossrender.cli.commands import main
 from crossrender.references.mitsuba import plugins, render
-from tests.llvm import needs_llvm
 from crossrender.references.mitsuba.export import export_xml
+
+from crossrender import scenes
+from tests.llvm import needs_llvm
 from tests.references.test_mitsuba import BUILTIN_ONLY
 from tests.references.test_mitsuba_plugins import FLAPS
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from crossrender.references.mitsuba import render
 
 from crossrender import scenes
-from crossrender.references.mitsuba import render
 from tests.llvm import needs_llvm
 
 SCENE_DIR = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "mitsuba-data" / "tests" / "scenes" / \

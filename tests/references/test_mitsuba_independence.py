@@ -7,15 +7,15 @@ import re
 
 import numpy as np
 import pytest
-
-from crossrender import scenes
 from crossrender.comparisons.harness import compare
 from crossrender.references import mitsuba
 from crossrender.references.mitsuba import select_variant
-from tests.llvm import needs_llvm
 from crossrender.references.mitsuba.independence import statement
 from crossrender.references.mitsuba.modes import _mitsuba
 from crossrender.references.mitsuba.translate import builtins_differ, translate
+
+from crossrender import scenes
+from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
 

@@ -6,12 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from crossrender.references.mitsuba import plugins, render
 
 from crossrender import scenes
-from crossrender.references.mitsuba import render
 from tests.llvm import LLVM, needs_llvm
-from crossrender.references.mitsuba import plugins
-
 
 
 def _mi(variant):

@@ -7,11 +7,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
-from crossrender.scenes.frame import term_names
 from crossrender.references.mitsuba import render
+from crossrender.scenes.frame import term_names
+
+from crossrender import renderer, scenes
 from tests.llvm import LLVM
 
 VARIANTS = ["scalar_rgb"] + (["llvm_ad_rgb"] if LLVM else [])

@@ -6,7 +6,6 @@ import glob
 import os
 
 import pytest
-
 from crossrender.references.mitsuba import variant
 
 

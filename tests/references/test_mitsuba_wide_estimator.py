@@ -6,17 +6,16 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from crossrender import renderer
-from crossrender import scenes
 from crossrender.references.mitsuba import render, select_variant
-from tests.llvm import needs_llvm
 from crossrender.references.mitsuba.backends import WideBackend
-from crossrender.references.mitsuba.estimator import Estimator
 from crossrender.references.mitsuba.camera import camera_rays
+from crossrender.references.mitsuba.estimator import Estimator
 from crossrender.references.mitsuba.modes import _mitsuba, _stratified
 from crossrender.references.mitsuba.translate import translate
 from crossrender.references.mitsuba.wide_estimator import WideEstimator, applies
+
+from crossrender import renderer, scenes
+from tests.llvm import needs_llvm
 
 pytestmark = needs_llvm
 

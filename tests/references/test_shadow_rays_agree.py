@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from crossrender import scenes
 from crossrender.comparisons.shadows import geometric_normals
 from crossrender.references import embree, mitsuba
 from crossrender.scenes.camera_rays import surface_points
+
+from crossrender import scenes
 
 from .shadow_ties import shadow_ties
 

@@ -32,8 +32,9 @@ def reduced(scene, max_pixels: int):
 
 
 def main(argv: list[str]) -> int:
-    from crossrender import scenes
     from crossrender.references import mitsuba
+
+    from crossrender import scenes
 
     out, max_pixels, paths = Path(argv[0]), int(argv[1]), argv[2:]
     out.mkdir(parents=True, exist_ok=True)

@@ -4,10 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from crossrender.files.atomic import write_atomically
+from crossrender.reports.images import (
+    depth_grey,
+    id_colours,
+    read_exr,
+    slug,
+    srgb8,
+    write_exr,
+    write_png,
+)
 from PIL import Image
-
-from crossrender.comparisons.atomic import write_atomically
-from crossrender.reports.images import depth_grey, id_colours, read_exr, slug, srgb8, write_exr, write_png
 
 
 def test_exr_round_trip_is_lossless_float32(tmp_path):

@@ -4,10 +4,9 @@
 from __future__ import annotations
 
 import pytest
-
 from crossrender.cli.commands import main
 from crossrender.comparisons.result import Metric, Pairing, Result
-from crossrender.comparisons.suite import SuiteResult, count_results
+from crossrender.runs.suite import SuiteResult, count_results
 
 SECRET = b"\x89PNG secret bytes that must not reach the report"
 

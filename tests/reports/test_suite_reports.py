@@ -13,16 +13,22 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-
-from crossrender import scenes
 from crossrender.comparisons.baseline import compare_to_baseline
 from crossrender.comparisons.result import Metric, Pairing, Result
-from crossrender.comparisons.suite import SuiteResult, count_results, read_suite, run_suite, spec_from
-from tests.llvm import needs_llvm
 from crossrender.reports.html import suite_html
 from crossrender.reports.junit import suite_junit
 from crossrender.reports.markdown import suite_markdown
 from crossrender.reports.summary import counts
+from crossrender.runs.suite import (
+    SuiteResult,
+    count_results,
+    read_suite,
+    run_suite,
+    spec_from,
+)
+
+from crossrender import scenes
+from tests.llvm import needs_llvm
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -7,7 +7,6 @@ wrong"; str(err) is "<file>: <field.path>: <problem>", one line.
 from __future__ import annotations
 
 import pytest
-
 from crossrender.scenes import SceneError, load, loads
 
 FILE = "bad.toml"

@@ -7,10 +7,10 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-
-from crossrender import scenes
 from crossrender.cli.commands import main
 from crossrender.scenes import BadInput, SceneError
+
+from crossrender import scenes
 
 HUGE = 32768
 

@@ -9,12 +9,11 @@ import math
 import time
 
 import numpy as np
-
+from crossrender.scenes import SceneError
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crossrender import scenes
-from crossrender.scenes import SceneError
 
 TEMPLATE = {
     "name": "fuzz",

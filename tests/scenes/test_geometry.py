@@ -6,12 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from crossrender.scenes import SceneError
 from crossrender.scenes import geometry as g
 from crossrender.scenes.tolerances import GEOMETRY
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 
 def face_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:

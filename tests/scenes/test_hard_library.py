@@ -4,9 +4,9 @@ and the hard suite passes with every method against both references."""
 from __future__ import annotations
 
 import pytest
+from crossrender.runs.suite import run_suite, spec_from
 
 from crossrender import scenes
-from crossrender.comparisons.suite import run_suite, spec_from
 from tests.llvm import needs_llvm
 
 HARD = scenes.library_dir() / "hard"

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from crossrender.scenes import SceneError, load, loads
 
 from crossrender import scenes
-from crossrender.scenes import SceneError, load, loads
 
 PROJECT = Path(__file__).resolve().parents[2]
 MITSUBA_MESHES = PROJECT.parent / "shared" / "data" / "mitsuba-data" / "common" / "meshes"

@@ -15,10 +15,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from crossrender.scenes import SceneError
+from crossrender.scenes.mitsuba_xml import (
+    SPHERE_SUBDIVISIONS,
+    MitsubaImportWarning,
+    distance_to_triangles,
+    load_mitsuba_xml,
+)
 
 from crossrender import scenes
-from crossrender.scenes import SceneError
-from crossrender.scenes.mitsuba_xml import MitsubaImportWarning, SPHERE_SUBDIVISIONS, distance_to_triangles, load_mitsuba_xml
 
 mitsuba = pytest.importorskip("mitsuba")
 
