@@ -142,6 +142,17 @@ def _depth_at(plane, s, px, py, perspective, near, far, mode):
     return depth_key(plane_q(plane[s, 0], plane[s, 1], plane[s, 2], px, py), perspective, near, far, mode)
 
 
+# A bound on the rounding of one key's evaluation, relative to the magnitudes it is
+# computed from (plane_q's three terms, then depth_key's affine map): a few ulps each.
+KEY_ROUNDING = 16 * 2.0**-52
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _q_magnitude(plane, s, px, py):
+    """The magnitudes plane_q sums for surface s at (px, py), which bound its rounding."""
+    return abs(plane[s, 0]) + abs(plane[s, 2] * py) + abs(plane[s, 1] * px)
+
+
 @njit(cache=True, error_model="numpy")
 def scan_lines(screen, q, width, height, perspective, near, far, mode):
     """The scan-line method over every raster triangle.
@@ -265,19 +276,29 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
                     i += 1
                     continue
                 # the depth lines are straight: find the first pixel where another
-                # surface may come nearer than the winner, and split the span there
+                # surface may come nearer than the winner, and split the span there.
+                # Each key is evaluated with rounding, so a gap within `noise` of zero
+                # anywhere before the split is decided pixel by pixel, as the textbook
+                # loop decides it (scanline_textbook.py): near-coplanar surfaces
                 split = end
                 best_slope = plane[best, 1]  # dq/dx of the winner
+                far_px = end - 0.5
                 for m in range(n_on):
                     s = on[m]
                     if s == best:
                         continue
                     gap = keys_on[m] - best_key  # >= 0 here
+                    noise = KEY_ROUNDING * (abs(key_per_q) * (_q_magnitude(plane, s, far_px, py)
+                                                              + _q_magnitude(plane, best, far_px, py))
+                                            + abs(keys_on[m]) + abs(best_key) + 1.0)
                     rate = (plane[s, 1] - best_slope) * key_per_q  # how fast the gap closes
+                    if gap <= noise:
+                        split = i + 1
+                        break
                     if rate <= 0.0:
                         continue
                     # one pixel early at worst: the evaluation there decides
-                    crossing = i + int(math.floor(min(gap / rate, 1e9)))
+                    crossing = i + int(math.floor(min((gap - noise) / rate, 1e9)))
                     split = min(split, max(crossing, i + 1))
                 for p in range(i, split):
                     winner[j, p] = best
