@@ -11,7 +11,7 @@ Lokovic and Veach's deep shadow maps, SIGGRAPH 2000, without their compression).
 DESIGN.md defines S_i: the product of kt of the transparent surfaces strictly between
 the point and light i, 0 if an opaque surface is in between, 1 if nothing is; a surface
 never shadows itself. Each shadow-casting light gets depth maps rendered by the
-renderer's own depth buffer (zbuffer.py), never culling back faces, with the depth buffer's predicate and interpolation:
+renderer's own depth buffer (fast/banded_depth_buffer.py), never culling back faces, with the depth buffer's predicate and interpolation:
 
 - a spot whose cone fits one (cutoff <= 60 degrees): one perspective map around its axis;
 - a point light, or a wider spot: the six faces of a cube map;

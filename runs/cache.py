@@ -46,7 +46,7 @@ ARRAYS = ("ids", "depth", "radiance", "normal", "alpha", "variance")
 REQUIRED_ARRAYS = ("ids", "depth")  # Embree frames have no radiance
 MARKER = "CACHEDIR.TAG"
 MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
-               "# This folder is a crossrender reference cache (comparisons/cache.py).\n"
+               "# This folder is a crossrender reference cache (runs/cache.py).\n"
                "# crossrender cache clear removes what it wrote here.\n")
 ENTRY_FOLDER = re.compile(r"[0-9a-f]{2}")
 ENTRY_FILE = re.compile(r"(\.)?(?P<key>[0-9a-f]{64})\.(npz|json)(?(1)\..+)")

@@ -1,5 +1,5 @@
 """The reference cache deletes only what it wrote, and a bad entry or a failing disk costs
-a render, never a comparison (comparisons/cache.py)."""
+a render, never a comparison (runs/cache.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 from crossrender.cli.commands import main
-from crossrender.comparisons import atomic
+from crossrender.files import atomic
 from crossrender.runs import cache as cache_module
 from crossrender.runs.cache import MARKER, CacheError, ReferenceCache
 from crossrender.scenes.frame import Frame

@@ -54,7 +54,7 @@ def test_every_source_a_verdict_depends_on_is_in_the_digest(tmp_path):
         assert references_changed == (package in REFERENCE_SOURCES), package
         edited.write_bytes(original)
     # a modification time alone (a fresh clone) changes nothing
-    os.utime(project / "renderer" / "zbuffer.py", (1, 1))
+    os.utime(project / "renderer" / "depth_buffer.py", (1, 1))
     assert digest_now(RESULT_SOURCES, project) == before[RESULT_SOURCES]
     source_digest.cache_clear()
 

@@ -105,7 +105,7 @@ def test_a_full_tmpfs_stops_the_suite(scene_folder, tmp_path):
 def test_an_unwritable_report_stops_the_suite_and_keeps_the_results(scene_folder, tmp_path, monkeypatch, capsys,
                                                                       error):
     from crossrender.cli.commands import main
-    from crossrender.comparisons import atomic
+    from crossrender.files import atomic
 
     real = atomic.write_atomically
 

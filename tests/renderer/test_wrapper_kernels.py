@@ -10,7 +10,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 _CHECK = """
-import numba, renderer, scenes
+import numba
+from crossrender import renderer, scenes
 from crossrender.renderer import shading
 from crossrender.renderer.fast import banded_depth_buffer
 scene = scenes.load(scenes.library_dir() / "spheres-kd.toml")
