@@ -518,8 +518,8 @@ def resolve(head, length, surface, coverage, link, oriented_vertices, plane, off
     The batch scratch is sized for the longest: the fragments of the fullest row, or
     the subsamples times the longest list (about 0.6 KB a pair with 4 lights and terms).
     """
-    material, materials, lights = surfaces[13], surfaces[18], surfaces[20]
-    source = surfaces[1]
+    material, materials, lights = surfaces.material, surfaces.materials, surfaces.lights
+    source = surfaces.raster_source
     height, width = head.shape
     n_samples = offsets.shape[0]
     n_terms = terms_out.shape[0]

@@ -21,7 +21,6 @@ from .shading import (
     shade_rows,
 )
 from .stages import (
-    SHADOWING_SLOT,
     _Clock,
     _depth_buffer_workspace,
     assemble,
@@ -160,14 +159,14 @@ def shade_on_threads(threads, winner, surfaces, surface_id, background, radiance
     t taking rows t, t + threads, ... (so that a frame whose surfaces fill part of it
     still shares out evenly). Each pixel is shaded as on one thread, so the images are
     the same to the bit; the shadow lookups are counted per thread and summed."""
-    shadowing = surfaces[SHADOWING_SLOT]
-    counts = [np.zeros_like(shadowing[-1]) for _ in range(threads)]
+    shadowing = surfaces.shadowing
+    counts = [np.zeros_like(shadowing.lookups) for _ in range(threads)]
 
     def rows(t):
-        own = surfaces[:SHADOWING_SLOT] + (shadowing[:-1] + (counts[t],),) + surfaces[SHADOWING_SLOT + 1:]
+        own = surfaces._replace(shadowing=shadowing._replace(lookups=counts[t]))
         return shade_rows(winner, own, surface_id, background, radiance, depth, normal_image, ids, alpha, terms_image,
                           t, threads)
 
     shaded = sum(run_on_threads(threads, rows, range(threads)))
-    shadowing[-1][:] += sum(counts)
+    shadowing.lookups[:] += sum(counts)
     return shaded

@@ -100,7 +100,7 @@ def surface_samples(surfaces, buffers, count, raster, sx, sy):
     k < count, into `buffers` (sample_buffers): source barycentrics, camera-relative
     position, the normal as used (after the two-sided flip), eye depth, source triangle.
 
-    `surfaces` is the tuple `stages.surface_data` builds.
+    `surfaces` is the records.SurfaceData `stages.surface_data` builds.
     """
     (planes, raster_source, clip_slot, clip_weights, perspective, ortho_v, mode,
      vertices, triangles, vertex_depth, face_normal, normals, has_vertex_normals, material, back,
@@ -277,7 +277,7 @@ def shade_rows(winner, surfaces, surface_id, background, radiance, depth, normal
     (pipeline.shade_on_threads)."""
     height, width = winner.shape
     n_terms = terms_image.shape[0]
-    buffers = sample_buffers(width, surfaces[20].shape[0], n_terms)
+    buffers = sample_buffers(width, surfaces.lights.shape[0], n_terms)
     rgb, normal, sample_depth, source, terms = buffers[0], buffers[1], buffers[2], buffers[3], buffers[4]
     raster = np.empty(width, dtype=np.int64)
     sx = np.empty(width)

@@ -48,6 +48,7 @@ from .raster import (
     sample_inside,
     triangle_edges,
 )
+from .records import ShadowTables
 from .runtime import scratch
 from .runtime.threads import run as run_on_threads
 
@@ -148,9 +149,9 @@ class ShadowMaps:
         if self.nearness is None:
             self.nearness = np.zeros((0, 0))
 
-    def as_tuple(self) -> tuple:
-        return (self.faces, self.light_faces, self.opaque_depth, self.nearest, self.planes, self.sources,
-                self.candidates, self.nearness, self.head, self.link, self.depth, self.kt, self.lookups)
+    def as_tuple(self) -> ShadowTables:
+        return ShadowTables(self.faces, self.light_faces, self.opaque_depth, self.nearest, self.planes, self.sources,
+                            self.candidates, self.nearness, self.head, self.link, self.depth, self.kt, self.lookups)
 
 
 def map_description(light_index: int, rows: list) -> dict:

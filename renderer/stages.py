@@ -24,6 +24,7 @@ from .fast import banded_depth_buffer
 from .fast.mesh_into_soup import NO_NORMALS, mesh_into_soup
 from .illumination import SPECULAR_BLINN, SPECULAR_PHONG, pack_materials
 from .lights import pack_lights
+from .records import ShadingFlags, SurfaceData
 from .runtime import scratch
 from .shading import (
     FLAT,
@@ -227,7 +228,6 @@ def prepare(scene, settings, clock) -> Prepared:
                     clip_slot, clip_weights, back, counters)
 
 
-SHADOWING_SLOT = 21
 # what a lookup cannot decide, by its rule (shadow_lookup.py): depth rules (True), triangles (False)
 UNDECIDED = {True: "receivers the light meets within one texel's angle of edge-on",
              False: "receivers whose plane the light lies within float32's slack of"}
@@ -265,8 +265,10 @@ def assemble(scene, settings, prep, clock, *, ids, depth, radiance, normal, alph
     )
 
 
-def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, clock, threads: int = 1) -> tuple:
-    """Everything `shading.shade_samples` needs, as the one tuple the kernels pass along.
+def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, clock,
+                 threads: int = 1) -> SurfaceData:
+    """Everything `shading.shade_samples` needs, as the one record the kernels pass along
+    (records.SurfaceData).
 
     Gouraud and flat shading evaluate the model here, at the vertices or polygons of
     the visible triangles only ("lighting" stage).
@@ -284,13 +286,13 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
     shadowing = maps.as_tuple()
     mode = SHADING_MODES[settings.shading]
     ambient = np.asarray(scene.ambient, dtype=np.float64) if "ambient" in simulated else np.zeros(3)
-    flags = (
-        bool("diffuse" in simulated),
-        bool("specular" in simulated),
-        bool("attenuation" in simulated),
-        bool("spotlights" in simulated),
-        int(SPECULAR_PHONG if settings.specular == "phong" else SPECULAR_BLINN),
-        bool(maps.counters["shadow_maps"] > 0),
+    flags = ShadingFlags(
+        diffuse=bool("diffuse" in simulated),
+        specular=bool("specular" in simulated),
+        attenuation=bool("attenuation" in simulated),
+        spotlights=bool("spotlights" in simulated),
+        specular_model=int(SPECULAR_PHONG if settings.specular == "phong" else SPECULAR_BLINN),
+        shadows=bool(maps.counters["shadow_maps"] > 0),
     )
     n_channels = 1 + (term_count(scene) if with_terms else 0)
     ortho_v = np.ascontiguousarray(view.rotation[2])  # toward the viewer
@@ -320,7 +322,7 @@ def surface_data(scene, settings, prep: Prepared, visible_triangle, with_terms, 
         clock.lap("lighting")
     planes = scratch.reused("frame interpolation planes", (len(prep.screen), 3, 3))
     interpolation_planes(prep.screen, prep.q, view.perspective, planes)
-    return (
+    return SurfaceData(
         planes, prep.source, prep.clip_slot, prep.clip_weights,
         view.perspective, ortho_v, mode,
         soup.vertices, soup.triangles, np.ascontiguousarray(-soup.view_vertices[:, 2]), face_normal,
