@@ -56,12 +56,39 @@ def probe(tree: Path, repeats: int) -> dict[str, float]:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+COLD = r"""
+import tempfile, time, os
+start = time.perf_counter()
+if {packaged}:
+    from crossrender import renderer
+else:
+    import renderer
+renderer.warm_up()
+print(time.perf_counter() - start)
+"""
+
+
+def cold_compile(tree: Path) -> float:
+    """Every kernel of every method compiled from an empty cache (renderer.warm_up)."""
+    import tempfile
+
+    packaged = (tree / "crossrender" / "__init__.py").is_file()
+    with tempfile.TemporaryDirectory() as cache:
+        run = subprocess.run([sys.executable, "-c", COLD.format(packaged=packaged)], cwd=tree, capture_output=True,
+                             text=True, timeout=1800, env={"PYTHONPATH": str(tree), "PATH": "/usr/bin:/bin",
+                                                           "HOME": str(Path.home()), "NUMBA_CACHE_DIR": cache})
+    if run.returncode != 0:
+        raise SystemExit(f"{tree}: the cold compile failed:\n{run.stderr[-3000:]}")
+    return float(run.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("old", type=Path)
     parser.add_argument("new", type=Path)
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--cold", type=int, default=0, help="also time this many cold compiles of each tree")
     args = parser.parse_args(argv)
     trees = {"old": args.old.resolve(), "new": args.new.resolve()}
     for tree in trees.values():
@@ -70,7 +97,15 @@ def main(argv=None) -> int:
     for r in range(args.rounds):
         for side in (("old", "new") if r % 2 == 0 else ("new", "old")):
             runs[side].append(probe(trees[side], args.repeats))
-    print(f"| workload | method | old (ms) | new (ms) | new / old |\n|---|---|---|---|---|")
+    cold = {"old": [], "new": []}
+    for r in range(args.cold):
+        for side in (("old", "new") if r % 2 == 0 else ("new", "old")):
+            cold[side].append(cold_compile(trees[side]))
+    if args.cold:
+        old, new = statistics.median(cold["old"]), statistics.median(cold["new"])
+        print(f"cold compile of every kernel (renderer.warm_up, empty cache), median of {args.cold}: "
+              f"old {old:.1f} s, new {new:.1f} s, new / old {new / old:.3f}\n")
+    print("| workload | method | old (ms) | new (ms) | new / old |\n|---|---|---|---|---|")
     for key in runs["old"][0]:
         old = statistics.median(run[key] for run in runs["old"]) * 1e3
         new = statistics.median(run[key] for run in runs["new"]) * 1e3

@@ -120,8 +120,9 @@ def verify_visibility(scene, mitsuba: "_Mitsuba | None") -> tuple[dict, dict, ob
 
     from crossrender import renderer
 
-    ours = {m: renderer.render(scene, m, samples=1) if m == "abuffer" else renderer.render(scene, m)
-            for m in ("zbuffer", "scanline", "abuffer")}
+    # a method of subsamples at one sample: the pixel centre, as Embree's rays
+    ours = {m: renderer.render(scene, m, **({"samples": 1} if renderer.METHODS[m].subsamples else {}))
+            for m in renderer.METHODS}
     reference = embree.render(scene)
     verified = {m: _agreement(scene, f.ids, reference.ids, f.depth, reference.depth) == 1.0 for m, f in ours.items()}
     if mitsuba is not None and mitsuba.available:

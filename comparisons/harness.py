@@ -465,13 +465,14 @@ def compare(scene, methods=DEFAULT_METHODS, references=DEFAULT_REFERENCES, *, re
                        trace)
         for method in methods:
             say(f"rendering {method}")
-            # the A-buffer also reports the front surface of every subsample, outside its timings
-            frame, run = _timed(method, lambda: renderer.render(scene, method, subsample_ids=method == "abuffer",
+            # a method of subsamples also reports the front surface of every one, outside its timings
+            subsamples = renderer.METHODS[method].subsamples
+            frame, run = _timed(method, lambda: renderer.render(scene, method, subsample_ids=subsamples,
                                                                 **render_settings), repeats)
             settings = frame.source.get("settings", {})
             samples = int(frame.counters.get("samples", 1) or 1)
-            antialiased = method == "abuffer" and samples > 1
-            label = f"{method} {samples} samples" if method == "abuffer" else method
+            antialiased = subsamples and samples > 1
+            label = f"{method} {samples} samples" if subsamples else method
             run.name = label
             runs.append(run)
             images.frame(frame, label)
@@ -733,7 +734,8 @@ def _without_shadows(ctx: _Context, side: _Side, tolerances, mode: str) -> list[
     (and at pixel centres, its built-ins' companion)."""
     name = f"{side.label} without shadows"
     frame, run = _timed(name, lambda: renderer.render(_unshadowed(ctx.scene), side.method,
-                                                      subsample_ids=side.method == "abuffer", **ctx.render_settings),
+                                                      subsample_ids=renderer.METHODS[side.method].subsamples,
+                                                      **ctx.render_settings),
                         ctx.repeats)
     ctx.runs.append(run)
     ctx.images.frame(frame, name)

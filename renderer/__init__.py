@@ -32,11 +32,10 @@ from . import scanline
 from .camera import view_of
 from .depth_keys import DEPTH_MODES
 from .fast import banded_depth_buffer
-from .pipeline import VISIBILITY as KERNEL_OF
-from .pipeline import render_frame
+from .methods import METHODS, Method
 from .runtime import kernel_cache
 from .shading import SHADING_MODES
-from .stages import METHODS, resolve_settings, term_count, triangle_soup
+from .stages import resolve_settings, term_count, triangle_soup
 
 # before any kernel is loaded: a kernel cached before an edit of a file it calls into
 # would run the old code (kernel_cache.py)
@@ -44,20 +43,18 @@ KERNEL_FOLDERS = {"renderer": scanline.scan_lines, "renderer/fast": banded_depth
 kernel_cache.drop_stale_kernels(Path(__file__).parent, [kernel_cache.cache_directory(k) for k in KERNEL_FOLDERS.values()],
                                 __name__)
 
-__all__ = ["render", "METHODS", "KERNELS", "warm_up"]
+__all__ = ["render", "METHODS", "Method", "KERNELS", "warm_up"]
 
 # render.kernel: every method's fast kernel, or its textbook one (the seed's loop), with the same images
 KERNELS = ("fast", "textbook")
 
-# peak memory a pixel, with a margin (scenes/frame_memory.py); each term image is
-# float32 RGB twice
-FRAME_BYTES_PER_PIXEL = {"zbuffer": 64, "scanline": 64, "abuffer": 96}
+# each term image is float32 RGB twice (scenes/frame_memory.py)
 TERM_BYTES_PER_PIXEL = 24
 SUBSAMPLE_BYTES_PER_PIXEL = 16  # an id and a depth
 
 _warm: set = set()  # (method, shading, terms, 1 or 2 threads, kernel) already compiled in this process
 _ALLOWED = {
-    "method": ("zbuffer", "scanline", "abuffer"),
+    "method": tuple(METHODS),
     "shading": tuple(SHADING_MODES),
     "specular": ("phong", "blinn"),
     "shading_rate": ("fragment", "sample"),
@@ -78,16 +75,17 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
             raise BadInput(f"render setting {name} = {value!r}: expected one of {', '.join(allowed)}")
     if resolved.method not in METHODS:
         raise BadInput(f"method {resolved.method!r} is not implemented yet (available: {', '.join(METHODS)})")
-    if (resolved.method, resolved.kernel) not in KERNEL_OF and resolved.method != "abuffer":
+    chosen = METHODS[resolved.method]
+    if resolved.kernel not in chosen.kernels:
         raise BadInput(f"render setting kernel = {resolved.kernel!r}: the {resolved.method} method has no such kernel")
-    if subsample_ids and resolved.method != "abuffer":
-        raise BadInput("subsample_ids: only the A-buffer has subsamples")
-    threads = int(threads) if resolved.method != "abuffer" else 1
-    pixel_bytes = (FRAME_BYTES_PER_PIXEL[resolved.method] + (TERM_BYTES_PER_PIXEL * term_count(scene) if terms else 0)
+    if subsample_ids and not chosen.subsamples:
+        raise BadInput(f"subsample_ids: the {resolved.method} method has no subsamples")
+    threads = int(threads) if chosen.threads else 1
+    pixel_bytes = (chosen.bytes_per_pixel + (TERM_BYTES_PER_PIXEL * term_count(scene) if terms else 0)
                    + (SUBSAMPLE_BYTES_PER_PIXEL * resolved.resolved_samples if subsample_ids else 0))
     check_frame_memory(scene, f"the {resolved.method} method", pixel_bytes)
     warmup = warm_up(resolved, terms, threads, subsample_ids)
-    frame = render_frame(scene, resolved, with_terms=terms, threads=threads, subsample_ids=subsample_ids)
+    frame = chosen.render(scene, resolved, terms, threads, subsample_ids)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
@@ -104,11 +102,11 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample
     scene = tiny_scene()
     if settings is None:
         wanted = [(m, sh, t, 1, "fast") for m in METHODS for sh in SHADING_MODES
-                  for t in ((False, True) if m != "abuffer" else (False,))]
+                  for t in ((False, True) if not METHODS[m].subsamples else (False,))]
     else:
         wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2, settings.kernel)]
         if subsample_ids:
-            wanted.append(("abuffer", "subsample ids", False, 1, settings.kernel))
+            wanted.append((settings.method, "subsample ids", False, 1, settings.kernel))
     todo = [w for w in wanted if w not in _warm]
     if not todo:
         return None
@@ -116,14 +114,14 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample
     if not _warm:  # a scene of one mesh takes its own way into the soup (camera_space alone)
         triangle_soup(dataclasses.replace(scene, meshes=scene.meshes[:1]), view_of(scene.camera))
     for method, shading, terms, threads, kernel in todo:
-        if shading == "subsample ids":  # the A-buffer's front fragment at every subsample
-            render_frame(scene, resolve_settings(scene, method=method, kernel=kernel), subsample_ids=True)
+        render = METHODS[method].render
+        if shading == "subsample ids":  # the front fragment at every subsample
+            render(scene, resolve_settings(scene, method=method, kernel=kernel), False, 1, True)
             _warm.add((method, shading, terms, threads, kernel))
             continue
-        render_frame(scene, resolve_settings(scene, method=method, shading=shading, kernel=kernel), with_terms=terms,
-                     threads=threads)
-        if method == "abuffer":
-            render_frame(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample",
-                                                 kernel=kernel))
+        render(scene, resolve_settings(scene, method=method, shading=shading, kernel=kernel), terms, threads, False)
+        if METHODS[method].shading_rates:
+            render(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample", kernel=kernel),
+                   False, 1, False)
         _warm.add((method, shading, terms, threads, kernel))
     return (time.perf_counter_ns() - start) * 1e-9

@@ -1,8 +1,8 @@
 """The renderer's pipeline: the shared stages (stages.py) around each method's
 visibility stage, chosen by method and `render.kernel` (VISIBILITY): the depth buffer
 (depth_buffer.py, its fast kernel fast/banded_depth_buffer.py), the scan-line method
-(scanline.py, scanline_textbook.py) or the A-buffer (abuffer_frame.py, which also
-resolves and shades its fragments)."""
+(scanline.py, scanline_textbook.py); the A-buffer, which resolves and shades its own
+fragments, has abuffer_frame.py. methods.METHODS says which method takes which."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ import numpy as np
 from crossrender.scenes.frame import Frame
 
 from . import depth_buffer, depth_keys, geometry, scanline, scanline_textbook
-from .abuffer_frame import render_abuffer
 from .fast import banded_depth_buffer
 from .runtime import scratch
 from .runtime.threads import run as run_on_threads
@@ -30,14 +29,12 @@ from .stages import (
 )
 
 
-def render_frame(scene, settings, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False) -> Frame:
-    """One frame by the visible-surface method `settings.method`. With threads > 1 the
-    depth buffer (its bands), the shadow maps (their faces) and the shading pass of the
-    depth buffer and the scan-line method run on that many threads, with the same
-    images; the set-up, the geometry stage, the scan-line method's visibility and the
-    A-buffer stay on one."""
-    if settings.method == "abuffer":
-        return render_abuffer(scene, settings, with_terms, subsample_ids)
+def render_visible_surfaces(scene, settings, with_terms: bool = False, threads: int = 1) -> Frame:
+    """One frame by a method that finds one visible surface per pixel centre (the depth
+    buffer, the scan-line method), then shades it. With threads > 1 the depth buffer (its
+    bands), the shadow maps (their faces) and the shading pass run on that many threads,
+    with the same images; the set-up, the geometry stage and the scan-line method's
+    visibility stay on one."""
     clock = _Clock()
     prep = prepare(scene, settings, clock)
     mode = depth_keys.DEPTH_MODES[settings.depth]

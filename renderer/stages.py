@@ -36,8 +36,8 @@ from .shading import (
 )
 from .shadows import build_shadow_maps
 
-METHODS = ("zbuffer", "scanline", "abuffer")
-_NOT_SIMULATED = {
+# what each method leaves out of what a scene calls for (methods.METHODS)
+NOT_SIMULATED = {
     "zbuffer": {
         "transparency": "the depth buffer treats every surface as opaque",
         "antialiasing": "the depth buffer takes one sample per pixel centre",
@@ -137,8 +137,8 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
     skipped = {e: r for e, r in effects.absent.items() if r == "switched off in [effects]"}
     not_called_for = {e: r for e, r in effects.absent.items() if e not in skipped}
     simulated = set(effects.enabled)
-    if method == "abuffer":
-        # the A-buffer's own mask decides: more than one subsample antialiases
+    if not NOT_SIMULATED[method].get("antialiasing"):
+        # a method of subsamples: its own mask decides, more than one subsample antialiases
         switched_off = not scene.effect_switches.antialiasing
         if samples > 1 and not switched_off:
             simulated.add("antialiasing")
@@ -147,7 +147,7 @@ def frame_effects(scene, method: str, samples: int = 1) -> dict:
             simulated.discard("antialiasing")
             skipped["antialiasing"] = "a 1-sample mask takes only the pixel centre"
             not_called_for.pop("antialiasing", None)
-    for effect, reason in _NOT_SIMULATED[method].items():
+    for effect, reason in NOT_SIMULATED[method].items():
         if effect in simulated:
             simulated.discard(effect)
             skipped[effect] = reason
