@@ -67,7 +67,7 @@ def raster_of(scene):
 
 @pytest.mark.parametrize("samples", SAMPLES)
 def test_a_tiling_of_the_screen_sums_to_exactly_one_coverage_everywhere(make_scene, samples):
-    from .test_conventions import grid_mesh_toml
+    from .test_raster import grid_mesh_toml
 
     mesh, _ = grid_mesh_toml(10, -6.0, 6.0, 0.3, np.random.default_rng(samples), snap=0.5)
     material = '[[materials]]\nname = "white"\nka = 1.0\n'
