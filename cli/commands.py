@@ -85,11 +85,14 @@ def render(
     scene: str = typer.Argument(..., help="A scene file (.toml), or the name of a bundled scene."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (default: out/<scene name>)."),
     method: Optional[str] = typer.Option(
-        None, "--method", help="zbuffer | scanline (default: the scene's [render].method)."
+        None, "--method", help="zbuffer | scanline | abuffer (default: the scene's [render].method)."
     ),
     shading: Optional[str] = typer.Option(None, "--shading", help="flat | faceted | gouraud | phong."),
     specular: Optional[str] = typer.Option(None, "--specular", help="phong | blinn."),
     depth: Optional[str] = typer.Option(None, "--depth", help="float64 | float32 | fixed24 | reversed32."),
+    kernel: Optional[str] = typer.Option(
+        None, "--kernel", help="fast | textbook: the method's textbook kernel, the seed's loop (the same images)."
+    ),
     threads: int = typer.Option(
         1, "--threads",
         help="Draw the depth buffer's bands, the shadow maps and the shading on this many threads (the same images).",
@@ -104,7 +107,8 @@ def render(
     from crossrender import renderer
 
     loaded = _load(scene)
-    overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth).items() if v is not None}
+    overrides = {k: v for k, v in dict(shading=shading, specular=specular, depth=depth, kernel=kernel).items()
+                 if v is not None}
     try:
         frame = renderer.render(loaded, method, threads=threads, **overrides)
     except FragmentMemoryError as err:  # bad input: caught first, to name its setting
@@ -126,7 +130,8 @@ def _print_summary(scene, frame, written) -> None:
     say(f"[bold]{scene.name}[/bold]: {scene.description}")
     say(
         f"image: {cam.width} x {cam.height} {cam.projection}; method {frame.source['method']}, "
-        f"shading {settings['shading']}, specular {settings['specular']}, depth {settings['depth']}"
+        f"shading {settings['shading']}, specular {settings['specular']}, depth {settings['depth']}, "
+        f"kernel {settings.get('kernel', 'fast')}"
     )
     say(
         f"triangles: {c['triangles']:,} in, {c['culled']:,} culled (back faces), {c['clipped']:,} clipped, "
@@ -135,8 +140,9 @@ def _print_summary(scene, frame, written) -> None:
     covered = f"{c['pixels_covered']:,} pixels covered of {cam.width * cam.height:,}"
     if "fragments" in c:
         say(
-            f"depth buffer: {c['fragments']:,} fragments ({c['fragments_bounded']:,} rejected by a chunk's depth "
-            f"bound), {c['depth_writes']:,} depth writes, {covered}"
+            f"depth buffer: {c['fragments']:,} fragments"
+            + (f" ({c['fragments_bounded']:,} rejected by a chunk's depth bound)" if "fragments_bounded" in c else "")
+            + f", {c['depth_writes']:,} depth writes, {covered}"
         )
     if "fragments_stored" in c:
         say(

@@ -239,3 +239,15 @@ def test_off_a_terminal_the_verdict_table_is_printed_whole(tmp_path, capsys):
     rows = [line for line in out.splitlines() if line.startswith("zbuffer without shadows  ") and "mitsuba" in line]
     assert rows and all(line.split()[-1] in ("pass", "fail", "reported") for line in rows), out
     assert any("mitsuba center built-ins" in line for line in rows)
+
+
+@pytest.mark.parametrize("method", ["zbuffer", "scanline", "abuffer"])
+def test_render_with_the_textbook_kernel_says_so_and_writes_the_fast_kernels_images(tmp_path, capsys, method):
+    from crossrender.reports.images import read_exr
+
+    for kernel in ("fast", "textbook"):
+        code = main(["render", "spheres-kd", "--method", method, "--kernel", kernel, "-o", str(tmp_path / kernel)])
+        assert code == EXIT_OK
+        assert f"kernel {kernel}" in capsys.readouterr().out
+    fast, textbook = (read_exr(next((tmp_path / k).glob("*.exr"))) for k in ("fast", "textbook"))
+    np.testing.assert_array_equal(fast, textbook)
