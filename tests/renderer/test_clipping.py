@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 from crossrender.renderer import geometry
-from crossrender.renderer.camera import pixel_rays, view_of
 
 from crossrender import renderer
+from tests.camera_oracle import pixel_rays
 
 from .conftest import ortho_camera, toml_array
 
@@ -26,9 +26,8 @@ intensity = 1.0
 
 def reference_hits(scene, triangle):
     """Numpy ray casting through every pixel centre: (covered, eye depth) of one triangle."""
-    view = view_of(scene.camera)
-    origins, directions = pixel_rays(view)
-    v0, v1, v2 = (np.asarray(p, dtype=np.float64) - view.eye for p in triangle)
+    origins, directions = pixel_rays(scene.camera)
+    v0, v1, v2 = (np.asarray(p, dtype=np.float64) - scene.camera.eye for p in triangle)
     e1, e2 = v1 - v0, v2 - v0
     p = np.cross(directions, e2)
     det = p @ e1
@@ -39,7 +38,7 @@ def reference_hits(scene, triangle):
     t = (qv @ e2) / det  # Moller-Trumbore; directions are scaled so that t is eye depth
     margin = np.minimum(np.minimum(u, v), 1.0 - u - v)
     inside = margin > 0.0
-    covered = inside & (t >= view.near) & (t <= view.far)
+    covered = inside & (t >= scene.camera.near) & (t <= scene.camera.far)
     ambiguous = np.abs(margin) < 1e-9
     return covered, t, ambiguous
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from crossrender.renderer.camera import pixel_rays, view_of
 
 from crossrender import renderer
+from tests.camera_oracle import world_points_on
 
 from .conftest import ortho_camera, toml_array
 
@@ -45,10 +45,7 @@ def point_light(position, intensity=1.0, attenuation=None):
 
 def surface_points(scene):
     """World position of each pixel centre's hit on the plane z = 0 (orthographic camera down -z)."""
-    view = view_of(scene.camera)
-    origins, directions = pixel_rays(view)
-    t = -(origins[..., 2] + view.eye[2]) / directions[..., 2]
-    return origins + view.eye + t[..., None] * directions
+    return world_points_on(scene.camera, 2, 0.0)
 
 
 CAMERA = ortho_camera(width=16, height=16, ortho_height=8.0, eye=(0.0, 0.0, 5.0))

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from crossrender.renderer.camera import pixel_rays, view_of
 from crossrender.renderer.lights import LIGHT_COLUMNS, pack_lights, warn_factor
 from crossrender.renderer.shadows import BYTES_PER_FACE_TEXEL
 from crossrender.scenes.model import Flaps, Light
 
 from crossrender import renderer
+from tests.camera_oracle import world_points_on
 
 from .conftest import ortho_camera, toml_array
 
@@ -135,11 +135,7 @@ def sphere_over_plane(resolution, direction=(0.3, -1.0, 0.2), radius=1.0, height
 
 
 def floor_points(scene):
-    view = view_of(scene.camera)
-    origins, directions = pixel_rays(view)
-    o = origins + view.eye
-    t = -o[..., 1] / directions[..., 1]
-    return o + t[..., None] * directions
+    return world_points_on(scene.camera, 1, 0.0)
 
 
 TOP_CAMERA = """
