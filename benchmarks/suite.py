@@ -628,8 +628,8 @@ def machine() -> dict:
 
 
 def first_call_costs(cold: bool = True) -> dict:
-    """Numba's cold compile (a fresh cache directory; skipped in quick mode, a minute on
-    two cores) and warm start (from the cache), and Mitsuba's first-call JIT, each in a
+    """Numba's cold compile (a fresh cache directory; skipped in quick mode, it is long)
+    and warm start (from the cache), and Mitsuba's first-call JIT, each in a
     fresh subprocess."""
     import tempfile
 

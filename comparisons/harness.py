@@ -114,8 +114,8 @@ def _identical(a, b) -> bool:
 class BitIdentical:
     """Values computed from arrays, found again for arrays identical to the bit.
 
-    One comparison holds a handful of entries, so a lookup is a few array comparisons
-    (about 1 ms each at 512x512): several times cheaper than hashing the arrays. The
+    One comparison holds a handful of entries, so a lookup is a few array comparisons,
+    cheaper than hashing the arrays (docs/decisions/code-history.md). The
     arrays are kept, not copied: Frames are not written to after they are rendered.
     """
 

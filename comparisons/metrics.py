@@ -434,7 +434,7 @@ def radiance_metrics(ours, ref, mask=None, eps=None, data_range=None, *, flip_ma
       still inform those inside). With mask None it is FLIP's own mean. `flip_map`, an
       (H, W) map from an earlier `flip(ours, ref)`, is used instead of computing it again;
       `with_flip=False` (and no map) leaves "flip_mean" None, for callers that skip the
-      slowest metric (about 0.2 s per exposure at 512x512 on two cores).
+      slowest metric.
     - `delta_e_map`, an (H, W) map from an earlier `ciede2000(ours, ref)`, is used the same
       way.
     - "outlier_fraction", only when `outlier_rel` is given: the share of selected pixels

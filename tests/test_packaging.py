@@ -71,7 +71,7 @@ def test_the_installed_package_loads_traces_and_runs_its_command_line(installed,
 
 @pytest.mark.slow_only
 def test_the_installed_package_renders_and_compares(installed, tmp_path):
-    # its kernels compile afresh in the installed copy: a minute and more on 2 cores
+    # its kernels compile afresh in the installed copy, which takes long for CI
     compared = _run(installed, "-m", "crossrender", "compare", "spheres-kd", "--against", "embree", "--out",
                     str(tmp_path / "out"), cwd=tmp_path)
     assert compared.returncode == 0, compared.stdout[-2000:] + compared.stderr[-2000:]

@@ -6,9 +6,8 @@ along the ray, ka * I_a added, and every light summed with the emitter's
 `sample_direction`, a shadow ray and the BSDF's `eval`. What differs is where it runs:
 estimator.py brings every Mitsuba answer back to numpy and computes in float64, some
 fifty passes over each batch; here the whole batch stays in Dr.Jit (llvm_ad_rgb), each
-step is a fused kernel, and only radiance and alpha come back. Measured at 512x512 with
-16 samples per pixel (4.2M camera rays, spheres-ka-kd): the whole area pass, sampling
-and averaging included, takes 0.8 s this way and 1.9 s with estimator.py.
+step is a fused kernel, and only radiance and alpha come back, which is faster
+(docs/decisions/code-history.md).
 
 What it leaves to estimator.py: transparency (layers composited front to back and
 shadow rays re-cast past transparent surfaces, with kt multiplied), the per-term images
