@@ -1,5 +1,6 @@
 """Verdicts that do not depend on the machine: Mitsuba's scalar_rgb and llvm_ad_rgb give
-the same verdict on every bundled and hard scene, pairing by pairing.
+the same verdict on every bundled and hard scene, pairing by pairing (every other scene by
+default, all of them with `--slow`).
 
 Each variant runs the whole suite in processes of its own (CROSSRENDER_MITSUBA_VARIANT
 forces the scalar one). By default at most REDUCED_PIXELS pixels a scene (the camera
@@ -31,12 +32,12 @@ REDUCED_PIXELS = 1024
 pytestmark = needs_llvm
 
 
-def scene_copies(folder: Path, max_pixels: int) -> list[Path]:
+def scene_copies(folder: Path, max_pixels: int, chosen: list[Path]) -> list[Path]:
     """The scenes written into `folder`, each camera scaled to at most `max_pixels` (0:
     as they are); mesh files stay where they were, by absolute path."""
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    for path in SCENES:
+    for path in chosen:
         text = path.read_text(encoding="utf-8")
         scene = scenes.load(path)
         camera = scene.camera
@@ -89,22 +90,29 @@ def check_verdicts(llvm: dict, scalar: dict) -> list[str]:
     return problems
 
 
-def _parity(tmp_path: Path, max_pixels: int, spp: int | None) -> None:
-    scene_copies(tmp_path / "scenes", max_pixels)
+def _parity(tmp_path: Path, max_pixels: int, spp: int | None, chosen: list[Path]) -> None:
+    scene_copies(tmp_path / "scenes", max_pixels, chosen)
     llvm = verdicts(run_suite(tmp_path / "scenes", tmp_path / "llvm", "llvm_ad_rgb", spp))
     scalar = verdicts(run_suite(tmp_path / "scenes", tmp_path / "scalar", "scalar_rgb", spp))
-    assert len(llvm) == len(SCENES)
+    assert len(llvm) == len(chosen)
     assert check_verdicts(llvm, scalar) == []
 
 
 @pytest.mark.slow
 def test_both_variants_give_the_same_verdicts_at_a_reduced_resolution(tmp_path):
-    _parity(tmp_path, REDUCED_PIXELS, 4)
+    # every other scene, bundled and hard alike, to keep the default run short; --slow
+    # runs the rest at this resolution and all of them at full resolution
+    _parity(tmp_path, REDUCED_PIXELS, 4, SCENES[::2])
+
+
+@pytest.mark.slow_only
+def test_both_variants_give_the_same_verdicts_on_the_other_scenes_at_a_reduced_resolution(tmp_path):
+    _parity(tmp_path, REDUCED_PIXELS, 4, SCENES[1::2])
 
 
 @pytest.mark.slow_only
 def test_both_variants_give_the_same_verdicts_at_full_resolution(tmp_path):
-    _parity(tmp_path, 0, None)
+    _parity(tmp_path, 0, None, SCENES)
 
 
 def test_the_verdict_check_names_a_pairing_that_differs():
