@@ -1,6 +1,6 @@
 """A render compiles no kernel that only calls other kernels: Numba links a callee into
 its caller and LLVM optimises the lot again, so such a wrapper costs a compile of
-everything below it (docs/decisions/2026-12-23-first-call-costs.md)."""
+everything below it (the first-call costs record, docs/decisions/README.md)."""
 
 import os
 import subprocess
