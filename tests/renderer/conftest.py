@@ -49,3 +49,29 @@ def toml_array(values) -> str:
     if array.ndim == 0:
         return repr(array.item())
     return "[" + ", ".join(toml_array(v) for v in array) + "]"
+
+
+# An unlit white material (ambient 1: radiance is the surface's coverage) and a quad on
+# z = const, shared by the raster, clipping, depth-key and surface-id tests.
+MATERIAL = """
+[[materials]]
+name = "white"
+ka = 1.0
+kd = 0.0
+"""
+
+
+AMBIENT = """
+[ambient]
+intensity = 1.0
+"""
+
+
+def quad_mesh(name, x0, x1, y0, y1, z=0.0):
+    return f"""
+    [[meshes]]
+    name = "{name}"
+    material = "white"
+    vertices = [[{x0}, {y0}, {z}], [{x1}, {y0}, {z}], [{x1}, {y1}, {z}], [{x0}, {y1}, {z}]]
+    faces = [[0, 1, 2, 3]]
+    """

@@ -8,20 +8,7 @@ from crossrender.renderer import geometry
 from crossrender import renderer
 from tests.camera_oracle import pixel_rays
 
-from .conftest import ortho_camera, toml_array
-
-MATERIAL = """
-[[materials]]
-name = "white"
-ka = 1.0
-kd = 0.0
-"""
-
-
-AMBIENT = """
-[ambient]
-intensity = 1.0
-"""
+from .conftest import AMBIENT, MATERIAL, ortho_camera, toml_array
 
 
 def reference_hits(scene, triangle):

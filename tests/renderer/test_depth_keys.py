@@ -7,28 +7,7 @@ import pytest
 
 from crossrender import renderer
 
-MATERIAL = """
-[[materials]]
-name = "white"
-ka = 1.0
-kd = 0.0
-"""
-
-
-AMBIENT = """
-[ambient]
-intensity = 1.0
-"""
-
-
-def quad_mesh(name, x0, x1, y0, y1, z=0.0):
-    return f"""
-    [[meshes]]
-    name = "{name}"
-    material = "white"
-    vertices = [[{x0}, {y0}, {z}], [{x1}, {y0}, {z}], [{x1}, {y1}, {z}], [{x0}, {y1}, {z}]]
-    faces = [[0, 1, 2, 3]]
-    """
+from .conftest import AMBIENT, MATERIAL, quad_mesh
 
 
 @pytest.mark.parametrize("mode", ["float64", "float32", "fixed24", "reversed32"])

@@ -11,30 +11,7 @@ from crossrender.renderer.stages import triangle_soup
 
 from crossrender import renderer
 
-from .conftest import ortho_camera, toml_array
-
-MATERIAL = """
-[[materials]]
-name = "white"
-ka = 1.0
-kd = 0.0
-"""
-
-
-AMBIENT = """
-[ambient]
-intensity = 1.0
-"""
-
-
-def quad_mesh(name, x0, x1, y0, y1, z=0.0):
-    return f"""
-    [[meshes]]
-    name = "{name}"
-    material = "white"
-    vertices = [[{x0}, {y0}, {z}], [{x1}, {y0}, {z}], [{x1}, {y1}, {z}], [{x0}, {y1}, {z}]]
-    faces = [[0, 1, 2, 3]]
-    """
+from .conftest import AMBIENT, MATERIAL, ortho_camera, quad_mesh, toml_array
 
 
 def test_row_zero_is_the_top_and_column_zero_the_left(make_scene):

@@ -6,30 +6,7 @@ import numpy as np
 
 from crossrender import renderer
 
-from .conftest import ortho_camera
-
-MATERIAL = """
-[[materials]]
-name = "white"
-ka = 1.0
-kd = 0.0
-"""
-
-
-AMBIENT = """
-[ambient]
-intensity = 1.0
-"""
-
-
-def quad_mesh(name, x0, x1, y0, y1, z=0.0):
-    return f"""
-    [[meshes]]
-    name = "{name}"
-    material = "white"
-    vertices = [[{x0}, {y0}, {z}], [{x1}, {y0}, {z}], [{x1}, {y1}, {z}], [{x0}, {y1}, {z}]]
-    faces = [[0, 1, 2, 3]]
-    """
+from .conftest import AMBIENT, MATERIAL, ortho_camera, quad_mesh
 
 
 def test_surface_ids_encode_mesh_and_triangle(make_scene):
