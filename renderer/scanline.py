@@ -136,6 +136,35 @@ def edge_table(vertices, bounds, height):
     return bucket_start, x_first[order], inverse_slope[order], first[order], last[order], surface[order]
 
 
+@njit(cache=True, error_model="numpy")
+def update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last):
+    """The active edge list from the previous scan line's to line j's; returns its length.
+
+    Drops the edges whose last line has passed, steps the others' x by 1/m, adds the
+    edge table's bucket for line j, and sorts by x (insertion sort: the list is nearly
+    sorted already, and it is stable, so equal x keep their order).
+    """
+    kept = 0
+    for k in range(n_active):
+        e = active_edges[k]
+        if et_last[e] >= j:
+            x[e] += et_inverse_slope[e]
+            active_edges[kept] = e
+            kept += 1
+    n_active = kept
+    for e in range(bucket_start[j], bucket_start[j + 1]):
+        active_edges[n_active] = e  # x[e] is the edge table's x at its first line
+        n_active += 1
+    for k in range(1, n_active):
+        e = active_edges[k]
+        m = k - 1
+        while m >= 0 and x[active_edges[m]] > x[e]:
+            active_edges[m + 1] = active_edges[m]
+            m -= 1
+        active_edges[m + 1] = e
+    return n_active
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _depth_at(plane, s, px, py, perspective, near, far, mode):
     """The depth-buffer key of surface s at (px, py), as the depth buffer computes it."""
@@ -184,26 +213,7 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     splits = 0
     for j in range(height):
         py = j + 0.5
-        # update the active edge list: drop finished edges, step the rest, add new ones
-        kept = 0
-        for k in range(n_active):
-            e = active_edges[k]
-            if et_last[e] >= j:
-                x[e] += et_inverse_slope[e]
-                active_edges[kept] = e
-                kept += 1
-        n_active = kept
-        for e in range(bucket_start[j], bucket_start[j + 1]):
-            active_edges[n_active] = e
-            n_active += 1
-        # insertion sort by x: nearly sorted from the last line, so nearly linear
-        for k in range(1, n_active):
-            e = active_edges[k]
-            m = k - 1
-            while m >= 0 and x[active_edges[m]] > x[e]:
-                active_edges[m + 1] = active_edges[m]
-                m -= 1
-            active_edges[m + 1] = e
+        n_active = update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last)
         # walk the crossings left to right: a surface's flag turns on at its left edge
         # and off at its right edge, at the pixels the exact predicate gives
         n_events = 0

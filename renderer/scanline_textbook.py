@@ -35,36 +35,14 @@ import numpy as np
 from numba import njit
 
 from .raster import row_span
-from .scanline import ENTER, LEAVE, _depth_at, edge_table, polygon_table
-
-
-@njit(cache=True, error_model="numpy")
-def _update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last):
-    """The active edge list from the previous scan line's to line j's; returns its length.
-
-    Drops the edges whose last line has passed, steps the others' x by 1/m, adds the
-    edge table's bucket for line j, and sorts by x (insertion sort: the list is nearly
-    sorted already, and it is stable, so equal x keep their order).
-    """
-    kept = 0
-    for k in range(n_active):
-        e = active_edges[k]
-        if et_last[e] >= j:
-            x[e] += et_inverse_slope[e]
-            active_edges[kept] = e
-            kept += 1
-    n_active = kept
-    for e in range(bucket_start[j], bucket_start[j + 1]):
-        active_edges[n_active] = e  # x[e] is the edge table's x at its first line
-        n_active += 1
-    for k in range(1, n_active):
-        e = active_edges[k]
-        m = k - 1
-        while m >= 0 and x[active_edges[m]] > x[e]:
-            active_edges[m + 1] = active_edges[m]
-            m -= 1
-        active_edges[m + 1] = e
-    return n_active
+from .scanline import (
+    ENTER,
+    LEAVE,
+    _depth_at,
+    edge_table,
+    polygon_table,
+    update_active_edges,
+)
 
 
 @njit(cache=True, error_model="numpy")
@@ -110,7 +88,7 @@ def _scan(screen, q, width, height, perspective, near, far, mode, trace_line):
     depth_calculations = 0
     for j in range(height):
         py = j + 0.5
-        n_active = _update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last)
+        n_active = update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last)
         if tracing:
             for k in range(n_active):
                 ael_edge[ael_start[j] + k] = active_edges[k]
