@@ -34,6 +34,8 @@ from crossrender.renderer.raster import (
 )
 from numba import njit
 
+from tests.renderer.screen_workloads import workload
+
 # Bands of 4 and 16 rows as well as the renderer's: small frames then cross band borders.
 BAND_SHIFTS = (2, 4, banded_depth_buffer.BAND_SHIFT)
 
@@ -75,26 +77,6 @@ def textbook_equals_fast(*args):
                 drawn_last = banded[0][(last % threads) * rows:][:height - last * rows]
                 np.testing.assert_array_equal(drawn_last, expected[0][last * rows:])
     return got
-
-
-def workload(seed: int, count: int, width: int, height: int, perspective: bool):
-    rng = np.random.default_rng(seed)
-    centre = rng.uniform([-20, -20], [width + 20, height + 20], (count, 1, 2))
-    size = np.where(rng.random((count, 1, 1)) < 0.5, rng.uniform(1, 12, (count, 1, 1)),
-                    rng.uniform(20, 0.8 * max(width, height), (count, 1, 1)))
-    screen = centre + size * rng.uniform(-1, 1, (count, 3, 2))
-    # snapped vertices: edges through pixel centres, where the top-left rule decides
-    screen[::3] = np.round(screen[::3] * 2) / 2
-    if perspective:
-        q = 1.0 / rng.uniform(0.5, 50.0, (count, 3))
-    else:
-        q = rng.uniform(0.5, 50.0, (count, 3))
-    # exact repeats (ties go to the first drawn), a far-off vertex, degenerate triangles
-    screen[5], q[5] = screen[2], q[2]
-    screen[7, 0] = (-1e7, 3e6)
-    screen[9, 2] = screen[9, 1]
-    screen[11, 1] = screen[11, 0] + 1e-300
-    return np.ascontiguousarray(screen), np.ascontiguousarray(q)
 
 
 @pytest.mark.parametrize("perspective", [True, False], ids=["perspective", "orthographic"])

@@ -24,31 +24,16 @@ from crossrender.renderer.scanline import polygon_table, scan_lines
 from crossrender.renderer.scanline_textbook import scan_lines_textbook, trace_scan_line
 
 from crossrender import renderer, scenes
+from tests.renderer import screen_workloads
+from tests.renderer.screen_workloads import with_interpenetrating_pairs
 
 NEAR, FAR = 0.5, 50.0
 
 
 def workload(seed: int, count: int, width: int, height: int, perspective: bool):
-    """Random screen triangles, small and large, hitting the special cases: snapped
-    vertices (edges through pixel centres), exact repeats (ties), a far-off vertex,
-    degenerate triangles and interpenetrating pairs (the same screen triangle with its
-    depths reversed, so the two depth planes cross inside it)."""
-    rng = np.random.default_rng(seed)
-    centre = rng.uniform([-20, -20], [width + 20, height + 20], (count, 1, 2))
-    size = np.where(rng.random((count, 1, 1)) < 0.5, rng.uniform(1, 12, (count, 1, 1)),
-                    rng.uniform(20, 0.8 * max(width, height), (count, 1, 1)))
-    screen = centre + size * rng.uniform(-1, 1, (count, 3, 2))
-    screen[::3] = np.round(screen[::3] * 2) / 2
-    z_eye = rng.uniform(0.5, 50.0, (count, 3))
-    q = 1.0 / z_eye if perspective else z_eye
-    screen[5], q[5] = screen[2], q[2]
-    screen[7, 0] = (-1e7, 3e6)
-    screen[9, 2] = screen[9, 1]
-    screen[11, 1] = screen[11, 0] + 1e-300
-    for a, b in ((13, 14), (20, 21), (30, 31)):
-        screen[b] = screen[a] + rng.uniform(-3, 3, 2)
-        q[b] = q[a][::-1]
-    return np.ascontiguousarray(screen), np.ascontiguousarray(q)
+    """The depth buffer's kernel workload (ties, a far-off vertex, degenerate triangles)
+    with interpenetrating pairs added."""
+    return with_interpenetrating_pairs(*screen_workloads.workload(seed, count, width, height, perspective), seed)
 
 
 def expected_counters(screen, width, height):
