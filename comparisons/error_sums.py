@@ -13,6 +13,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from crossrender.renderer.runtime import kernel_cache
+
+kernel_cache.install()  # before this kernel is defined: its cache is keyed by content too
+
 # columns of the per-mask table `error_pass` fills
 VALUES, SUM_ABS, MAX_ABS, SUM_SQUARED, SUM_RELATIVE_SQUARED, MAX_RELATIVE, OUTLIER_PIXELS = range(7)
 COLUMNS = 7

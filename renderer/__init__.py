@@ -28,20 +28,25 @@ from crossrender.scenes.errors import BadInput
 from crossrender.scenes.frame import Frame
 from crossrender.scenes.frame_memory import check_frame_memory
 
-from . import scanline
-from .camera import view_of
-from .depth_keys import DEPTH_MODES
-from .fast import banded_depth_buffer
-from .methods import METHODS, Method
 from .runtime import kernel_cache
-from .shading import SHADING_MODES
-from .stages import resolve_settings, term_count, triangle_soup
 
-# before any kernel is loaded: a kernel cached before an edit of a file it calls into
-# would run the old code (kernel_cache.py)
+# before any kernel is defined: Numba picks a kernel's cache locator when it is decorated
+CONTENT_KEYED_CACHE = kernel_cache.install()
+
+from . import scanline  # noqa: E402
+from .camera import view_of  # noqa: E402
+from .depth_keys import DEPTH_MODES  # noqa: E402
+from .fast import banded_depth_buffer  # noqa: E402
+from .methods import METHODS, Method  # noqa: E402
+from .shading import SHADING_MODES  # noqa: E402
+from .stages import resolve_settings, term_count, triangle_soup  # noqa: E402
+
 KERNEL_FOLDERS = {"renderer": scanline.scan_lines, "renderer/fast": banded_depth_buffer.draw_bands}  # one kernel of each
-kernel_cache.drop_stale_kernels(Path(__file__).parent, [kernel_cache.cache_directory(k) for k in KERNEL_FOLDERS.values()],
-                                __name__)
+if not CONTENT_KEYED_CACHE:
+    # Numba's own locators: before any kernel is loaded, drop those cached before an edit
+    # of a file they call into, which would run the old code (kernel_cache.py)
+    kernel_cache.drop_stale_kernels(Path(__file__).parent,
+                                    [kernel_cache.cache_directory(k) for k in KERNEL_FOLDERS.values()], __name__)
 
 __all__ = ["render", "METHODS", "Method", "KERNELS", "warm_up"]
 

@@ -52,16 +52,42 @@ def test_an_edit_of_a_called_file_reaches_the_cached_kernel(tmp_path):
     assert _run(tmp_path) == (2, False)
 
 
-def test_the_renderer_finds_numbas_cache_and_stamps_it_in_every_kernel_folder():
-    package = Path(renderer.__file__).parent
-    for folder, kernel in renderer.KERNEL_FOLDERS.items():
-        cache = kernel_cache.cache_directory(kernel)
-        assert cache is not None, "Numba's dispatcher no longer shows where its cache is"
-        assert Path(kernel.py_func.__code__.co_filename).parent == package.parent / folder
-        assert (cache / kernel_cache.STAMP).read_text() == f"{kernel_cache.sources_digest(package)} {renderer.__name__}"
+def _crossrender_kernels():
+    """Every cached kernel of the renderer and the comparisons, by module and name."""
+    import importlib
+    import pkgutil
+
+    from numba.core.caching import NullCache
+    from numba.core.registry import CPUDispatcher
+
+    import crossrender.comparisons
+
+    found = {}
+    for package in (renderer, crossrender.comparisons):
+        for info in pkgutil.walk_packages(package.__path__, f"{package.__name__}."):
+            module = importlib.import_module(info.name)
+            for name, value in vars(module).items():
+                if isinstance(value, CPUDispatcher) and value.py_func.__module__ == info.name \
+                        and not isinstance(value._cache, NullCache):
+                    found[f"{info.name}.{name}"] = value
+    return found
 
 
-def test_every_folder_with_cached_kernels_is_stamped():
+def test_every_kernel_is_filed_under_its_parts_sources_digest():
+    assert renderer.CONTENT_KEYED_CACHE, "the content-keyed kernel cache is not in use (kernel_cache.install)"
+    kernels = _crossrender_kernels()
+    assert len(kernels) > 50
+    root = kernel_cache.cache_root()
+    for name, kernel in kernels.items():
+        part = name.split(".")[1]
+        assert type(kernel._cache._impl.locator) is kernel_cache.locator_in_use(), name
+        digest = kernel_cache.sources_digest(kernel_cache.PARTS_ROOT / part)
+        source = Path(kernel.py_func.__code__.co_filename).parent.relative_to(kernel_cache.PARTS_ROOT / part)
+        assert kernel_cache.cache_directory(kernel) == root / f"crossrender-{part}-{digest[:20]}" / source, name
+        assert kernel._cache._impl.locator.get_source_stamp() == (f"crossrender-{part}-{digest[:20]}", kernel.__module__)
+
+
+def test_every_folder_with_cached_kernels_is_stamped_in_the_fallback():
     package = Path(renderer.__file__).parent
     folders = {path.parent.relative_to(package.parent).as_posix() for path in package.rglob("*.py")
                if "cache=True" in path.read_text()}
