@@ -1,7 +1,9 @@
 """Images of a Frame: linear OpenEXR, sRGB PNG, and id / depth visualisations.
 
-The sRGB encoding is colour-science's (IEC 61966-2-1:1999 via `colour.cctf_encoding`),
-not a hand-written gamma. Every file is written to a temporary name in the same
+The sRGB encoding is IEC 61966-2-1:1999's, written here as colour-science's
+`cctf_encoding(..., "sRGB")` computes it, operation for operation, and held to it to the
+bit (tests/reports/test_images.py): importing colour-science takes longer than a small
+render and its writing together. Every file is written to a temporary name in the same
 folder and renamed into place, so an interrupted run never leaves a half-written image.
 """
 
@@ -9,16 +11,10 @@ from __future__ import annotations
 
 import functools
 import os
-import warnings
 from pathlib import Path
 
 import numpy as np
 from crossrender.files.atomic import write_atomically
-
-with warnings.catch_warnings():
-    # colour warns about optional back ends it does not need for sRGB encoding
-    warnings.simplefilter("ignore")
-    import colour
 
 
 def write_exr(path, radiance: np.ndarray) -> Path:
@@ -65,8 +61,13 @@ def read_exr(path) -> np.ndarray:
 
 def srgb8(radiance: np.ndarray) -> np.ndarray:
     """Linear radiance to 8-bit sRGB: clipped to [0, 1], encoded, rounded."""
-    encoded = colour.cctf_encoding(np.clip(radiance, 0.0, 1.0), function="sRGB")
-    return np.round(np.asarray(encoded) * 255.0).astype(np.uint8)
+    return np.round(srgb_encoding(np.clip(radiance, 0.0, 1.0)) * 255.0).astype(np.uint8)
+
+
+def srgb_encoding(linear: np.ndarray) -> np.ndarray:
+    """The sRGB transfer function of IEC 61966-2-1:1999 on values in [0, 1], in float64."""
+    L = np.asarray(linear, dtype=np.float64)
+    return np.where(L <= 0.0031308, L * 12.92, 1.055 * L ** (1 / 2.4) - 0.055)
 
 
 def write_png(path, rgb8: np.ndarray) -> Path:

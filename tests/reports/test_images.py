@@ -1,4 +1,4 @@
-"""Image writers: EXR round trip, sRGB by colour-science, visualisations, atomic writes."""
+"""Image writers: EXR round trip, sRGB as colour-science encodes it, visualisations, atomic writes."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from crossrender.reports.images import (
     read_exr,
     slug,
     srgb8,
+    srgb_encoding,
     write_exr,
     write_png,
 )
@@ -30,6 +31,24 @@ def test_srgb_encoding_matches_the_standard_curve():
     # IEC 61966-2-1: 12.92 x below 0.0031308, 1.055 x^(1/2.4) - 0.055 above; clipped to [0, 1]
     expected = np.array([0.0, 12.92 * 0.0031308, 1.055 * 0.5 ** (1 / 2.4) - 0.055, 1.0, 1.0, 0.0])
     np.testing.assert_array_equal(encoded.ravel(), np.round(expected * 255).astype(np.uint8))
+
+
+def test_srgb_encoding_is_colour_sciences_to_the_bit():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        import colour
+
+    rng = np.random.default_rng(7)
+    float64 = np.concatenate([np.linspace(0.0, 1.0, 200_001), rng.random(200_000),
+                              np.nextafter(0.0031308, [0.0, 1.0]), [0.0031308, 0.0, 1.0]])
+    float32 = rng.random((300, 300, 3), dtype=np.float32)
+    for linear in (float64, float32, float32 * np.float32(0.004)):
+        ours = srgb_encoding(linear)
+        theirs = np.asarray(colour.cctf_encoding(linear, function="sRGB"))
+        assert ours.dtype == theirs.dtype == np.float64
+        assert np.array_equal(ours.view(np.uint64), theirs.view(np.uint64))
 
 
 def test_png_is_written_atomically_and_leaves_no_temporary_file(tmp_path):
