@@ -124,3 +124,23 @@ def test_kernels_compiled_under_another_import_name_are_dropped(tmp_path):
     # the same sources imported as a top-level `renderer`: its kernels name other modules
     assert kernel_cache.drop_stale_kernels(package, [cache], "renderer")
     assert not (cache / "a.f-1.py311.nbi").exists()
+
+
+def test_an_untested_numba_falls_back_to_its_own_locators_with_a_warning(tmp_path):
+    code = (
+        "import warnings, numba\n"
+        "numba.__version__ = '0.99.0'\n"
+        "with warnings.catch_warnings(record=True) as seen:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from crossrender import renderer\n"
+        "from crossrender.renderer.runtime import kernel_cache\n"
+        "kernel = renderer.scanline.scan_lines\n"
+        "print(renderer.CONTENT_KEYED_CACHE, type(kernel._cache._impl.locator).__name__,\n"
+        "      (kernel_cache.cache_directory(kernel) / kernel_cache.STAMP).is_file(),\n"
+        "      any('Numba 0.99.0' in str(w.message) for w in seen))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    # Numba's own locator under NUMBA_CACHE_DIR, and the fallback's stamp beside its kernels
+    assert run.stdout.split() == ["False", "UserProvidedCacheLocator", "True", "True"]
