@@ -57,7 +57,7 @@ KERNELS = ("fast", "textbook")
 TERM_BYTES_PER_PIXEL = 24
 SUBSAMPLE_BYTES_PER_PIXEL = 16  # an id and a depth
 
-_warm: set = set()  # (method, shading, terms, 1 or 2 threads, kernel) already compiled in this process
+_warm: set = set()  # (method, shading, terms, 1 or 2 threads, kernel, shadows) already compiled in this process
 _ALLOWED = {
     "method": tuple(METHODS),
     "shading": tuple(SHADING_MODES),
@@ -89,44 +89,49 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
     pixel_bytes = (chosen.bytes_per_pixel + (TERM_BYTES_PER_PIXEL * term_count(scene) if terms else 0)
                    + (SUBSAMPLE_BYTES_PER_PIXEL * resolved.resolved_samples if subsample_ids else 0))
     check_frame_memory(scene, f"the {resolved.method} method", pixel_bytes)
-    warmup = warm_up(resolved, terms, threads, subsample_ids)
+    # a scene without shadows compiles none of the shadow maps' kernels
+    warmup = warm_up(resolved, terms, threads, subsample_ids, shadows="shadows" in scene.effects().enabled)
     frame = chosen.render(scene, resolved, terms, threads, subsample_ids)
     if warmup is not None:
         frame.timings["warmup"] = warmup
     return frame.check()
 
 
-def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False) -> float | None:
+def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False,
+            shadows: bool = True) -> float | None:
     """Compile (or load from Numba's cache) the kernels a render with these settings
     needs, once per process, on a tiny scene; returns the seconds it took, or None if
-    they were ready. `settings` None warms every method and mode on one thread;
-    threads > 1 also the kernels the threads call (pipeline.depth_buffer_on_threads,
-    shade_on_threads, shadows._render_face)."""
+    they were ready. `settings` None warms every method and mode on one thread, shadows
+    included; threads > 1 also the kernels the threads call (pipeline.depth_buffer_on_threads,
+    shade_on_threads, shadows._render_face); `shadows` False leaves out the kernels that
+    build shadow maps."""
     from .runtime.warmup import tiny_scene
 
-    scene = tiny_scene()
     if settings is None:
-        wanted = [(m, sh, t, 1, "fast") for m in METHODS for sh in SHADING_MODES
+        shadows = True
+        wanted = [(m, sh, t, 1, "fast", True) for m in METHODS for sh in SHADING_MODES
                   for t in ((False, True) if not METHODS[m].subsamples else (False,))]
     else:
-        wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2, settings.kernel)]
+        wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2, settings.kernel, shadows)]
         if subsample_ids:
-            wanted.append((settings.method, "subsample ids", False, 1, settings.kernel))
-    todo = [w for w in wanted if w not in _warm]
+            wanted.append((settings.method, "subsample ids", False, 1, settings.kernel, shadows))
+    # kernels warmed with shadows serve a render without them too
+    todo = [w for w in wanted if w not in _warm and (*w[:5], True) not in _warm]
+    scene = tiny_scene(shadows)
     if not todo:
         return None
     start = time.perf_counter_ns()
     if not _warm:  # a scene of one mesh takes its own way into the soup (camera_space alone)
         triangle_soup(dataclasses.replace(scene, meshes=scene.meshes[:1]), view_of(scene.camera))
-    for method, shading, terms, threads, kernel in todo:
+    for method, shading, terms, threads, kernel, _ in todo:
         render = METHODS[method].render
         if shading == "subsample ids":  # the front fragment at every subsample
             render(scene, resolve_settings(scene, method=method, kernel=kernel), False, 1, True)
-            _warm.add((method, shading, terms, threads, kernel))
+            _warm.add((method, shading, terms, threads, kernel, shadows))
             continue
         render(scene, resolve_settings(scene, method=method, shading=shading, kernel=kernel), terms, threads, False)
         if METHODS[method].shading_rates:
             render(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample", kernel=kernel),
                    False, 1, False)
-        _warm.add((method, shading, terms, threads, kernel))
+        _warm.add((method, shading, terms, threads, kernel, shadows))
     return (time.perf_counter_ns() - start) * 1e-9

@@ -18,7 +18,8 @@ from crossrender.scenes.model import (
 )
 
 
-def tiny_scene() -> Scene:
+def tiny_scene(shadows: bool = True) -> Scene:
+    """Every light, a transparent pane and fresnel; its lights cast shadows if `shadows`."""
     grey = np.full(3, 0.5)
     material = Material(name="m", ka=grey, kd=grey, ks=grey, shininess=8.0, fresnel=0.04)
     glass = Material(name="glass", ka=grey, kd=grey, ks=grey, kt=np.full(3, 0.5))
@@ -34,11 +35,12 @@ def tiny_scene() -> Scene:
         source="inline",
     )
     lights = [
-        Light(type="point", intensity=np.ones(3), position=np.array([0.0, 0.0, 2.0])),
-        Light(type="directional", intensity=np.ones(3), direction=np.array([0.0, 0.0, -1.0])),
+        Light(type="point", intensity=np.ones(3), position=np.array([0.0, 0.0, 2.0]), casts_shadows=shadows),
+        Light(type="directional", intensity=np.ones(3), direction=np.array([0.0, 0.0, -1.0]),
+              casts_shadows=shadows),
         Light(
             type="spot", intensity=np.ones(3), position=np.array([0.0, 0.0, 3.0]),
-            direction=np.array([0.0, 0.0, -1.0]), exponent=2.0, cutoff=45.0,
+            direction=np.array([0.0, 0.0, -1.0]), exponent=2.0, cutoff=45.0, casts_shadows=shadows,
         ),
     ]
     return Scene(

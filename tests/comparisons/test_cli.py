@@ -23,7 +23,9 @@ def test_render_a_bundled_scene_writes_images_and_a_summary(tmp_path, capsys):
     )
 
     path = scenes.library_dir() / "backface-polyhedron.toml"
-    cold = ("zbuffer", scenes.load(path).render.shading, False, 1, "fast") not in _warm
+    loaded = scenes.load(path)
+    warmed = ("zbuffer", loaded.render.shading, False, 1, "fast")
+    cold = (*warmed, True) not in _warm and (*warmed, "shadows" in loaded.effects().enabled) not in _warm
     code = main(["render", str(path), "-o", str(tmp_path / "out")])
     assert code == EXIT_OK
     printed = capsys.readouterr().out

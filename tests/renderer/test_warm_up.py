@@ -1,0 +1,40 @@
+"""The warm-up compiles what the scene calls for: a scene without shadows loads or
+compiles none of the kernels that build shadow maps (runtime/warmup.py)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from crossrender.renderer.runtime.warmup import tiny_scene
+
+ROOT = Path(__file__).resolve().parents[2]
+SHADOW_MAP_KERNELS = ("candidate_rows", "light_nearness", "texel_planes", "two_nearest", "transparent_entries")
+
+_RENDER = r"""
+import json, sys
+from crossrender import renderer, scenes
+from crossrender.renderer import shadows
+seen = {}
+for name in sys.argv[1:]:
+    scene = scenes.load(scenes.library_dir() / f"{name}.toml")
+    renderer.render(scene)
+    seen[name] = {kernel: len(getattr(shadows, kernel).signatures) for kernel in %r}
+print(json.dumps(seen))
+""" % (SHADOW_MAP_KERNELS,)
+
+
+def test_the_tiny_scene_casts_shadows_only_when_asked():
+    assert "shadows" in tiny_scene(True).effects().enabled
+    assert "shadows" not in tiny_scene(False).effects().enabled
+
+
+def test_a_render_without_shadows_takes_no_shadow_map_kernel_and_one_with_them_every_one():
+    shadowless, shadowed = "spheres-kd", "shadows-tinted-pane"  # its pane is transparent
+    run = subprocess.run([sys.executable, "-c", _RENDER, shadowless, shadowed], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    seen = json.loads(run.stdout.strip().splitlines()[-1])
+    assert set(seen[shadowless].values()) == {0}, seen[shadowless]
+    assert all(count >= 1 for count in seen[shadowed].values()), seen[shadowed]
