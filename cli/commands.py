@@ -219,6 +219,11 @@ def doctor() -> None:
         select_variant,
     )
 
+    from crossrender import renderer
+    from crossrender.renderer.runtime import kernel_cache
+
+    keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
+    say(f"kernel cache: {kernel_cache.cache_root()} ({keyed})")
     choice = select_variant()
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
     for probe in choice.probes:
@@ -230,6 +235,23 @@ def doctor() -> None:
         else:
             say(f"the fast variant {LLVM_VARIANT} is unavailable here; to get it: {install_advice()}")
         raise typer.Exit(EXIT_BAD_INPUT)
+
+
+@app.command("warm-up")
+def warm_up() -> None:
+    """Compile every kernel a bundled scene can reach into the kernel cache (or load it from there)."""
+    import time
+
+    from crossrender import renderer
+    from crossrender.comparisons import error_sums
+    from crossrender.renderer.runtime import kernel_cache
+
+    start = time.perf_counter()
+    renderer.warm_up()
+    error_sums.warm_up()
+    keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
+    console.print(f"every kernel ready in {time.perf_counter() - start:.1f} s; kernel cache: "
+                  f"{kernel_cache.cache_root()} ({keyed})", soft_wrap=True, markup=False)
 
 
 def _csv(text: str, allowed, option: str) -> list[str]:

@@ -74,3 +74,11 @@ def error_pass(ours, ref, eps, masks, relmse_epsilon, outlier_rel, relative_out,
     for m in range(k):
         table[m, VALUES] = filled[m]
     return 0
+
+
+def warm_up() -> None:
+    """Compile (or load from the kernel cache) `error_pass` for the types the metrics
+    pass it: float32 images, a float64 floor, boolean masks."""
+    image = np.zeros((2, 2, 3), dtype=np.float32)
+    error_pass(image, image, 1.0, np.ones((1, 2, 2), dtype=bool), 1e-2, np.inf, np.empty((1, 12)),
+               np.empty((1, COLUMNS)))
