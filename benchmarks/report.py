@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .first_call import table_markdown
+
 REFERENCE_SIDES = ("embree", "mitsuba", "llvmpipe")
 
 
@@ -46,6 +48,12 @@ def _scalar_lines(entry: dict) -> list[str]:
     return [line]
 
 
+def _first_call_value(label: str, value) -> str:
+    if value is None:
+        return "-"
+    return str(int(value)) if label.endswith("(count)") else f"{value:.2f} s"
+
+
 def markdown(report: dict) -> str:
     m = report["machine"]
     lines = ["# crossrender benchmarks" + (" (quick)" if report["quick"] else ""), "",
@@ -56,8 +64,9 @@ def markdown(report: dict) -> str:
         lines += ["**Unverified (the two sides disagreed; their times are not results):** "
                   + "; ".join(report["unverified"]), ""]
     if report.get("first_call"):
-        lines += ["## First-call costs", ""] + [f"- {k}: {'-' if v is None else f'{v:.2f} s'}"
+        lines += ["## First-call costs", ""] + [f"- {k}: {_first_call_value(k, v)}"
                                                for k, v in report["first_call"].items()]
+        lines += table_markdown(report.get("compile_table") or [])
     for section, entries in report["sections"].items():
         lines += ["", f"## {section}", ""]
         for entry in entries:

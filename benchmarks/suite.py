@@ -39,7 +39,17 @@ from typing import Callable
 
 import numpy as np
 
+from .first_call import SCENE, first_call_costs
 from .workloads import WORKLOADS, layered_panes, lit, overlapping_triangles, terrain
+
+# issue 44's first-call targets, in seconds, by the first-call section's labels
+FIRST_CALL_TARGETS = {
+    "cold compile, every kernel: compiling alone": 20.0,
+    "first compare: compiling alone": 15.0,
+    f"first compare: crossrender compare {SCENE}, empty cache, whole process": 25.0,
+    f"warm start: API's first frame of {SCENE} (no image)": 1.0,
+    f"warm start: crossrender render {SCENE} (images written)": 1.5,
+}
 
 TARGETS = {
     "visibility_100k_ms": 15.0,
@@ -627,39 +637,6 @@ def machine() -> dict:
             "mitsuba_variant": info["mitsuba_variant"], "versions": info["versions"]}
 
 
-def first_call_costs(cold: bool = True) -> dict:
-    """Numba's cold compile (a fresh cache directory; skipped in quick mode, it is long)
-    and warm start (from the cache), and Mitsuba's first-call JIT, each in a
-    fresh subprocess."""
-    import tempfile
-
-    code = ("import time; s=time.perf_counter(); from crossrender import renderer, scenes; "
-            "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); renderer.warm_up(); "
-            "print(time.perf_counter()-s)")
-    root = Path(__file__).resolve().parents[1]
-    out = {}
-    with tempfile.TemporaryDirectory() as cache:
-        runs = [("numba cold compile (empty cache)", {"NUMBA_CACHE_DIR": cache}),
-                ("numba warm start (from cache)", {"NUMBA_CACHE_DIR": cache})]
-        if not cold:  # the project's own cache, filled by earlier runs
-            runs = [("numba warm start (from cache)", {})]
-        for label, extra in runs:
-            env = {**os.environ, **extra, "PYTHONPATH": str(root)}
-            run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root,
-                                 timeout=900)
-            out[label] = float(run.stdout.strip().splitlines()[-1]) if run.returncode == 0 else None
-    code = ("import time; from crossrender import scenes; from crossrender.references import mitsuba; "
-            "scene=scenes.load(scenes.library_dir()/'spheres-kd.toml'); s=time.perf_counter(); "
-            "mitsuba.render(scene); a=time.perf_counter()-s; s=time.perf_counter(); mitsuba.render(scene); "
-            "print(a, time.perf_counter()-s)")
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**os.environ, "PYTHONPATH": str(root)}, cwd=root, timeout=900)
-    if run.returncode == 0:
-        first, second = map(float, run.stdout.strip().splitlines()[-1].split())
-        out["mitsuba first render (JIT)"], out["mitsuba second render"] = first, second
-    return out
-
-
 SECTIONS = ("first-call", "visibility", "illumination", "shadows", "antialiasing", "scaling")
 
 
@@ -680,7 +657,7 @@ def run(quick: bool, out, progress: Callable[[str], None] | None = None, section
     workloads = WORKLOADS(quick)
     if "first-call" in chosen:
         say("first-call costs")
-        report["first_call"] = first_call_costs(cold=not quick)
+        report["first_call"], report["compile_table"] = first_call_costs(cold=not quick, repeats=3 if quick else 5)
     with Llvmpipe() if chosen & {"visibility", "illumination"} else contextlib.nullcontext() as llvmpipe:
         if "visibility" in chosen:
             report["sections"]["visibility"] = []
@@ -776,8 +753,8 @@ def targets(report) -> list[dict]:
     # only the full run measures both from a cache of its own; the quick one reads the
     # project's, which may be stale
     first_call = {} if report.get("quick") else report.get("first_call") or {}
-    for key, limit in (("numba cold compile (empty cache)", 10.0), ("numba warm start (from cache)", 0.5)):
+    for key, limit in FIRST_CALL_TARGETS.items():
         if first_call.get(key) is not None:
-            rows.append({"workload": "every kernel", "target": f"{key} < {limit:g} s", "measured": first_call[key],
-                         "met": first_call[key] < limit})
+            rows.append({"workload": SCENE if SCENE in key else "every kernel", "target": f"{key} <= {limit:g} s",
+                         "measured": first_call[key], "met": first_call[key] <= limit})
     return rows
