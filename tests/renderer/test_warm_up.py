@@ -38,3 +38,12 @@ def test_a_render_without_shadows_takes_no_shadow_map_kernel_and_one_with_them_e
     seen = json.loads(run.stdout.strip().splitlines()[-1])
     assert set(seen[shadowless].values()) == {0}, seen[shadowless]
     assert all(count >= 1 for count in seen[shadowed].values()), seen[shadowed]
+
+
+def test_the_warm_up_command_readies_every_kernel_and_names_the_cache(capsys):
+    from crossrender.cli.commands import main
+    from crossrender.renderer.runtime import kernel_cache
+
+    assert main(["warm-up"]) == 0
+    printed = capsys.readouterr().out
+    assert "every kernel ready in" in printed and str(kernel_cache.cache_root()) in printed
