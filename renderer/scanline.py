@@ -45,7 +45,7 @@ import numpy as np
 from numba import njit
 
 from .depth_keys import DEPTH_FLOAT64, depth_key, depth_plane, plane_q
-from .raster import oriented_triangle, pixel_bounds, row_span
+from .raster import band_spans, oriented_triangle, pixel_bounds
 
 ENTER, LEAVE = 1, 0
 
@@ -140,9 +140,12 @@ def edge_table(vertices, bounds, height):
 def update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last):
     """The active edge list from the previous scan line's to line j's; returns its length.
 
-    Drops the edges whose last line has passed, steps the others' x by 1/m, adds the
-    edge table's bucket for line j, and sorts by x (insertion sort: the list is nearly
-    sorted already, and it is stable, so equal x keep their order).
+    Drops the edges whose last line has passed, steps the others' x by 1/m, and merges in
+    the edge table's bucket for line j, all by x. The order is that of a stable sort of
+    the kept edges followed by the bucket (equal x keep that order), made in near-linear
+    time: the kept edges were sorted on the line before and 1/m swaps only a few, so an
+    insertion sort fixes them; the bucket is sorted on its own and merged, where an
+    insertion sort of the new edges would carry each across the whole list.
     """
     kept = 0
     for k in range(n_active):
@@ -151,18 +154,53 @@ def update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_s
             x[e] += et_inverse_slope[e]
             active_edges[kept] = e
             kept += 1
-    n_active = kept
-    for e in range(bucket_start[j], bucket_start[j + 1]):
-        active_edges[n_active] = e  # x[e] is the edge table's x at its first line
-        n_active += 1
-    for k in range(1, n_active):
+    for k in range(1, kept):
         e = active_edges[k]
         m = k - 1
         while m >= 0 and x[active_edges[m]] > x[e]:
             active_edges[m + 1] = active_edges[m]
             m -= 1
         active_edges[m + 1] = e
-    return n_active
+    first, count = bucket_start[j], bucket_start[j + 1] - bucket_start[j]
+    if count == 0:
+        return kept
+    order = np.argsort(x[first:first + count], kind="mergesort")  # stable: bucket order at equal x
+    # merged from the back: at equal x a kept edge stays before a new one
+    i, m = kept - 1, count - 1
+    for w in range(kept + count - 1, -1, -1):
+        if m < 0:
+            break
+        new = first + order[m]
+        if i >= 0 and x[active_edges[i]] > x[new]:
+            active_edges[w] = active_edges[i]
+            i -= 1
+        else:
+            active_edges[w] = new
+            m -= 1
+    return kept + count
+
+
+@njit(cache=True, error_model="numpy")
+def surface_spans(vertices, bounds, height):
+    """Each surface's span [lo, hi) on each of its rows j_lo..j_hi: the pixels the depth
+    buffer's predicate gives (raster.row_span's, to the bit), found for all of a
+    surface's rows at once (raster.band_spans) rather than row by row as the scan line
+    meets it. Returns (first (R + 1,): surface s's rows start at first[s], lo, hi)."""
+    count = vertices.shape[0]
+    first = np.zeros(count + 1, dtype=np.int64)
+    for s in range(count):
+        rows = bounds[s, 3] - bounds[s, 2] + 1 if bounds[s, 0] <= bounds[s, 1] else 0
+        first[s + 1] = first[s] + max(rows, 0)
+    lo = np.empty(first[count], dtype=np.int32)
+    hi = np.empty(first[count], dtype=np.int32)
+    unsettled = np.empty(height + 1, dtype=np.bool_)
+    for s in range(count):
+        rows = first[s + 1] - first[s]
+        if rows > 0:
+            band_spans(vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
+                       vertices[s, 2, 0], vertices[s, 2, 1], bounds[s, 2], rows, bounds[s, 0], bounds[s, 1],
+                       lo[first[s]:first[s + 1]], hi[first[s]:first[s + 1]], unsettled)
+    return first, lo, hi
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -207,6 +245,7 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     # d(key)/d(q), signed so that a positive gap closing rate means "comes nearer":
     # perspective keys fall as q = 1/z_eye grows, orthographic keys grow with q = z_eye
     key_per_q = far * near / (far - near) if perspective else -1.0 / (far - near)
+    span_first, span_lo, span_hi = surface_spans(vertices, bounds, height)
     spans = 0
     coherent_pixels = 0
     depth_calculations = 0
@@ -222,10 +261,8 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
             if seen_on_line[s] == j:
                 continue
             seen_on_line[s] = j
-            lo, hi = row_span(
-                vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
-                vertices[s, 2, 0], vertices[s, 2, 1], py, bounds[s, 0], bounds[s, 1],
-            )
+            at = span_first[s] + (j - bounds[s, 2])
+            lo, hi = span_lo[at], span_hi[at]
             if lo >= hi:
                 continue
             event_at[n_events], event_kind[n_events], event_surface[n_events] = lo, ENTER, s
