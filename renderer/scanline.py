@@ -30,9 +30,12 @@ rule at pixel centres, never an accumulated 1/m), and depths use the same key
 
 Between consecutive crossings the set of surfaces whose flags are on is constant.
 One surface on: its span is filled with no depth calculation. Several: their depths are
-compared at the span's start; because z is affine along the line, the pixel where
-another surface's depth line crosses below the winner's is computed, and the span is
-split there (interpenetrating polygons come out right without pre-splitting the scene).
+compared; because z is affine along the line, the pixel where another surface's depth
+line may cross below the winner's is computed, and the span is split there
+(interpenetrating polygons come out right without pre-splitting the scene). The winner
+holds across crossings until that pixel: where only new surfaces turn on, each is
+compared with the winner alone, and every surface on is compared again only where the
+winner turns off, a new surface is nearer, or a predicted crossing is reached.
 With a quantised depth buffer (float32, fixed24, reversed32) keys are not affine, so
 those spans compare depths per pixel instead.
 """
@@ -221,6 +224,67 @@ def _q_magnitude(plane, s, px, py):
 
 
 @njit(cache=True, error_model="numpy")
+def order_by_pixel(n, raw_at, raw_kind, raw_surface, count, at, kind, surface):
+    """The n events (pixel, kind, surface) ordered by pixel, ties in the order met: a
+    counting sort over the line's columns, linear where an insertion sort carried each
+    event across all the spans still open to its left. count: (width + 2,) scratch."""
+    if n == 0:
+        return
+    first = raw_at[0]
+    last = raw_at[0]
+    for k in range(n):
+        first = min(first, raw_at[k])
+        last = max(last, raw_at[k])
+    for c in range(last - first + 2):
+        count[c] = 0
+    for k in range(n):
+        count[raw_at[k] - first + 1] += 1
+    for c in range(1, last - first + 2):
+        count[c] += count[c - 1]
+    for k in range(n):
+        c = raw_at[k] - first
+        place = count[c]
+        count[c] += 1
+        at[place], kind[place], surface[place] = raw_at[k], raw_kind[k], raw_surface[k]
+
+
+# a pixel no scan line reaches: "the winner holds to the end of the line"
+NEVER = 1 << 62
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _nearest(on, n_on, plane, px, py, perspective, near, far, mode, keys_on):
+    """The nearest of the n_on surfaces `on` at (px, py), the surface drawn first at equal
+    keys, and its key; every surface's key into keys_on."""
+    best = -1
+    best_key = np.inf
+    for m in range(n_on):
+        s = on[m]
+        keys_on[m] = _depth_at(plane, s, px, py, perspective, near, far, mode)
+        if keys_on[m] < best_key or (keys_on[m] == best_key and s < best):
+            best, best_key = s, keys_on[m]
+    return best, best_key
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reach(plane, s, best, key, best_key, i, far_px, py, key_per_q):
+    """The first pixel from i + 1 on where surface s (key at pixel i) may come nearer than
+    `best` (best_key there), one pixel early at worst, or NEVER where their gap only
+    widens. Each key is evaluated with rounding, so a gap within `noise` of zero (surfaces
+    near coplanar) gives i + 1: decided pixel by pixel, as the textbook loop decides it
+    (scanline_textbook.py). The magnitudes are taken at far_px, the row's farthest pixel."""
+    gap = key - best_key  # >= 0: best is the nearest at pixel i
+    noise = KEY_ROUNDING * (abs(key_per_q) * (_q_magnitude(plane, s, far_px, py) + _q_magnitude(plane, best, far_px, py))
+                            + abs(key) + abs(best_key) + 1.0)
+    if gap <= noise:
+        return i + 1
+    rate = (plane[s, 1] - plane[best, 1]) * key_per_q  # how fast the gap closes
+    if rate <= 0.0:
+        return NEVER
+    return max(i + int(math.floor(min((gap - noise) / rate, 1e9))), i + 1)
+
+
+@njit(cache=True, error_model="numpy")
 def scan_lines(screen, q, width, height, perspective, near, far, mode):
     """The scan-line method over every raster triangle.
 
@@ -237,15 +301,21 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     active_edges = np.empty(n_edges, dtype=np.int64)  # the active edge list, by x
     x = et_x.copy()  # each edge's x at the current line, kept incrementally
     n_active = 0
-    event_at = np.empty(2 * n_surfaces, dtype=np.int64)
+    raw_at = np.empty(2 * n_surfaces, dtype=np.int64)  # a line's events as the walk meets them
+    raw_kind = np.empty(2 * n_surfaces, dtype=np.int64)
+    raw_surface = np.empty(2 * n_surfaces, dtype=np.int64)
+    column_count = np.empty(width + 2, dtype=np.int64)
+    event_at = np.empty(2 * n_surfaces, dtype=np.int64)  # and ordered by pixel
     event_kind = np.empty(2 * n_surfaces, dtype=np.int64)
     event_surface = np.empty(2 * n_surfaces, dtype=np.int64)
     on = np.empty(n_surfaces, dtype=np.int64)  # the surfaces whose flag is on
+    entered = np.empty(n_surfaces, dtype=np.int64)  # those turned on at the current crossing
     keys_on = np.empty(n_surfaces)
     # d(key)/d(q), signed so that a positive gap closing rate means "comes nearer":
     # perspective keys fall as q = 1/z_eye grows, orthographic keys grow with q = z_eye
     key_per_q = far * near / (far - near) if perspective else -1.0 / (far - near)
     span_first, span_lo, span_hi = surface_spans(vertices, bounds, height)
+    row_far = width - 0.5  # the farthest pixel centre of a row: bounds the keys' magnitudes on it
     spans = 0
     coherent_pixels = 0
     depth_calculations = 0
@@ -265,26 +335,26 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
             lo, hi = span_lo[at], span_hi[at]
             if lo >= hi:
                 continue
-            event_at[n_events], event_kind[n_events], event_surface[n_events] = lo, ENTER, s
-            event_at[n_events + 1], event_kind[n_events + 1], event_surface[n_events + 1] = hi, LEAVE, s
+            raw_at[n_events], raw_kind[n_events], raw_surface[n_events] = lo, ENTER, s
+            raw_at[n_events + 1], raw_kind[n_events + 1], raw_surface[n_events + 1] = hi, LEAVE, s
             n_events += 2
-        for k in range(1, n_events):  # order the events by pixel (ties: any order)
-            at, kind, s = event_at[k], event_kind[k], event_surface[k]
-            m = k - 1
-            while m >= 0 and event_at[m] > at:
-                event_at[m + 1], event_kind[m + 1], event_surface[m + 1] = event_at[m], event_kind[m], event_surface[m]
-                m -= 1
-            event_at[m + 1], event_kind[m + 1], event_surface[m + 1] = at, kind, s
+        order_by_pixel(n_events, raw_at, raw_kind, raw_surface, column_count, event_at, event_kind, event_surface)
         n_on = 0
+        best = -1  # the nearest surface of `on` at every pixel before valid_until (float64 keys)
+        valid_until = 0
         k = 0
         while k < n_events:
             start = event_at[k]
+            winner_left = False
+            n_entered = 0
             while k < n_events and event_at[k] == start:
                 s = event_surface[k]
                 if event_kind[k] == ENTER:
                     flag[s] = True
                     on[n_on] = s
                     n_on += 1
+                    entered[n_entered] = s
+                    n_entered += 1
                 else:
                     flag[s] = False
                     for m in range(n_on):
@@ -292,62 +362,64 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
                             on[m] = on[n_on - 1]
                             break
                     n_on -= 1
+                    winner_left = winner_left or s == best
                 k += 1
+            if n_on == 0:
+                best = -1
             if n_on == 0 or k >= n_events:
                 continue
             end = event_at[k]
             spans += 1
             if n_on == 1:
-                s = on[0]
+                best, valid_until = on[0], NEVER
                 for i in range(start, end):
-                    winner[j, i] = s
+                    winner[j, i] = best
                 coherent_pixels += end - start
                 continue
-            i = start
-            previous = -1
-            while i < end:
-                px = i + 0.5
-                best = -1
-                best_key = np.inf
-                for m in range(n_on):
-                    s = on[m]
-                    keys_on[m] = _depth_at(plane, s, px, py, perspective, near, far, mode)
-                    depth_calculations += 1
-                    if keys_on[m] < best_key or (keys_on[m] == best_key and s < best):
-                        best, best_key = s, keys_on[m]
-                if previous >= 0 and best != previous:
-                    splits += 1
-                previous = best
-                if mode != DEPTH_FLOAT64:
+            if mode != DEPTH_FLOAT64:
+                # quantised keys are not affine along the line: compare at every pixel
+                for i in range(start, end):
+                    best, best_key = _nearest(on, n_on, plane, i + 0.5, py, perspective, near, far, mode, keys_on)
+                    depth_calculations += n_on
                     winner[j, i] = best
-                    i += 1
-                    continue
-                # the depth lines are straight: find the first pixel where another
-                # surface may come nearer than the winner, and split the span there.
-                # Each key is evaluated with rounding, so a gap within `noise` of zero
-                # anywhere before the split is decided pixel by pixel, as the textbook
-                # loop decides it (scanline_textbook.py): near-coplanar surfaces
-                split = end
-                best_slope = plane[best, 1]  # dq/dx of the winner
-                far_px = end - 0.5
-                for m in range(n_on):
-                    s = on[m]
-                    if s == best:
-                        continue
-                    gap = keys_on[m] - best_key  # >= 0 here
-                    noise = KEY_ROUNDING * (abs(key_per_q) * (_q_magnitude(plane, s, far_px, py)
-                                                              + _q_magnitude(plane, best, far_px, py))
-                                            + abs(keys_on[m]) + abs(best_key) + 1.0)
-                    rate = (plane[s, 1] - best_slope) * key_per_q  # how fast the gap closes
-                    if gap <= noise:
-                        split = i + 1
+                best = -1
+                continue
+            # The depth lines are straight, so the winner stays the winner up to the first
+            # pixel where another surface may come nearer (_reach). Where only new
+            # surfaces turned on and the winner still holds, each is compared with the
+            # winner alone; otherwise every surface on is compared.
+            evaluate = winner_left or best < 0 or valid_until <= start
+            if not evaluate:
+                px = start + 0.5
+                best_key = _depth_at(plane, best, px, py, perspective, near, far, mode)
+                depth_calculations += 1
+                for t in range(n_entered):
+                    e = entered[t]
+                    key = _depth_at(plane, e, px, py, perspective, near, far, mode)
+                    depth_calculations += 1
+                    if key < best_key or (key == best_key and e < best):
+                        evaluate = True
                         break
-                    if rate <= 0.0:
-                        continue
-                    # one pixel early at worst: the evaluation there decides
-                    crossing = i + int(math.floor(min((gap - noise) / rate, 1e9)))
-                    split = min(split, max(crossing, i + 1))
-                for p in range(i, split):
+                    valid_until = min(valid_until, _reach(plane, e, best, key, best_key, start, row_far, py, key_per_q))
+            i = start
+            while i < end:
+                if evaluate:
+                    previous = best
+                    best, best_key = _nearest(on, n_on, plane, i + 0.5, py, perspective, near, far, mode, keys_on)
+                    depth_calculations += n_on
+                    if i > start and best != previous:
+                        splits += 1
+                    valid_until = NEVER
+                    for m in range(n_on):
+                        s = on[m]
+                        if s != best:
+                            valid_until = min(valid_until, _reach(plane, s, best, keys_on[m], best_key, i, row_far,
+                                                                  py, key_per_q))
+                            if valid_until == i + 1:
+                                break
+                stop = min(valid_until, end)
+                for p in range(i, stop):
                     winner[j, p] = best
-                i = split
+                i = stop
+                evaluate = True
     return winner, spans, coherent_pixels, depth_calculations, splits, degenerate
