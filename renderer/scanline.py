@@ -89,54 +89,65 @@ def polygon_table(screen, q, width, height):
     return plane, bounds, vertices, degenerate
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _edge_lines(vertices, bounds, r, k):
+    """Edge k of surface r (from vertex k to vertex k + 1), lowest vertex first, and the
+    scan lines it crosses within the surface's rows: (xa, ya, xb, yb, first, last),
+    first > last where it crosses none (horizontal, or between two lines)."""
+    xa, ya = vertices[r, k, 0], vertices[r, k, 1]
+    xb, yb = vertices[r, (k + 1) % 3, 0], vertices[r, (k + 1) % 3, 1]
+    if ya == yb:
+        return xa, ya, xb, yb, 1, 0  # horizontal: never crossed by a scan line
+    if ya > yb:
+        xa, ya, xb, yb = xb, yb, xa, ya
+    line_first = max(bounds[r, 2], int(math.ceil(min(max(ya - 0.5, -1e9), 1e9))))
+    line_last = min(bounds[r, 3], int(math.floor(min(max(yb - 0.5, -1e9), 1e9))))
+    return xa, ya, xb, yb, line_first, line_last
+
+
 @njit(cache=True, error_model="numpy")
 def edge_table(vertices, bounds, height):
     """Every non-horizontal edge that crosses a scan line, bucketed by its first scan line.
 
     Returns (bucket_start (H + 1,), and per edge in bucket order: x at its first line,
-    inverse slope dx/dy, first line, last line, surface).
+    inverse slope dx/dy, first line, last line, surface). Two passes over the edges,
+    the first counting each bucket, the second writing each edge into its place (a
+    counting sort: each bucket in surface order).
     """
     count = vertices.shape[0]
-    x_first = np.empty(3 * count)
-    inverse_slope = np.empty(3 * count)
-    first = np.empty(3 * count, dtype=np.int64)
-    last = np.empty(3 * count, dtype=np.int64)
-    surface = np.empty(3 * count, dtype=np.int64)
-    n = 0
+    bucket_start = np.zeros(height + 1, dtype=np.int64)
     for r in range(count):
-        j_lo, j_hi = bounds[r, 2], bounds[r, 3]
-        if bounds[r, 0] > bounds[r, 1] or j_lo > j_hi:
+        if bounds[r, 0] > bounds[r, 1] or bounds[r, 2] > bounds[r, 3]:
             continue
         for k in range(3):
-            xa, ya = vertices[r, k, 0], vertices[r, k, 1]
-            xb, yb = vertices[r, (k + 1) % 3, 0], vertices[r, (k + 1) % 3, 1]
-            if ya == yb:
-                continue  # horizontal: never crossed by a scan line
-            if ya > yb:
-                xa, ya, xb, yb = xb, yb, xa, ya
-            line_first = max(j_lo, int(math.ceil(min(max(ya - 0.5, -1e9), 1e9))))
-            line_last = min(j_hi, int(math.floor(min(max(yb - 0.5, -1e9), 1e9))))
-            if line_first > line_last:
-                continue
-            slope = (xb - xa) / (yb - ya)
-            x_first[n] = xa + slope * (line_first + 0.5 - ya)
-            inverse_slope[n] = slope
-            first[n] = line_first
-            last[n] = line_last
-            surface[n] = r
-            n += 1
-    # bucket by first scan line (a counting sort keeps each bucket in surface order)
-    bucket_start = np.zeros(height + 1, dtype=np.int64)
-    for e in range(n):
-        bucket_start[first[e] + 1] += 1
+            line_first, line_last = _edge_lines(vertices, bounds, r, k)[4:]
+            if line_first <= line_last:
+                bucket_start[line_first + 1] += 1
     for j in range(height):
         bucket_start[j + 1] += bucket_start[j]
+    n = bucket_start[height]
+    x_first = np.empty(n)
+    inverse_slope = np.empty(n)
+    first = np.empty(n, dtype=np.int64)
+    last = np.empty(n, dtype=np.int64)
+    surface = np.empty(n, dtype=np.int64)
     fill = bucket_start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for e in range(n):
-        order[fill[first[e]]] = e
-        fill[first[e]] += 1
-    return bucket_start, x_first[order], inverse_slope[order], first[order], last[order], surface[order]
+    for r in range(count):
+        if bounds[r, 0] > bounds[r, 1] or bounds[r, 2] > bounds[r, 3]:
+            continue
+        for k in range(3):
+            xa, ya, xb, yb, line_first, line_last = _edge_lines(vertices, bounds, r, k)
+            if line_first > line_last:
+                continue
+            e = fill[line_first]
+            fill[line_first] += 1
+            slope = (xb - xa) / (yb - ya)
+            x_first[e] = xa + slope * (line_first + 0.5 - ya)
+            inverse_slope[e] = slope
+            first[e] = line_first
+            last[e] = line_last
+            surface[e] = r
+    return bucket_start, x_first, inverse_slope, first, last, surface
 
 
 @njit(cache=True, error_model="numpy")
@@ -292,6 +303,13 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     a depth calculation, depth calculations, span splits, degenerate triangles).
     """
     plane, bounds, vertices, degenerate = polygon_table(screen, q, width, height)
+    span_first, span_lo, span_hi = surface_spans(vertices, bounds, height)
+    for s in range(screen.shape[0]):
+        covered = False
+        for at in range(span_first[s], span_first[s + 1]):
+            covered = covered or span_hi[at] > span_lo[at]
+        if not covered:  # no pixel centre on any row: its edges would turn no flag on
+            bounds[s, 0], bounds[s, 1] = 0, -1
     bucket_start, et_x, et_inverse_slope, et_first, et_last, et_surface = edge_table(vertices, bounds, height)
     winner = np.full((height, width), -1, dtype=np.int32)  # as the depth buffer's: one type for the shading kernels
     n_surfaces = screen.shape[0]
@@ -314,7 +332,6 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     # d(key)/d(q), signed so that a positive gap closing rate means "comes nearer":
     # perspective keys fall as q = 1/z_eye grows, orthographic keys grow with q = z_eye
     key_per_q = far * near / (far - near) if perspective else -1.0 / (far - near)
-    span_first, span_lo, span_hi = surface_spans(vertices, bounds, height)
     row_far = width - 0.5  # the farthest pixel centre of a row: bounds the keys' magnitudes on it
     spans = 0
     coherent_pixels = 0
