@@ -1,8 +1,10 @@
-"""Run one crossrender command in this process and write, per kernel, where Numba's time
-went: type inference, lowering, LLVM's optimisation and code generation, Numba's other
-passes, and loading from the cache.
+"""Where Numba's time went, per kernel: type inference, lowering, LLVM's optimisation and
+code generation, Numba's other passes, and loading from the cache.
 
-    python -m crossrender.benchmarks.compile_profile OUT.json -- render spheres-kd ...
+`crossrender` records it for one command when CROSSRENDER_COMPILE_PROFILE names a JSON
+file to write (cli/commands.py), as the bench's first-call section runs it:
+
+    CROSSRENDER_COMPILE_PROFILE=out.json crossrender render spheres-kd
 
 Numba announces each compile ("numba:compile"), each pass of its pipeline
 ("numba:run_pass") and each hold of the LLVM lock ("numba:llvm_lock") as nested events
@@ -15,7 +17,6 @@ from __future__ import annotations
 
 import collections
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -91,31 +92,12 @@ class CompileProfile:
         rows.sort(key=lambda r: -sum(r[s] for s in STAGES))
         return rows
 
+    def write(self, path, command: list[str], seconds: float, code) -> None:
+        Path(path).write_text(json.dumps({"command": command, "exit": code, "seconds": seconds,
+                                          "compiles": self.compiles, "kernels": self.rows()}, indent=1))
+
 
 def _name(py_func) -> str:
     return f"{py_func.__module__}.{py_func.__qualname__}".removeprefix("crossrender.")
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if len(argv) < 2 or argv[1] != "--":
-        print("usage: python -m crossrender.benchmarks.compile_profile OUT.json -- COMMAND ...", file=sys.stderr)
-        return 2
-    out, command = Path(argv[0]), argv[2:]
-    profile = CompileProfile()
-    profile.install()
-    from crossrender.cli import main as cli
-
-    start = time.perf_counter()
-    try:
-        code = cli(command)
-    except SystemExit as done:
-        code = done.code
-    wall = time.perf_counter() - start
-    out.write_text(json.dumps({"command": command, "exit": code, "seconds": wall, "compiles": profile.compiles,
-                               "kernels": profile.rows()}, indent=1))
-    return int(code or 0)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

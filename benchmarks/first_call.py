@@ -52,11 +52,11 @@ def _timed(args: list[str], env: dict, cwd: Path) -> float | None:
 
 
 def _profiled(command: list[str], env: dict, cwd: Path, scratch: Path) -> dict | None:
-    """A crossrender command under compile_profile, timed from outside: its JSON with
-    `process_seconds` added."""
+    """A crossrender command with its compile profile (compile_profile.py), timed from
+    outside: the profile with `process_seconds` added."""
     out = scratch / f"profile-{time.monotonic_ns()}.json"
-    took = _timed([sys.executable, "-m", "crossrender.benchmarks.compile_profile", str(out), "--", *command],
-                  env, cwd)
+    took = _timed([sys.executable, "-m", "crossrender.cli", *command], {**env, "CROSSRENDER_COMPILE_PROFILE": str(out)},
+                  cwd)
     if took is None or not out.is_file():
         return None
     profile = json.loads(out.read_text())

@@ -810,7 +810,25 @@ FULL_WIDTH = 10_000
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console-script entry point; returns the process exit code."""
+    """Console-script entry point; returns the process exit code. With
+    CROSSRENDER_COMPILE_PROFILE set, also writes there where Numba's time went, kernel
+    by kernel (benchmarks/compile_profile.py)."""
+    profile_path = os.environ.get("CROSSRENDER_COMPILE_PROFILE")
+    if not profile_path:
+        return _main(argv)
+    import time
+
+    from crossrender.benchmarks.compile_profile import CompileProfile
+
+    profile = CompileProfile()
+    profile.install()
+    start = time.perf_counter()
+    code = _main(argv)
+    profile.write(profile_path, list(sys.argv[1:] if argv is None else argv), time.perf_counter() - start, code)
+    return code
+
+
+def _main(argv: list[str] | None) -> int:
     for output in (console, error_console):
         output.width = FULL_WIDTH if not output.is_terminal else None
     try:

@@ -42,3 +42,16 @@ def test_a_cold_compile_is_charged_by_stage_and_a_warm_one_to_the_cache(tmp_path
     rows = {row["kernel"]: row for row in warm["rows"]}
     assert warm["compiles"] == 0
     assert rows["toy.outer"]["cache_load"] > 0 and rows["toy.outer"]["type_inference"] == 0
+
+
+def test_the_command_line_writes_a_profile_when_asked(tmp_path):
+    out = tmp_path / "profile.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CROSSRENDER_COMPILE_PROFILE": str(out)}
+    run = subprocess.run([sys.executable, "-m", "crossrender.cli", "warm-up"], capture_output=True, text=True,
+                         env=env, cwd=ROOT, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    profile = json.loads(out.read_text())
+    assert profile["command"] == ["warm-up"] and profile["exit"] == 0 and profile["seconds"] > 0
+    kernels = {row["kernel"] for row in profile["kernels"]}
+    # every kernel came from the cache or was compiled: either way the renderer's appear
+    assert "renderer.scanline.scan_lines" in kernels and "comparisons.error_sums.error_pass" in kernels
