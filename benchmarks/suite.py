@@ -42,13 +42,13 @@ import numpy as np
 from .first_call import SCENE, first_call_costs
 from .workloads import WORKLOADS, layered_panes, lit, overlapping_triangles, terrain
 
-# issue 44's first-call targets, in seconds, by the first-call section's labels
+# issue 44's first-call targets, by the first-call section's labels: (workload, seconds)
 FIRST_CALL_TARGETS = {
-    "cold compile, every kernel: compiling alone": 20.0,
-    "first compare: compiling alone": 15.0,
-    f"first compare: crossrender compare {SCENE}, empty cache, whole process": 25.0,
-    f"warm start: API's first frame of {SCENE} (no image)": 1.0,
-    f"warm start: crossrender render {SCENE} (images written)": 1.5,
+    "cold compile, every kernel: compiling alone": ("every kernel", 20.0),
+    "first compare: compiling alone": (SCENE, 15.0),
+    f"first compare: crossrender compare {SCENE}, empty cache, whole process": (SCENE, 25.0),
+    f"warm start: API's first frame of {SCENE} (no image)": (SCENE, 1.0),
+    f"warm start: crossrender render {SCENE} (images written)": (SCENE, 1.5),
 }
 
 TARGETS = {
@@ -723,6 +723,12 @@ def targets(report) -> list[dict]:
         if about_100k:
             rows.append({"workload": entry["workload"], "target": "visibility on ~100k triangles <= 15 ms",
                          "measured": ours * 1e3, "met": ours * 1e3 <= 15.0})
+        # issue 44: every method within a small factor of its algorithm, on every workload
+        for side, limit in (("scanline", 4.0), ("abuffer 1 sample", 2.0)):
+            if side in times:
+                ratio = times[side]["median"] / ours
+                rows.append({"workload": entry["workload"], "target": f"{side} <= {limit:g}x the depth buffer's time",
+                             "measured": ratio, "met": ratio <= limit})
         if entry["workload"].startswith("overlapping") and entry.get("fragments"):
             rate = entry["fragments"] / ours
             rows.append({"workload": entry["workload"], "target": "depth tests >= 1.5e9 per second (float64)",
@@ -753,8 +759,8 @@ def targets(report) -> list[dict]:
     # only the full run measures both from a cache of its own; the quick one reads the
     # project's, which may be stale
     first_call = {} if report.get("quick") else report.get("first_call") or {}
-    for key, limit in FIRST_CALL_TARGETS.items():
+    for key, (workload, limit) in FIRST_CALL_TARGETS.items():
         if first_call.get(key) is not None:
-            rows.append({"workload": SCENE if SCENE in key else "every kernel", "target": f"{key} <= {limit:g} s",
+            rows.append({"workload": workload, "target": f"{key} <= {limit:g} s",
                          "measured": first_call[key], "met": first_call[key] <= limit})
     return rows
