@@ -238,7 +238,11 @@ def doctor() -> None:
 
 
 @app.command("warm-up")
-def warm_up() -> None:
+def warm_up(
+    jobs: int = typer.Option(1, "--jobs", "-j", help="Compile in this many worker processes, each into a cache of "
+                             "its own, then merge them into the kernel cache (for an empty cache)."),
+    share: str = typer.Option(None, "--share", hidden=True, help="K/N: a worker's share, the methods i with i % N == K."),
+) -> None:
     """Compile every kernel a bundled scene can reach into the kernel cache (or load it from there)."""
     import time
 
@@ -246,12 +250,49 @@ def warm_up() -> None:
     from crossrender.comparisons import error_sums
     from crossrender.renderer.runtime import kernel_cache
 
+    if jobs < 1:
+        _bad_input(f"warm-up: --jobs must be at least 1, got {jobs}")
     start = time.perf_counter()
-    renderer.warm_up()
-    error_sums.warm_up()
+    if share is not None:
+        worker, _, workers = share.partition("/")
+        methods = [m for i, m in enumerate(renderer.METHODS) if i % int(workers) == int(worker)]
+        renderer.warm_up(methods=methods)
+        if int(worker) == 0:
+            error_sums.warm_up()
+        return
+    if jobs == 1:
+        renderer.warm_up()
+        error_sums.warm_up()
+    else:
+        _warm_up_in_workers(jobs, kernel_cache)
     keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
     console.print(f"every kernel ready in {time.perf_counter() - start:.1f} s; kernel cache: "
                   f"{kernel_cache.cache_root()} ({keyed})", soft_wrap=True, markup=False)
+
+
+def _warm_up_in_workers(jobs: int, kernel_cache) -> None:
+    """`warm-up --share K/N` in `jobs` processes at once, each compiling into a kernel
+    cache of its own (Numba's index is not safe for two writers), then merged."""
+    import subprocess
+    import tempfile
+
+    from crossrender import renderer
+
+    jobs = min(jobs, len(renderer.METHODS))
+    with tempfile.TemporaryDirectory(prefix="crossrender-warm-up-") as scratch:
+        roots = [Path(scratch) / str(k) for k in range(jobs)]
+        env = {key: value for key, value in os.environ.items() if key != "NUMBA_CACHE_DIR"}
+        workers = [subprocess.Popen([sys.executable, "-m", "crossrender.cli", "warm-up", "--share", f"{k}/{jobs}"],
+                                    env={**env, kernel_cache.ENVIRONMENT: str(root)}, stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.PIPE, text=True)
+                   for k, root in enumerate(roots)]
+        failed = [(worker, worker.communicate()[1]) for worker in workers]
+        failed = [(worker, errors) for worker, errors in failed if worker.returncode != 0]
+        if failed:
+            worker, errors = failed[0]
+            lines = (errors or "").strip().splitlines()
+            raise RuntimeError(f"a warm-up worker exited {worker.returncode}: {lines[-1] if lines else 'no message'}")
+        kernel_cache.merge_caches(roots, kernel_cache.cache_root())
 
 
 def _csv(text: str, allowed, option: str) -> list[str]:

@@ -98,18 +98,18 @@ def render(scene, method: str | None = None, *, terms: bool = False, threads: in
 
 
 def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample_ids: bool = False,
-            shadows: bool = True) -> float | None:
+            shadows: bool = True, methods=None) -> float | None:
     """Compile (or load from Numba's cache) the kernels a render with these settings
     needs, once per process, on a tiny scene; returns the seconds it took, or None if
     they were ready. `settings` None warms every method and mode on one thread, shadows
     included; threads > 1 also the kernels the threads call (pipeline.depth_buffer_on_threads,
     shade_on_threads, shadows._render_face); `shadows` False leaves out the kernels that
-    build shadow maps."""
+    build shadow maps. `methods` narrows `settings` None to those methods."""
     from .runtime.warmup import tiny_scene
 
     if settings is None:
         shadows = True
-        wanted = [(m, sh, t, 1, "fast", True) for m in METHODS for sh in SHADING_MODES
+        wanted = [(m, sh, t, 1, "fast", True) for m in (METHODS if methods is None else methods) for sh in SHADING_MODES
                   for t in ((False, True) if not METHODS[m].subsamples else (False,))]
     else:
         wanted = [(settings.method, settings.shading, with_terms, 1 if threads == 1 else 2, settings.kernel, shadows)]

@@ -169,6 +169,73 @@ def locator_in_use():
     return _installed or None
 
 
+def merge_caches(sources, target: Path) -> int:
+    """Add every kernel cached under each of `sources` (kernel cache roots, each filled
+    by a process of its own) to the cache under `target`, keeping what `target` holds;
+    returns how many compiled kernels (signatures) were added.
+
+    Numba's index of a function (*.nbi: Numba's version, then its source stamp and a
+    table from each signature's key to a data file) is not safe for two processes
+    writing it at once, so parallel compilation gives each worker a root of its own and
+    merges them here: each new entry's data file copied under a name the target's index
+    does not use, then the index written whole under another name and renamed. An index
+    of another Numba version or stamp in the target is replaced."""
+    import pickle
+
+    import numba
+    from numba.core.serialize import dumps
+
+    added = 0
+    for source in map(Path, sources):
+        for index in sorted(source.rglob("*.nbi")):
+            version, stamp, overloads = _read_index(index)
+            if version != numba.__version__:
+                continue
+            into = target / index.relative_to(source)
+            into.parent.mkdir(parents=True, exist_ok=True)
+            kept = {}
+            if into.is_file():
+                their_version, their_stamp, theirs = _read_index(into)
+                if their_version == version and their_stamp == stamp:
+                    kept = theirs
+            base = index.name[: -len(".nbi")]
+            used = set(kept.values())
+            number = 0
+            for key, data_name in overloads.items():
+                if key in kept:
+                    continue
+                number += 1
+                while f"{base}.{number}.nbc" in used:
+                    number += 1
+                name = f"{base}.{number}.nbc"
+                partial = into.parent / f"{name}.{os.getpid()}"
+                shutil.copyfile(index.parent / data_name, partial)
+                os.replace(partial, into.parent / name)
+                kept[key] = name
+                used.add(name)
+                added += 1
+            partial = into.parent / f"{into.name}.{os.getpid()}"
+            with open(partial, "wb") as out:
+                pickle.dump(version, out, protocol=-1)
+                out.write(dumps((stamp, kept)))
+            os.replace(partial, into)
+    return added
+
+
+def _read_index(path: Path):
+    """(Numba's version, source stamp, {key: data file}) of a Numba cache index."""
+    import pickle
+
+    with open(path, "rb") as f:
+        version = pickle.load(f)
+        data = f.read()
+    try:
+        stamp, overloads = pickle.loads(data)
+    except Exception:  # noqa: BLE001 - another version's index need not unpickle here
+        return version, None, {}
+    return version, stamp, overloads
+
+
 def drop_stale_kernels(package: Path, caches, import_name: str = "") -> bool:
     """The fallback with Numba's own locators: delete the cached kernels (Numba's *.nbi
     and *.nbc files) in each of `caches` (one per folder of the package that holds

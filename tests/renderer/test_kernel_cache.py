@@ -144,3 +144,45 @@ def test_an_untested_numba_falls_back_to_its_own_locators_with_a_warning(tmp_pat
     assert run.returncode == 0, run.stderr[-2000:]
     # Numba's own locator under NUMBA_CACHE_DIR, and the fallback's stamp beside its kernels
     assert run.stdout.split() == ["False", "UserProvidedCacheLocator", "True", "True"]
+
+
+_TOY = "from numba import njit\n\n@njit(cache=True)\ndef f(x):\n    return x * 2\n\n" \
+       "@njit(cache=True)\ndef g():\n    return 3\n"
+_CALLS = (
+    "import json, sys\n"
+    "from numba.core import event\n"
+    "compiled = []\n"
+    "class Count(event.Listener):\n"
+    "    def on_start(self, e):\n"
+    "        compiled.append(e.data['dispatcher'].py_func.__name__)\n"
+    "    def on_end(self, e):\n"
+    "        pass\n"
+    "event.register('numba:compile', Count())\n"
+    "import toy\n"
+    "for call in sys.argv[1:]:\n"
+    "    eval(call)\n"
+    "hits = sum(sum(k.stats.cache_hits.values()) for k in (toy.f, toy.g))\n"
+    "print(json.dumps({'compiled': compiled, 'hits': hits}))\n"
+)
+
+
+def _toy_calls(folder: Path, cache: Path, *calls: str) -> dict:
+    import json
+
+    env = {**os.environ, "PYTHONPATH": str(folder), "NUMBA_CACHE_DIR": str(cache)}
+    run = subprocess.run([sys.executable, "-c", _CALLS, *calls], capture_output=True, text=True, env=env,
+                         cwd=folder, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def test_caches_filled_by_separate_processes_merge_into_one_that_compiles_nothing(tmp_path):
+    (tmp_path / "toy.py").write_text(_TOY)
+    first, second, merged = tmp_path / "first", tmp_path / "second", tmp_path / "merged"
+    assert _toy_calls(tmp_path, first, "toy.f(1)", "toy.g()")["compiled"] == ["f", "g"]
+    assert _toy_calls(tmp_path, second, "toy.f(1.5)", "toy.g()")["compiled"] == ["f", "g"]
+    # f for int64 and for float64, g once: the second g is already there
+    assert kernel_cache.merge_caches([first, second], merged) == 3
+    assert kernel_cache.merge_caches([first, second], merged) == 0
+    seen = _toy_calls(tmp_path, merged, "toy.f(1)", "toy.f(1.5)", "toy.g()")
+    assert seen == {"compiled": [], "hits": 3}

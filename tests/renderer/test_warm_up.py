@@ -1,5 +1,6 @@
 """The warm-up compiles what the scene calls for: a scene without shadows loads or
-compiles none of the kernels that build shadow maps (runtime/warmup.py)."""
+compiles none of the kernels that build shadow maps (runtime/warmup.py); `crossrender
+warm-up` readies every kernel, in worker processes with --jobs."""
 
 import json
 import os
@@ -7,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from crossrender.renderer.runtime.warmup import tiny_scene
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,3 +49,24 @@ def test_the_warm_up_command_readies_every_kernel_and_names_the_cache(capsys):
     assert main(["warm-up"]) == 0
     printed = capsys.readouterr().out
     assert "every kernel ready in" in printed and str(kernel_cache.cache_root()) in printed
+
+
+def test_warm_up_refuses_fewer_than_one_job(capsys):
+    from crossrender.cli.commands import EXIT_BAD_INPUT, main
+
+    assert main(["warm-up", "--jobs", "0"]) == EXIT_BAD_INPUT
+    assert "--jobs must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow_only
+def test_workers_fill_an_empty_cache_that_then_compiles_nothing(tmp_path):
+    cache, profile = tmp_path / "kernels", tmp_path / "profile.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CROSSRENDER_KERNEL_CACHE": str(cache)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    run = subprocess.run([sys.executable, "-m", "crossrender.cli", "warm-up", "--jobs", "2"], capture_output=True,
+                         text=True, env=env, cwd=ROOT, timeout=1800)
+    assert run.returncode == 0, run.stderr[-2000:]
+    run = subprocess.run([sys.executable, "-m", "crossrender.cli", "warm-up"], capture_output=True, text=True,
+                         env={**env, "CROSSRENDER_COMPILE_PROFILE": str(profile)}, cwd=ROOT, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert json.loads(profile.read_text())["compiles"] == 0
