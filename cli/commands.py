@@ -219,11 +219,7 @@ def doctor() -> None:
         select_variant,
     )
 
-    from crossrender import renderer
-    from crossrender.renderer.runtime import kernel_cache
-
-    keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
-    say(f"kernel cache: {kernel_cache.cache_root()} ({keyed})")
+    say(f"kernel cache: {_kernel_cache_in_use()}")
     choice = select_variant()
     say(f"mitsuba variant: {choice.variant} (libLLVM: {choice.library or 'none'}; {choice.reason})")
     for probe in choice.probes:
@@ -265,9 +261,17 @@ def warm_up(
         error_sums.warm_up()
     else:
         _warm_up_in_workers(jobs, kernel_cache)
-    keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
     console.print(f"every kernel ready in {time.perf_counter() - start:.1f} s; kernel cache: "
-                  f"{kernel_cache.cache_root()} ({keyed})", soft_wrap=True, markup=False)
+                  f"{_kernel_cache_in_use()}", soft_wrap=True, markup=False)
+
+
+def _kernel_cache_in_use() -> str:
+    """The kernel cache's folder, and whether it is keyed by content or Numba's own."""
+    from crossrender import renderer
+    from crossrender.renderer.runtime import kernel_cache
+
+    keyed = "keyed by the sources' content" if renderer.CONTENT_KEYED_CACHE else "Numba's own locators"
+    return f"{kernel_cache.cache_root()} ({keyed})"
 
 
 def _warm_up_in_workers(jobs: int, kernel_cache) -> None:
