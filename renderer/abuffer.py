@@ -345,7 +345,7 @@ def opaque_prepass(vertices, bounds, plane, opaque, offsets, width, height, pers
 
 
 def build_fragments(vertices, bounds, plane, bound, offsets, width, height, perspective, near, far, mode,
-                    head, length, surface, coverage, link, limit):
+                    head, length, surface, coverage, link, limit, fragments_from=None):
     """Every raster triangle's fragments into per-pixel lists (the accumulation buffer),
     in storage the caller gives, whatever it holds: head and length (height, width)
     int64, and room for fragments' surfaces, coverage masks and links (int64, uint64,
@@ -359,13 +359,17 @@ def build_fragments(vertices, bounds, plane, bound, offsets, width, height, pers
     its pixel loop: an array variable that a Numba loop may rebind is reference-counted
     at every pixel
     (docs/decisions/code-history.md). Written in Python, it is one kernel fewer to compile.
+
+    `fragments_from`, where given, makes the passes in place of _fragments_from, with its
+    arguments and results: a fast path (fast/centre_fragments.py).
     """
+    passes = fragments_from or _fragments_from
     head[:, :] = _NOT_FOUND
     length[:, :] = 0
     n = discarded = 0
     r, j, i = 0, -1, 0
     while True:
-        n, discarded, r, j, i, out_of_room = _fragments_from(
+        n, discarded, r, j, i, out_of_room = passes(
             vertices, bounds, plane, bound, offsets, perspective, near, far, mode, head, length, surface,
             coverage, link, n, discarded, r, j, i,
         )

@@ -24,10 +24,18 @@ from .abuffer import (
 )
 from .abuffer_textbook import build_fragments_textbook
 from .depth_keys import DEPTH_MODES
+from .fast import centre_fragments
 from .illumination import KT
 from .runtime import scratch
-from .scanline import polygon_table
-from .stages import _Clock, assemble, prepare, surface_data, term_count
+from .stages import (
+    _Clock,
+    _depth_buffer_workspace,
+    assemble,
+    polygon_table_in_scratch,
+    prepare,
+    surface_data,
+    term_count,
+)
 
 
 def render_abuffer(scene, settings, with_terms: bool = False, with_subsample_ids: bool = False) -> Frame:
@@ -42,7 +50,7 @@ def render_abuffer(scene, settings, with_terms: bool = False, with_subsample_ids
         samples = 1  # [effects] antialiasing = false: one sample per pixel centre
     offsets = subsample_offsets(samples)
     mode = DEPTH_MODES[settings.depth]
-    plane, centre_bounds, vertices, degenerate = polygon_table(prep.screen, prep.q, view.width, view.height)
+    plane, centre_bounds, vertices, degenerate = polygon_table_in_scratch(prep.screen, prep.q, view.width, view.height)
     bounds = centre_bounds if samples == 1 else _cover_bounds(vertices, plane, view.width, view.height)
 
     limit_bytes = fragment_memory_limit(settings)
@@ -67,9 +75,17 @@ def render_abuffer(scene, settings, with_terms: bool = False, with_subsample_ids
         materials[:, KT : KT + 3] = 0.0  # transparency not simulated: every surface opaque
     # the fragment storage, the bound and the lists' heads live only while the frame
     # is drawn: this thread's kept ones (scratch.py)
-    bound = opaque_prepass(vertices, bounds, plane, opaque, offsets, view.width, view.height,
-                           view.perspective, view.near, view.far, mode,
-                           scratch.reused("abuffer opaque bound", (view.height, view.width)))
+    bound_buffer = scratch.reused("abuffer opaque bound", (view.height, view.width))
+    fragments_from = None
+    if samples == 1 and settings.kernel == "fast":
+        # a pixel is its centre: the passes are depth-buffer work (fast/centre_fragments.py)
+        bound = centre_fragments.opaque_centre_bound(
+            prep.screen, prep.q, opaque, view.width, view.height, view.perspective, view.near, view.far, mode,
+            bound_buffer, *_depth_buffer_workspace(view.height, view.width, len(prep.screen), 1)[1:])
+        fragments_from = centre_fragments.chunked_fragments_from(centre_fragments.chunk_bounds(bound))
+    else:
+        bound = opaque_prepass(vertices, bounds, plane, opaque, offsets, view.width, view.height,
+                               view.perspective, view.near, view.far, mode, bound_buffer)
     capacity = int(min(max(estimate, 1024), limit_fragments))
     if settings.kernel == "textbook":
         # the seed's accumulation buffer and fragment lists, the same lists (abuffer_textbook.py)
@@ -84,7 +100,7 @@ def render_abuffer(scene, settings, with_terms: bool = False, with_subsample_ids
             scratch.reused("abuffer list lengths", (view.height, view.width), np.int64),
             scratch.reused("abuffer fragment surfaces", capacity, np.int64),
             scratch.reused("abuffer fragment coverage", capacity, np.uint64),
-            scratch.reused("abuffer fragment links", capacity, np.int64), int(limit_fragments),
+            scratch.reused("abuffer fragment links", capacity, np.int64), int(limit_fragments), fragments_from,
         )
     if status != 0:
         raise FragmentMemoryError(

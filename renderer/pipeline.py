@@ -23,6 +23,7 @@ from .stages import (
     _Clock,
     _depth_buffer_workspace,
     assemble,
+    polygon_table_in_scratch,
     prepare,
     surface_data,
     term_count,
@@ -88,8 +89,9 @@ def _depth_buffer_textbook(prep, mode, threads):
 
 def _scan_lines_fast(prep, mode, threads):
     view = prep.view
-    winner, spans, coherent, depth_calculations, splits, degenerate = scanline.scan_lines(
-        prep.screen, prep.q, view.width, view.height, view.perspective, view.near, view.far, mode,
+    table = polygon_table_in_scratch(prep.screen, prep.q, view.width, view.height)
+    winner, spans, coherent, depth_calculations, splits, degenerate = scanline.scan_lines_of_table(
+        *table, view.width, view.height, view.perspective, view.near, view.far, mode,
     )
     return winner, degenerate, dict(spans=int(spans), pixels_without_depth=int(coherent),
                                     depth_calculations=int(depth_calculations), span_splits=int(splits))

@@ -70,14 +70,21 @@ def polygon_table(screen, q, width, height):
     swapped where needed, as the depth buffer does), and the count of degenerate ones.
     """
     count = screen.shape[0]
-    plane = np.full((count, 3), np.nan)
-    bounds = np.empty((count, 4), dtype=np.int64)
-    vertices = np.empty((count, 3, 2))
+    return polygon_table_into(screen, q, width, height, np.empty((count, 3)), np.empty((count, 4), dtype=np.int64),
+                              np.empty((count, 3, 2)))
+
+
+@njit(cache=True, error_model="numpy")
+def polygon_table_into(screen, q, width, height, plane, bounds, vertices):
+    """`polygon_table` into arrays the caller gives, whatever they hold (the A-buffer
+    reuses them from frame to frame, runtime/scratch.py; a degenerate triangle's
+    vertices are left as they were)."""
     degenerate = 0
-    for r in range(count):
+    for r in range(screen.shape[0]):
         xa, ya, xb, yb, xc, yc, qa, qb, qc, area2 = oriented_triangle(screen, q, r)
         if not area2 > 0.0:
             degenerate += 1
+            plane[r, 0], plane[r, 1], plane[r, 2] = np.nan, np.nan, np.nan
             bounds[r, 0], bounds[r, 1], bounds[r, 2], bounds[r, 3] = 0, -1, 0, -1
             continue
         vertices[r, 0, 0], vertices[r, 0, 1] = xa, ya
@@ -303,8 +310,16 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
     a depth calculation, depth calculations, span splits, degenerate triangles).
     """
     plane, bounds, vertices, degenerate = polygon_table(screen, q, width, height)
+    return scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, perspective, near, far, mode)
+
+
+@njit(cache=True, error_model="numpy")
+def scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, perspective, near, far, mode):
+    """`scan_lines` from its polygon table (`polygon_table`'s four results), which the
+    pipeline fills into arrays it reuses (runtime/scratch.py). The bounds of surfaces that
+    cover no pixel centre are emptied."""
     span_first, span_lo, span_hi = surface_spans(vertices, bounds, height)
-    for s in range(screen.shape[0]):
+    for s in range(vertices.shape[0]):
         covered = False
         for at in range(span_first[s], span_first[s + 1]):
             covered = covered or span_hi[at] > span_lo[at]
@@ -312,7 +327,7 @@ def scan_lines(screen, q, width, height, perspective, near, far, mode):
             bounds[s, 0], bounds[s, 1] = 0, -1
     bucket_start, et_x, et_inverse_slope, et_first, et_last, et_surface = edge_table(vertices, bounds, height)
     winner = np.full((height, width), -1, dtype=np.int32)  # as the depth buffer's: one type for the shading kernels
-    n_surfaces = screen.shape[0]
+    n_surfaces = vertices.shape[0]
     flag = np.zeros(n_surfaces, dtype=np.bool_)
     seen_on_line = np.full(n_surfaces, -1, dtype=np.int64)
     n_edges = et_x.shape[0]

@@ -18,7 +18,7 @@ from crossrender.scenes.errors import BadInput
 from crossrender.scenes.frame import Frame
 from crossrender.scenes.frame import term_names as frame_term_names
 
-from . import geometry
+from . import geometry, scanline
 from .camera import View, camera_space, kept_view_of
 from .fast import banded_depth_buffer
 from .fast.mesh_into_soup import NO_NORMALS, mesh_into_soup
@@ -173,6 +173,16 @@ def _depth_buffer_workspace(height: int, width: int, count: int, threads: int) -
             scratch.reused("depth buffer band ranges", (count, 2), np.int32),
             # a mesh's triangles touch one band or two; bigger ones get a longer list
             scratch.reused("depth buffer bins", 2 * count, np.int64))
+
+
+def polygon_table_in_scratch(screen, q, width, height) -> tuple:
+    """scanline.polygon_table into this thread's kept arrays (scratch.py), for the scan-line
+    method and the A-buffer: a 1M-triangle table is 104 MB, which fresh pages made fault
+    in every frame. None outlives the frame."""
+    count = len(screen)
+    return scanline.polygon_table_into(screen, q, width, height, scratch.reused("polygon table planes", (count, 3)),
+                                       scratch.reused("polygon table bounds", (count, 4), np.int64),
+                                       scratch.reused("polygon table vertices", (count, 3, 2)))
 
 
 class _Clock:

@@ -334,6 +334,9 @@ def test_one_sample_discards_behind_the_nearest_opaque_key_change_no_pixel(name,
         np.testing.assert_array_equal(kept.radiance, z.radiance)
     monkeypatch.setattr(abuffer_frame, "opaque_prepass", lambda vertices, bounds, plane, opaque, offsets, width, height,
                         *rest: np.full((height, width), np.inf))
+    # and its fast path at one sample (fast/centre_fragments.py)
+    monkeypatch.setattr(abuffer_frame.centre_fragments, "opaque_centre_bound",
+                        lambda screen, q, opaque, width, height, *rest: np.full((height, width), np.inf))
     every = renderer.render(scene, "abuffer", samples=1)
     assert every.counters["fragments_discarded"] == 0
     assert every.counters["fragments_stored"] >= kept.counters["fragments_stored"]
