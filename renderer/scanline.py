@@ -22,6 +22,15 @@ The book's data structures, by name:
   increasing x, x updated incrementally (x += 1/m) from line to line;
 - the **flag** per surface: on from its left edge to its right edge on this line.
 
+The textbook kernel (scanline_textbook.py) keeps these structures as the book does,
+with the edge table and the active edge list written here. This one, `scan_lines`, keeps
+the polygon table and the flags, but finds a line's surfaces from an active surface
+list (the surfaces bucketed by their first line, dropped after their last,
+`surface_buckets`), and orders the line's crossings by pixel (`order_by_pixel`): that
+ordering was all the active edge list was for, and keeping it sorted cost more than the
+rest of the line (docs/decisions/2026-12-25-scanline-speed.md). Both give the same
+surface at every pixel, to the bit.
+
 Agreement with the depth buffer, pixel for pixel: the active edge list only *orders*
 the crossings. Where a surface's span starts and ends on a line is decided by the
 depth buffer's own predicate (raster.row_span: the edge functions with the top-left
@@ -224,6 +233,26 @@ def surface_spans(vertices, bounds, height):
     return first, lo, hi
 
 
+@njit(cache=True, error_model="numpy")
+def surface_buckets(bounds, height):
+    """The surfaces that cover a pixel centre (non-empty bounds), bucketed by their first
+    scan line, each bucket in drawing order (a counting sort): (bucket_start (H + 1,),
+    surfaces)."""
+    bucket_start = np.zeros(height + 1, dtype=np.int64)
+    for s in range(bounds.shape[0]):
+        if bounds[s, 0] <= bounds[s, 1] and bounds[s, 2] <= bounds[s, 3]:
+            bucket_start[bounds[s, 2] + 1] += 1
+    for j in range(height):
+        bucket_start[j + 1] += bucket_start[j]
+    fill = bucket_start[:-1].copy()
+    bucketed = np.empty(bucket_start[height], dtype=np.int64)
+    for s in range(bounds.shape[0]):
+        if bounds[s, 0] <= bounds[s, 1] and bounds[s, 2] <= bounds[s, 3]:
+            bucketed[fill[bounds[s, 2]]] = s
+            fill[bounds[s, 2]] += 1
+    return bucket_start, bucketed
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _depth_at(plane, s, px, py, perspective, near, far, mode):
     """The depth-buffer key of surface s at (px, py), as the depth buffer computes it."""
@@ -325,14 +354,15 @@ def scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, pers
             covered = covered or span_hi[at] > span_lo[at]
         if not covered:  # no pixel centre on any row: its edges would turn no flag on
             bounds[s, 0], bounds[s, 1] = 0, -1
-    bucket_start, et_x, et_inverse_slope, et_first, et_last, et_surface = edge_table(vertices, bounds, height)
+    bucket_start, bucketed = surface_buckets(bounds, height)
     winner = np.full((height, width), -1, dtype=np.int32)  # as the depth buffer's: one type for the shading kernels
     n_surfaces = vertices.shape[0]
     flag = np.zeros(n_surfaces, dtype=np.bool_)
-    seen_on_line = np.full(n_surfaces, -1, dtype=np.int64)
-    n_edges = et_x.shape[0]
-    active_edges = np.empty(n_edges, dtype=np.int64)  # the active edge list, by x
-    x = et_x.copy()  # each edge's x at the current line, kept incrementally
+    # the surfaces whose rows include the current line, with their last line and where
+    # their spans' rows start (span_first[s] - first line), kept side by side
+    active = np.empty(n_surfaces, dtype=np.int64)
+    active_last = np.empty(n_surfaces, dtype=np.int64)
+    active_rows = np.empty(n_surfaces, dtype=np.int64)
     n_active = 0
     raw_at = np.empty(2 * n_surfaces, dtype=np.int64)  # a line's events as the walk meets them
     raw_kind = np.empty(2 * n_surfaces, dtype=np.int64)
@@ -354,16 +384,22 @@ def scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, pers
     splits = 0
     for j in range(height):
         py = j + 0.5
-        n_active = update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_slope, et_last)
-        # walk the crossings left to right: a surface's flag turns on at its left edge
-        # and off at its right edge, at the pixels the exact predicate gives
+        kept = 0
+        for k in range(n_active):
+            if active_last[k] >= j:
+                active[kept], active_last[kept], active_rows[kept] = active[k], active_last[k], active_rows[k]
+                kept += 1
+        for b in range(bucket_start[j], bucket_start[j + 1]):
+            s = bucketed[b]
+            active[kept], active_last[kept], active_rows[kept] = s, bounds[s, 3], span_first[s] - bounds[s, 2]
+            kept += 1
+        n_active = kept
+        # a surface's flag turns on at its left edge and off at its right edge, at the
+        # pixels the exact predicate gives; the crossings are walked left to right
         n_events = 0
         for k in range(n_active):
-            s = et_surface[active_edges[k]]
-            if seen_on_line[s] == j:
-                continue
-            seen_on_line[s] = j
-            at = span_first[s] + (j - bounds[s, 2])
+            s = active[k]
+            at = active_rows[k] + j
             lo, hi = span_lo[at], span_hi[at]
             if lo >= hi:
                 continue

@@ -167,3 +167,21 @@ def test_random_scenes_agree_up_to_ties(data):
     np.testing.assert_array_equal(s.depth[same], z.depth[same])
     if len(scene.meshes) == len({m.vertices.tobytes() for m in scene.meshes}):
         assert ties.sum() == 0, "ties need coplanar surfaces"
+
+
+def test_the_active_surface_list_buckets_every_covering_surface_by_its_first_line_in_drawing_order():
+    from crossrender.renderer.scanline import surface_buckets
+
+    rng = np.random.default_rng(5)
+    height = 30
+    j_lo = rng.integers(0, height, 200)
+    bounds = np.stack([rng.integers(0, 5, 200), rng.integers(0, 9, 200) - 2, j_lo,
+                       j_lo + rng.integers(-2, 6, 200)], axis=1)
+    bounds[7] = (0, -1, 0, -1)  # degenerate, or no pixel centre
+    bounds[-1, 2:] = (height - 1, height - 1)  # the last line's bucket
+    start, bucketed = surface_buckets(np.ascontiguousarray(bounds), height)
+    covering = (bounds[:, 0] <= bounds[:, 1]) & (bounds[:, 2] <= bounds[:, 3])
+    assert len(bucketed) == start[-1] == covering.sum() and not covering[7]
+    for j in range(height):
+        expected = [s for s in range(len(bounds)) if covering[s] and bounds[s, 2] == j]
+        assert list(bucketed[start[j]:start[j + 1]]) == expected
