@@ -130,6 +130,10 @@ def warm_up(settings=None, with_terms: bool = False, threads: int = 1, subsample
             _warm.add((method, shading, terms, threads, kernel, shadows))
             continue
         render(scene, resolve_settings(scene, method=method, shading=shading, kernel=kernel), terms, threads, False)
+        if METHODS[method].subsamples and not terms:
+            # one sample, the pixel centre, takes kernels of its own (fast/centre_fragments.py)
+            render(scene, resolve_settings(scene, method=method, shading=shading, samples=1, kernel=kernel), False, 1,
+                   False)
         if METHODS[method].shading_rates:
             render(scene, resolve_settings(scene, method=method, shading=shading, shading_rate="sample", kernel=kernel),
                    False, 1, False)

@@ -70,3 +70,25 @@ def test_workers_fill_an_empty_cache_that_then_compiles_nothing(tmp_path):
                          env={**env, "CROSSRENDER_COMPILE_PROFILE": str(profile)}, cwd=ROOT, timeout=900)
     assert run.returncode == 0, run.stderr[-2000:]
     assert json.loads(profile.read_text())["compiles"] == 0
+
+
+_ONE_SAMPLE = r"""
+import json
+from crossrender import renderer, scenes
+from crossrender.renderer.fast import centre_fragments
+from crossrender.renderer.stages import resolve_settings
+scene = scenes.load(scenes.library_dir() / "abuffer-panes.toml")  # 16 samples
+renderer.warm_up(resolve_settings(scene, method="abuffer"))
+print(json.dumps([len(centre_fragments._chunked_centre_fragments_from.signatures),
+                  len(centre_fragments.chunk_bounds.signatures)]))
+"""
+
+
+def test_the_warm_up_of_a_subsampling_method_readies_its_one_sample_kernels_too():
+    """A render at one sample takes the A-buffer's own kernels (fast/centre_fragments.py),
+    whatever the samples of the render that asked for the warm-up: none is left to
+    compile inside a timed render."""
+    run = subprocess.run([sys.executable, "-c", _ONE_SAMPLE], capture_output=True, text=True, cwd=ROOT,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert json.loads(run.stdout.strip().splitlines()[-1]) == [1, 1]
