@@ -54,4 +54,4 @@ def test_the_command_line_writes_a_profile_when_asked(tmp_path):
     assert profile["command"] == ["warm-up"] and profile["exit"] == 0 and profile["seconds"] > 0
     kernels = {row["kernel"] for row in profile["kernels"]}
     # every kernel came from the cache or was compiled: either way the renderer's appear
-    assert "renderer.scanline.scan_lines" in kernels and "comparisons.error_sums.error_pass" in kernels
+    assert "renderer.scanline.scan_lines_of_table" in kernels and "comparisons.error_sums.error_pass" in kernels

@@ -37,11 +37,18 @@ def scene_folder(tmp_path_factory):
     return folder
 
 
+def _interrupt_by_default() -> None:
+    # a run started in the background by a shell without job control inherits SIGINT
+    # ignored, and Python then keeps it ignored; a user's Ctrl-C finds it at its default
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(folder: Path, out: Path, *extra) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "crossrender.cli", "suite", str(folder), "--out", str(out),
                              "--jobs", "2", "--methods", "zbuffer,abuffer", "--against", "embree", *extra], cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_interrupt_by_default)
 
 
 def _run(folder: Path, out: Path, *extra) -> subprocess.CompletedProcess:
