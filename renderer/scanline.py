@@ -372,6 +372,7 @@ def scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, pers
     event_kind = np.empty(2 * n_surfaces, dtype=np.int64)
     event_surface = np.empty(2 * n_surfaces, dtype=np.int64)
     on = np.empty(n_surfaces, dtype=np.int64)  # the surfaces whose flag is on
+    place_on = np.empty(n_surfaces, dtype=np.int64)  # where each of them is in `on`
     entered = np.empty(n_surfaces, dtype=np.int64)  # those turned on at the current crossing
     keys_on = np.empty(n_surfaces)
     # d(key)/d(q), signed so that a positive gap closing rate means "comes nearer":
@@ -420,15 +421,15 @@ def scan_lines_of_table(plane, bounds, vertices, degenerate, width, height, pers
                 if event_kind[k] == ENTER:
                     flag[s] = True
                     on[n_on] = s
+                    place_on[s] = n_on
                     n_on += 1
                     entered[n_entered] = s
                     n_entered += 1
                 else:
                     flag[s] = False
-                    for m in range(n_on):
-                        if on[m] == s:
-                            on[m] = on[n_on - 1]
-                            break
+                    m = place_on[s]  # the last one takes its place
+                    on[m] = on[n_on - 1]
+                    place_on[on[m]] = m
                     n_on -= 1
                     winner_left = winner_left or s == best
                 k += 1
