@@ -57,8 +57,8 @@ import numpy as np
 from numba import njit
 
 from .depth_keys import DEPTH_FLOAT64, depth_key, depth_plane, plane_q
-from .fast.banded_depth_buffer import NARROW, _narrow_row_pair_spans, _narrow_row_span
-from .raster import band_spans, oriented_triangle, pixel_bounds, triangle_edges
+from .fast.banded_depth_buffer import triangle_row_spans
+from .raster import oriented_triangle, pixel_bounds
 
 ENTER, LEAVE = 1, 0
 
@@ -215,10 +215,9 @@ def update_active_edges(active_edges, n_active, x, j, bucket_start, et_inverse_s
 def surface_spans(vertices, bounds, height):
     """Each surface's span [lo, hi) on each of its rows j_lo..j_hi: the pixels the depth
     buffer's predicate gives (raster.row_span's, to the bit), found for all of a
-    surface's rows at once rather than row by row as the scan line meets it: by
-    raster.band_spans, or, for a box narrower than banded_depth_buffer.NARROW, by the
-    depth buffer's own test of its pixels on vectors, which costs less than a band's
-    set-up. Returns (first (R + 1,): surface s's rows start at first[s], lo, hi)."""
+    surface's rows at once rather than row by row as the scan line meets it, as the
+    depth buffer finds them (banded_depth_buffer.triangle_row_spans: a narrow box's
+    pixels tested on vectors, which costs less than band_spans' set-up). Returns (first (R + 1,): surface s's rows start at first[s], lo, hi)."""
     count = vertices.shape[0]
     first = np.zeros(count + 1, dtype=np.int64)
     for s in range(count):
@@ -231,24 +230,10 @@ def surface_spans(vertices, bounds, height):
         rows = first[s + 1] - first[s]
         if rows <= 0:
             continue
-        i_lo, i_hi, j0 = bounds[s, 0], bounds[s, 1], bounds[s, 2]
         at = first[s]
-        if i_hi - i_lo < NARROW:
-            # a narrow box's rows as the depth buffer tests them, on vectors: the same spans
-            edges = triangle_edges(vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
-                                   vertices[s, 2, 0], vertices[s, 2, 1])
-            box = i_hi - i_lo + 1
-            if box <= NARROW // 2:
-                for t in range(0, rows, 2):
-                    lo0, hi0, lo1, hi1 = _narrow_row_pair_spans(edges, i_lo, box, (j0 + t) + 0.5, t + 1 < rows)
-                    lo[at + t], hi[at + t], lo[at + t + 1], hi[at + t + 1] = lo0, hi0, lo1, hi1
-            else:
-                for t in range(rows):
-                    lo[at + t], hi[at + t] = _narrow_row_span(edges, i_lo, box, (j0 + t) + 0.5)
-            continue
-        band_spans(vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
-                   vertices[s, 2, 0], vertices[s, 2, 1], j0, rows, i_lo, i_hi, lo[at:first[s + 1]], hi[at:first[s + 1]],
-                   unsettled)
+        triangle_row_spans(vertices[s, 0, 0], vertices[s, 0, 1], vertices[s, 1, 0], vertices[s, 1, 1],
+                           vertices[s, 2, 0], vertices[s, 2, 1], bounds[s, 2], rows, bounds[s, 0], bounds[s, 1],
+                           lo[at:at + rows + 1], hi[at:at + rows + 1], unsettled)
     return first, lo[:first[count]], hi[:first[count]]
 
 

@@ -304,6 +304,28 @@ def _narrow_row_pair_spans(edges, i_lo, count, py, second):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def triangle_row_spans(xa, ya, xb, yb, xc, yc, j0, rows, i_lo, i_hi, lo_out, hi_out, unsettled):
+    """The pixels [lo, hi) of rows j0 .. j0 + rows - 1 of an oriented triangle whose box
+    spans columns i_lo..i_hi, found as the drawing loop finds them (raster.row_span's,
+    to the bit), into lo_out[:rows] and hi_out[:rows], for the methods that need the
+    spans themselves: a box narrower than NARROW by testing its pixels on vectors, two
+    rows at once where it is at most NARROW // 2 wide (so lo_out and hi_out need
+    rows + 1 entries), a wider one by raster.band_spans (`unsettled`: rows entries)."""
+    if i_hi - i_lo < NARROW:
+        edges = triangle_edges(xa, ya, xb, yb, xc, yc)
+        box = i_hi - i_lo + 1
+        if box <= NARROW // 2:
+            for t in range(0, rows, 2):
+                lo_out[t], hi_out[t], lo_out[t + 1], hi_out[t + 1] = _narrow_row_pair_spans(
+                    edges, i_lo, box, (j0 + t) + 0.5, t + 1 < rows)
+        else:
+            for t in range(rows):
+                lo_out[t], hi_out[t] = _narrow_row_span(edges, i_lo, box, (j0 + t) + 0.5)
+        return
+    band_spans(xa, ya, xb, yb, xc, yc, j0, rows, i_lo, i_hi, lo_out, hi_out, unsettled)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _depth_test_run(depth, winner, j, depth_j, r, lo, hi, q_row, qx, perspective, near, far, mode):
     """The strict depth test of pixels [lo, hi) of row j (row depth_j of the depth
     buffer), all inside triangle r, one by one (a narrow triangle's run is a few

@@ -25,16 +25,14 @@ from numba import njit
 
 from ..abuffer import _corners_of, _stored_fragment
 from ..depth_keys import DEPTH_FLOAT64, depth_key
-from ..raster import band_spans, row_span, triangle_edges
+from ..raster import row_span
 from .banded_depth_buffer import (
     BAND_SHIFT,
     HIZ_COLUMNS,
-    NARROW,
-    _narrow_row_pair_spans,
-    _narrow_row_span,
     depth_buffer_setup,
     draw_bands,
     draw_bands_float64,
+    triangle_row_spans,
 )
 
 # A piece shorter than this is tested pixel by pixel: two keys and a bound cost more
@@ -140,18 +138,8 @@ def _chunked_centre_fragments_from(vertices, bounds, plane, bound, farthest, per
             for j in range(j0, j1 + 1):
                 span_lo[j - j0], span_hi[j - j0] = row_span(xa, ya, xb, yb, xc, yc, j + 0.5, i_lo, i_hi)
             span_lo[0] = max(span_lo[0], i_from)
-        elif i_hi - i_lo < NARROW:
-            edges = triangle_edges(xa, ya, xb, yb, xc, yc)
-            box = i_hi - i_lo + 1
-            if box <= NARROW // 2:
-                for j in range(j0, j1 + 1, 2):
-                    span_lo[j - j0], span_hi[j - j0], span_lo[j - j0 + 1], span_hi[j - j0 + 1] = (
-                        _narrow_row_pair_spans(edges, i_lo, box, j + 0.5, j < j1))
-            else:
-                for j in range(j0, j1 + 1):
-                    span_lo[j - j0], span_hi[j - j0] = _narrow_row_span(edges, i_lo, box, j + 0.5)
         else:
-            band_spans(xa, ya, xb, yb, xc, yc, j0, j1 - j0 + 1, i_lo, i_hi, span_lo, span_hi, unsettled)
+            triangle_row_spans(xa, ya, xb, yb, xc, yc, j0, j1 - j0 + 1, i_lo, i_hi, span_lo, span_hi, unsettled)
         q0, dq_dx, dq_dy = plane[r, 0], plane[r, 1], plane[r, 2]
         for j in range(j0, j1 + 1):
             lo, hi = span_lo[j - j0], span_hi[j - j0]
